@@ -1,0 +1,1 @@
+"""The ``phri`` command line: parse, call one library function, print."""

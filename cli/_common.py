@@ -1,0 +1,80 @@
+"""Shared CLI plumbing: error mapping, --debug, JSON output."""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, ParamSpec, TypeVar
+
+import typer
+
+from phri_analysis.errors import PhriError
+from phri_analysis.fsutil import write_text_atomic
+
+P = ParamSpec("P")
+R = TypeVar("R")
+
+#: Set by the ``--debug`` global option.
+STATE: dict[str, bool] = {"debug": False}
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 1
+
+
+def fail(message: str, code: int = EXIT_BAD_INPUT) -> typer.Exit:
+    """Print one ``error:`` line on stderr and return the Exit to raise."""
+    typer.echo(f"error: {message}", err=True)
+    return typer.Exit(code)
+
+
+def handle_errors(fn: Callable[P, R]) -> Callable[P, R]:
+    """Map PhriError to ``error: ...`` and exit 2; anything else to exit 1."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        try:
+            return fn(*args, **kwargs)
+        except (typer.Exit, typer.Abort, SystemExit):
+            raise
+        except PhriError as err:
+            if STATE["debug"]:
+                traceback.print_exc()
+            raise fail(str(err)) from err
+        except KeyboardInterrupt:
+            raise fail("interrupted", 130) from None
+        except Exception as err:
+            if STATE["debug"]:
+                traceback.print_exc()
+            else:
+                typer.echo("(run with --debug for the traceback)", err=True)
+            raise fail(f"internal error: {type(err).__name__}: {err}", EXIT_INTERNAL) from err
+
+    return wrapper
+
+
+def emit_json(data: Any, target: str | None, *, force: bool = False) -> None:
+    """Write ``data`` as JSON to stdout (``-``) or atomically to a file."""
+    if target is None:
+        return
+    text = json.dumps(data, indent=2, default=_default) + "\n"
+    if target == "-":
+        sys.stdout.write(text)
+    else:
+        write_text_atomic(Path(target), text, force=force)
+
+
+def _default(obj: Any) -> Any:
+    import numpy as np
+
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    msg = f"not JSON serialisable: {type(obj).__name__}"
+    raise TypeError(msg)

@@ -1,0 +1,332 @@
+"""Trial configuration (TOML), validated, with the paper's setup as default.
+
+The core sections (``frames``, ``streams``, ``sensors``, ``clock``) are typed
+here.  The sections of later stages (``preprocess``, ``estimation``, ``csv``,
+``simulate``, ``study``) are kept as plain mappings in
+:attr:`TrialConfig.sections` and validated by the module that owns them, so
+this module does not depend on any stage.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tomllib
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from phri_analysis.errors import ConfigError
+
+__all__ = [
+    "STAGE_SECTIONS",
+    "ClockConfig",
+    "FramesConfig",
+    "SensorsConfig",
+    "StreamsConfig",
+    "TrialConfig",
+    "load_config",
+    "paper_setup",
+]
+
+#: Sections owned by later stages; kept raw here and validated by their owners.
+STAGE_SECTIONS: tuple[str, ...] = ("preprocess", "estimation", "csv", "simulate", "study")
+
+
+def _vec(value: Any, n: int, where: str) -> tuple[float, ...]:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        msg = f"{where}: expected {n} numbers, got {value!r}"
+        raise ConfigError(msg) from err
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        msg = f"{where}: expected {n} finite numbers, got {value!r}"
+        raise ConfigError(msg)
+    return tuple(float(x) for x in arr)
+
+
+def _unit_q(value: Any, where: str) -> tuple[float, ...]:
+    q = np.asarray(_vec(value, 4, where))
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > 1e-3:
+        msg = f"{where}: quaternion (x, y, z, w) must have unit norm, got norm {norm:.6g}"
+        raise ConfigError(msg)
+    return tuple(float(x) for x in q / norm)
+
+
+_IDENTITY_Q = (0.0, 0.0, 0.0, 1.0)
+_ZERO3 = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class FramesConfig:
+    """Fixed transforms (MATH.md). Positions in m, quaternions (x, y, z, w).
+
+    p_r_h_m, q_r_h_xyzw : the human grasp frame h in r (the paper's 0.775 m, 180° about z).
+    p_r_sr_m, q_r_sr_xyzw : the robot sensor frame in r (identity by default).
+    p_h_sh_m, q_h_sh_xyzw : the human sensor frame in h (identity by default).
+    p_w_mocap_m, q_w_mocap_xyzw : the mocap world in w (identity by default).
+    """
+
+    p_r_h_m: tuple[float, ...] = (0.775, 0.0, 0.0)
+    q_r_h_xyzw: tuple[float, ...] = (0.0, 0.0, 1.0, 0.0)
+    p_r_sr_m: tuple[float, ...] = _ZERO3
+    q_r_sr_xyzw: tuple[float, ...] = _IDENTITY_Q
+    p_h_sh_m: tuple[float, ...] = _ZERO3
+    q_h_sh_xyzw: tuple[float, ...] = _IDENTITY_Q
+    p_w_mocap_m: tuple[float, ...] = _ZERO3
+    q_w_mocap_xyzw: tuple[float, ...] = _IDENTITY_Q
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            where = f"[frames] {f.name}"
+            checked = _unit_q(value, where) if f.name.startswith("q_") else _vec(value, 3, where)
+            object.__setattr__(self, f.name, checked)
+
+    def array(self, name: str) -> NDArray[np.float64]:
+        """One field as a numpy array, e.g. ``frames.array("p_r_h_m")``."""
+        return np.asarray(getattr(self, name), dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class StreamsConfig:
+    """Topic (bags, MCAP) or file stem (CSV folders) of each stream.
+
+    mocap_human is a topic or, for a QTM export, the body name after the last
+    ``/``-free part (``/qualisys/human/pose`` -> body ``human``).
+    """
+
+    ft_robot: str = "/ft/robot"
+    ft_human: str = "/ft/human"
+    robot_pose: str = "/robot/ee_pose"
+    mocap_human: str = "/qualisys/human/pose"
+    robot_twist_cmd: str = "/robot/cmd_twist"
+    #: For ``tf2_msgs/TFMessage`` pose streams: child_frame_id per stream name.
+    tf_child_frames: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "tf_child_frames":
+                if not isinstance(value, Mapping) or not all(
+                    isinstance(k, str) and isinstance(v, str) for k, v in value.items()
+                ):
+                    msg = f"[streams] tf_child_frames: expected a table of strings, got {value!r}"
+                    raise ConfigError(msg)
+                object.__setattr__(self, f.name, dict(value))
+            elif not isinstance(value, str) or not value:
+                msg = f"[streams] {f.name}: expected a non-empty string, got {value!r}"
+                raise ConfigError(msg)
+
+    def required(self) -> dict[str, str]:
+        """Stream name -> topic for the streams estimation needs."""
+        return {
+            "ft_robot": self.ft_robot,
+            "ft_human": self.ft_human,
+            "robot_pose": self.robot_pose,
+        }
+
+
+@dataclass(frozen=True)
+class SensorsConfig:
+    """Sensor signs and noise (JR3 class F/T, robot encoders, Qualisys).
+
+    robot_sign, human_sign : +1 when the sensor reports the wrench applied to
+    the object, -1 for the reaction.  Standard deviations in SI units.
+    """
+
+    robot_sign: int = 1
+    human_sign: int = 1
+    ft_rate_hz: float = 1000.0
+    force_sigma_n: float = 0.15
+    torque_sigma_nm: float = 0.008
+    pose_position_sigma_m: float = 1e-5
+    pose_rotation_sigma_rad: float = 1e-4
+    mocap_rate_hz: float = 100.0
+    mocap_position_sigma_m: float = 3e-4
+    mocap_rotation_sigma_rad: float = float(np.deg2rad(0.2))
+
+    def __post_init__(self) -> None:
+        for name in ("robot_sign", "human_sign"):
+            if getattr(self, name) not in (1, -1):
+                msg = f"[sensors] {name}: expected 1 or -1, got {getattr(self, name)!r}"
+                raise ConfigError(msg)
+        for f in fields(self):
+            if f.name.endswith("_sign"):
+                continue
+            value = getattr(self, f.name)
+            if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
+                msg = f"[sensors] {f.name}: expected a non-negative number, got {value!r}"
+                raise ConfigError(msg)
+            object.__setattr__(self, f.name, float(value))
+        for name in ("ft_rate_hz", "mocap_rate_hz"):
+            if getattr(self, name) <= 0:
+                msg = f"[sensors] {name}: must be positive, got {getattr(self, name)!r}"
+                raise ConfigError(msg)
+
+
+@dataclass(frozen=True)
+class ClockConfig:
+    """Known clock offsets (s); ``None`` lets preprocessing estimate them.
+
+    pose_minus_ft_s : pose stamps minus wrench stamps for the same instant.
+    mocap_minus_ft_s : mocap stamps minus wrench stamps.
+    """
+
+    pose_minus_ft_s: float | None = None
+    mocap_minus_ft_s: float | None = None
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value is not None and (
+                not isinstance(value, int | float) or not np.isfinite(value)
+            ):
+                msg = f"[clock] {f.name}: expected a number of seconds, got {value!r}"
+                raise ConfigError(msg)
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """A trial's configuration: frames, topics, sensors, clocks, stage sections."""
+
+    frames: FramesConfig = field(default_factory=FramesConfig)
+    streams: StreamsConfig = field(default_factory=StreamsConfig)
+    sensors: SensorsConfig = field(default_factory=SensorsConfig)
+    clock: ClockConfig = field(default_factory=ClockConfig)
+    sections: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    source: str | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sections", {k: dict(v) for k, v in self.sections.items()})
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], *, source: str | None = None) -> TrialConfig:
+        """Validate a parsed TOML mapping; unknown keys are errors naming the known ones."""
+        where = source or "config"
+        core: dict[str, Any] = {}
+        sections: dict[str, Mapping[str, Any]] = {}
+        typed = {"frames": FramesConfig, "streams": StreamsConfig, "sensors": SensorsConfig}
+        typed_clock = {"clock": ClockConfig}
+        for key, value in data.items():
+            if not isinstance(value, Mapping):
+                msg = f"{where}: [{key}] must be a table, got {value!r}"
+                raise ConfigError(msg)
+            if key in typed or key in typed_clock:
+                klass = {**typed, **typed_clock}[key]
+                known = {f.name for f in fields(klass)}
+                unknown = sorted(set(value) - known)
+                if unknown:
+                    msg = (
+                        f"{where}: unknown key(s) in [{key}]: {', '.join(unknown)}; "
+                        f"known: {', '.join(sorted(known))}"
+                    )
+                    raise ConfigError(msg)
+                try:
+                    core[key] = klass(**value)
+                except ConfigError as err:
+                    raise ConfigError(f"{where}: {err}") from err
+            elif key in STAGE_SECTIONS:
+                sections[key] = dict(value)
+            else:
+                known_sections = ", ".join([*typed, *typed_clock, *STAGE_SECTIONS])
+                msg = f"{where}: unknown section [{key}]; known: {known_sections}"
+                raise ConfigError(msg)
+        return cls(**core, sections=sections, source=source)
+
+    def section(self, name: str) -> Mapping[str, Any]:
+        """The raw mapping of a stage section (empty when absent)."""
+        if name not in STAGE_SECTIONS:
+            msg = f"unknown section {name!r}; known: {', '.join(STAGE_SECTIONS)}"
+            raise ConfigError(msg)
+        return self.sections.get(name, {})
+
+    def with_section(self, name: str, values: Mapping[str, Any]) -> TrialConfig:
+        """A copy with one stage section replaced."""
+        sections = dict(self.sections)
+        sections[name] = dict(values)
+        return replace(self, sections=sections)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain, JSON- and TOML-serialisable mapping (``None`` values omitted)."""
+        out: dict[str, Any] = {}
+        for name in ("frames", "streams", "sensors", "clock"):
+            d = asdict(getattr(self, name))
+            if name == "streams":
+                d["tf_child_frames"] = dict(getattr(self, name).tf_child_frames)
+            out[name] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+            out[name] = {k: v for k, v in out[name].items() if v is not None}
+        for name, sec in self.sections.items():
+            out[name] = dict(sec)
+        return out
+
+    def digest(self) -> str:
+        """sha256 of the canonical JSON of :meth:`to_dict` (for caches and provenance)."""
+        blob = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"), default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()
+
+    def to_toml(self) -> str:
+        """TOML text that :func:`load_config` reads back to an equal config."""
+        return dumps_toml(self.to_dict())
+
+
+def paper_setup() -> TrialConfig:
+    """The paper's setup (Section V-A): the defaults of every field."""
+    return TrialConfig()
+
+
+def load_config(path: str | os.PathLike[str] | None) -> TrialConfig:
+    """Read a TOML trial configuration; ``None`` gives :func:`paper_setup`."""
+    if path is None:
+        return paper_setup()
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError as err:
+        msg = f"{p}: config file not found"
+        raise ConfigError(msg) from err
+    except (OSError, UnicodeDecodeError) as err:
+        msg = f"{p}: cannot read config: {err}"
+        raise ConfigError(msg) from err
+    except tomllib.TOMLDecodeError as err:
+        msg = f"{p}: invalid TOML: {err}"
+        raise ConfigError(msg) from err
+    return TrialConfig.from_mapping(data, source=str(p))
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(float(value)) if isinstance(value, float) else str(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return (
+            "{ "
+            + ", ".join(f"{json.dumps(k)} = {_toml_value(v)}" for k, v in value.items())
+            + " }"
+        )
+    msg = f"cannot write {value!r} as TOML"
+    raise ConfigError(msg)
+
+
+def dumps_toml(data: Mapping[str, Mapping[str, Any]]) -> str:
+    """Minimal TOML writer for two-level tables of scalars, arrays and inline tables."""
+    lines: list[str] = []
+    for section, table in data.items():
+        lines.append(f"[{section}]")
+        for key, value in table.items():
+            if value is None:
+                continue
+            lines.append(f"{key} = {_toml_value(value)}")
+        lines.append("")
+    return "\n".join(lines)

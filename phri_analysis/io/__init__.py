@@ -1,0 +1,1 @@
+"""phri_analysis.io"""
