@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-TESTDATA = Path(__file__).resolve().parents[2] / "shared" / "testdata"
+#: Third-party recordings (../shared/testdata beside the repository, or $PHRI_TESTDATA).
+TESTDATA = Path(
+    os.environ.get("PHRI_TESTDATA", Path(__file__).resolve().parents[2] / "shared" / "testdata")
+)
 
 
 @pytest.fixture
