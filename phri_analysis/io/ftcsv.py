@@ -1,0 +1,781 @@
+"""CSV trial folders: F/T and pose CSV files plus a Qualisys ``mocap.tsv``.
+
+Default layout (RECORDING_FORMAT.md), one folder per trial:
+
+* ``ft_robot.csv``, ``ft_human.csv`` -- ``time,fx,fy,fz,tx,ty,tz`` (s, N, N m)
+* ``robot_pose.csv`` -- ``time,x,y,z,qx,qy,qz,qw`` (s, m)
+* ``robot_twist_cmd.csv`` (optional) -- ``time,vx,vy,vz,wx,wy,wz`` (s, m/s, rad/s)
+* ``mocap.tsv`` -- a QTM 6D export (:mod:`phri_analysis.io.qualisys`), bodies
+  become ``mocap/<body>`` streams on the ``mocap`` clock; a 3D export (or
+  ``markers.tsv``) gives ``markers/<name>`` streams.
+
+CSV streams share the ``csv`` clock.  Time text is parsed as a decimal
+(:func:`~phri_analysis.io.qualisys.seconds_text_to_ns`), so stamps keep every
+nanosecond the file prints; nothing is lost to float rounding.
+
+Other layouts are described by the ``[csv]`` section of the trial config::
+
+    [csv]
+    delimiter = ","        # default ","
+    header = true          # first row holds column names (else columns are 0-based indices)
+    time_column = "time"   # "" (or false): no time column, stamps k / rate_hz
+    time_unit = "s"        # s | ms | us | ns
+    rate_hz = 120.0        # required when there is no time column
+    mocap_file = "mocap.tsv"   # "" to skip; markers_file likewise ("markers.tsv")
+
+    [csv.streams.ft_robot]             # one table per stream; when present, only these are read
+    file = "Wrench_giver_saved.csv"
+    columns = ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"]   # in fx..tz / x..qw / vx..wz order
+    force_unit = "N"                   # N | kN | mN;   torque_unit: N m | N mm | kN m
+    # pose: position_unit m | cm | mm, quaternion_order xyzw | wxyz
+    # twist: linear_unit m/s | mm/s, angular_unit rad/s | deg/s
+    # kind (wrench | pose | twist), frame, clock and every [csv] option may be set per stream
+
+Bad input (decisions):
+
+* a missing file or column is a :class:`MissingStreamError` naming what is
+  there; non-numeric cells, wrong cell counts and time that does not strictly
+  increase (decreasing or duplicated) are :class:`RecordingError` naming the
+  file and line;
+* rows with NaN or empty cells are dropped with a warning naming their lines
+  (a driver that lost a sample; the gap is visible to preprocessing);
+* a last line cut short (no line end, missing cells) is dropped with a warning;
+* implausible units are warnings: positions beyond 10 m declared as metres
+  look like millimetres; quaternions far from unit norm are normalised with a
+  warning (all-zero quaternions mean "lost" and are dropped).
+
+Warnings go to ``Recording.metadata["warnings"]``.
+
+Round trip: :func:`write_csv_folder` writes the default layout with ``time``
+as seconds with exactly 9 decimals (exact nanoseconds, readable by any CSV
+tool), values with ``repr`` (exact float64), mocap bodies through
+:func:`~phri_analysis.io.qualisys.write_qtm_6d` (QTM ``Time`` from 0; positions
+to 1e-6 mm, ``Rot`` to 1e-15) and a sidecar ``phri.json`` holding the stamp of
+QTM time 0 (so the offset between the mocap and CSV clocks survives), each
+stream's frame, clock and stamp source, and the recording's metadata.
+Mocap quaternions come back sign-continuous with the first ``w >= 0`` (QTM
+stores matrices, so q and -q cannot be told apart).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+from numpy.typing import NDArray
+
+from phri_analysis.config import TrialConfig
+from phri_analysis.errors import ConfigError, MissingStreamError, RecordingError
+from phri_analysis.fsutil import atomic_dir
+from phri_analysis.io.qualisys import (
+    cells_to_float,
+    ns_to_seconds_text,
+    read_qtm_tsv,
+    seconds_text_to_ns,
+    write_qtm_3d,
+    write_qtm_6d,
+)
+from phri_analysis.recording import (
+    KIND_COLUMNS,
+    Recording,
+    StampSource,
+    Stream,
+    StreamKind,
+)
+
+__all__ = [
+    "DEFAULT_FILES",
+    "SIDECAR",
+    "CsvStreamSpec",
+    "csv_specs_from_config",
+    "read_csv_folder",
+    "read_csv_stream",
+    "write_csv_folder",
+]
+
+#: Stream name -> default file of a CSV trial folder.
+DEFAULT_FILES: Mapping[str, str] = {
+    "ft_robot": "ft_robot.csv",
+    "ft_human": "ft_human.csv",
+    "robot_pose": "robot_pose.csv",
+    "robot_twist_cmd": "robot_twist_cmd.csv",
+}
+#: The sidecar written by :func:`write_csv_folder`.
+SIDECAR = "phri.json"
+_SIDECAR_FORMAT = "phri-csv"
+
+_TIME_DIGITS = {"s": 9, "ms": 6, "us": 3, "µs": 3, "ns": 0}
+_FORCE = {"N": 1.0, "kN": 1e3, "mN": 1e-3}
+_TORQUE = {"N m": 1.0, "Nm": 1.0, "N*m": 1.0, "N mm": 1e-3, "Nmm": 1e-3, "kN m": 1e3}
+_POSITION = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
+_LINEAR = {"m/s": 1.0, "mm/s": 1e-3}
+_ANGULAR = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
+_GLOBAL_KEYS = (
+    "delimiter",
+    "header",
+    "time_column",
+    "time_unit",
+    "rate_hz",
+    "mocap_file",
+    "markers_file",
+    "streams",
+)
+_STREAM_KEYS = (
+    "file",
+    "kind",
+    "columns",
+    "delimiter",
+    "header",
+    "time_column",
+    "time_unit",
+    "rate_hz",
+    "force_unit",
+    "torque_unit",
+    "position_unit",
+    "quaternion_order",
+    "linear_unit",
+    "angular_unit",
+    "frame",
+    "clock",
+)
+_MAX_POSITION_M = 10.0  # a lab's robot or tracked volume; mm values exceed it by far
+_MAX_FORCE_N = 1e4
+_QNORM_TOL = 1e-3
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class CsvStreamSpec:
+    """How to read one stream from one CSV file.
+
+    columns : source column names (or 0-based indices without a header), one per
+        canonical column of ``kind`` (fx..tz, x..qw with the quaternion in
+        ``quaternion_order``, vx..wz)
+    scale : SI factor per canonical column
+    time_column : name or index, or None (stamps ``k / rate_hz``)
+    time_digits : decimal digits per nanosecond of the time unit (s: 9, ms: 6, ...)
+    explicit : True when the config named the file (then it must exist)
+    """
+
+    name: str
+    file: str
+    kind: StreamKind
+    columns: tuple[str | int, ...]
+    scale: tuple[float, ...]
+    delimiter: str = ","
+    header: bool = True
+    time_column: str | int | None = "time"
+    time_digits: int = 9
+    rate_hz: float | None = None
+    quaternion_order: str = "xyzw"
+    frame: str = ""
+    clock: str = "csv"
+    explicit: bool = False
+
+
+def _default_kind(name: str) -> StreamKind | None:
+    if name.startswith("ft_") or "wrench" in name:
+        return "wrench"
+    if name == "robot_pose" or name.startswith("mocap/") or name.endswith("pose"):
+        return "pose"
+    if "twist" in name:
+        return "twist"
+    return None
+
+
+def _default_frame(name: str, kind: str) -> str:
+    if name == "ft_robot":
+        return "s_r"
+    if name == "ft_human":
+        return "s_h"
+    if kind == "wrench" and name.startswith("ft_"):
+        return "s_" + name[3:]
+    return "w"
+
+
+def _unit(table: Mapping[str, float], value: Any, where: str) -> float:
+    if value not in table:
+        msg = f"{where}: unit {value!r} not known; expected one of {', '.join(table)}"
+        raise ConfigError(msg)
+    return table[value]
+
+
+def _make_spec(
+    name: str, opts: Mapping[str, Any], base: Mapping[str, Any], *, explicit: bool, where: str
+) -> CsvStreamSpec:
+    unknown = sorted(set(opts) - set(_STREAM_KEYS))
+    if unknown:
+        msg = f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(_STREAM_KEYS)}"
+        raise ConfigError(msg)
+    merged = {**base, **opts}
+    kind_raw = merged.get("kind", _default_kind(name))
+    if kind_raw not in KIND_COLUMNS:
+        msg = (
+            f"{where}: kind {kind_raw!r} for stream {name!r}; "
+            f"expected one of {', '.join(KIND_COLUMNS)}"
+        )
+        raise ConfigError(msg)
+    kind = cast(StreamKind, kind_raw)
+    canon = KIND_COLUMNS[kind]
+    header = merged.get("header", True)
+    if not isinstance(header, bool):
+        msg = f"{where}: header must be true or false, got {header!r}"
+        raise ConfigError(msg)
+    cols_raw = merged.get("columns", list(canon))
+    col_type: type = str if header else int
+    if (
+        not isinstance(cols_raw, list | tuple)
+        or len(cols_raw) != len(canon)
+        or not all(isinstance(c, col_type) and not isinstance(c, bool) for c in cols_raw)
+    ):
+        what = "names" if header else "0-based column indices (header = false)"
+        msg = (
+            f"{where}: columns must be {len(canon)} {what} in the order "
+            f"{', '.join(canon)}; got {cols_raw!r}"
+        )
+        raise ConfigError(msg)
+    tc = merged.get("time_column", "time" if header else 0)
+    time_column: str | int | None
+    if tc is False or tc == "" or tc is None:
+        time_column = None
+    elif (header and isinstance(tc, str)) or (
+        not header and isinstance(tc, int) and not isinstance(tc, bool)
+    ):
+        time_column = tc
+    else:
+        msg = f'{where}: time_column must be a {"name" if header else "index"} or "", got {tc!r}'
+        raise ConfigError(msg)
+    rate = merged.get("rate_hz")
+    if rate is not None and (
+        isinstance(rate, bool) or not isinstance(rate, int | float) or not rate > 0
+    ):
+        msg = f"{where}: rate_hz must be a positive number, got {rate!r}"
+        raise ConfigError(msg)
+    if time_column is None and rate is None:
+        msg = f"{where}: no time column for stream {name!r}; give rate_hz"
+        raise ConfigError(msg)
+    tu = merged.get("time_unit", "s")
+    if tu not in _TIME_DIGITS:
+        msg = f"{where}: time_unit {tu!r}; expected one of {', '.join(_TIME_DIGITS)}"
+        raise ConfigError(msg)
+    delim = merged.get("delimiter", ",")
+    if not isinstance(delim, str) or len(delim) != 1:
+        msg = f"{where}: delimiter must be one character, got {delim!r}"
+        raise ConfigError(msg)
+    qo = merged.get("quaternion_order", "xyzw")
+    if qo not in ("xyzw", "wxyz"):
+        msg = f'{where}: quaternion_order must be "xyzw" or "wxyz", got {qo!r}'
+        raise ConfigError(msg)
+    if kind == "wrench":
+        f = _unit(_FORCE, merged.get("force_unit", "N"), f"{where} force_unit")
+        t = _unit(_TORQUE, merged.get("torque_unit", "N m"), f"{where} torque_unit")
+        scale: tuple[float, ...] = (f, f, f, t, t, t)
+    elif kind == "pose":
+        pu = _unit(_POSITION, merged.get("position_unit", "m"), f"{where} position_unit")
+        scale = (pu, pu, pu, 1.0, 1.0, 1.0, 1.0)
+    else:
+        lu = _unit(_LINEAR, merged.get("linear_unit", "m/s"), f"{where} linear_unit")
+        au = _unit(_ANGULAR, merged.get("angular_unit", "rad/s"), f"{where} angular_unit")
+        scale = (lu, lu, lu, au, au, au)
+    file = merged.get("file", DEFAULT_FILES.get(name, name.replace("/", "__") + ".csv"))
+    for key in ("file", "frame", "clock"):
+        val = merged.get(key, "x")
+        if not isinstance(val, str) or not val:
+            msg = f"{where}: {key} must be a non-empty string, got {val!r}"
+            raise ConfigError(msg)
+    return CsvStreamSpec(
+        name=name,
+        file=file,
+        kind=kind,
+        columns=tuple(cols_raw),
+        scale=scale,
+        delimiter=delim,
+        header=header,
+        time_column=time_column,
+        time_digits=_TIME_DIGITS[tu],
+        rate_hz=None if rate is None else float(rate),
+        quaternion_order=qo,
+        frame=merged.get("frame", _default_frame(name, kind)),
+        clock=merged.get("clock", "csv"),
+        explicit=explicit,
+    )
+
+
+def csv_specs_from_config(
+    config: TrialConfig | None,
+) -> tuple[list[CsvStreamSpec], dict[str, Any]]:
+    """Validate the ``[csv]`` section; return the stream specs and the global options.
+
+    Without ``[csv.streams]`` the default files are used (their stems renamed
+    by ``[streams]`` entries that are plain file stems, e.g. ``ft_robot =
+    "wrench_a"``); they are optional.  Raises ConfigError.
+    """
+    section = dict(config.section("csv")) if config is not None else {}
+    where = f"{config.source or 'config'} [csv]" if config is not None else "[csv]"
+    unknown = sorted(set(section) - set(_GLOBAL_KEYS))
+    if unknown:
+        msg = f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(_GLOBAL_KEYS)}"
+        raise ConfigError(msg)
+    streams = section.pop("streams", None)
+    files: dict[str, Any] = {}
+    for key, default in (("mocap_file", "mocap.tsv"), ("markers_file", "markers.tsv")):
+        val = section.pop(key, None)
+        if val is not None and not isinstance(val, str | bool):
+            msg = f'{where}: {key} must be a file name or "", got {val!r}'
+            raise ConfigError(msg)
+        if val is False or val == "":
+            files[key] = None
+        elif val is None or val is True:
+            files[key] = (default, False)
+        else:
+            files[key] = (val, True)
+    specs: list[CsvStreamSpec] = []
+    if streams is not None:
+        if not isinstance(streams, Mapping) or not streams:
+            msg = f"{where}: streams must be a table of stream tables, got {streams!r}"
+            raise ConfigError(msg)
+        for name, opts in streams.items():
+            if not isinstance(opts, Mapping):
+                msg = f"{where}.streams.{name}: expected a table, got {opts!r}"
+                raise ConfigError(msg)
+            specs.append(
+                _make_spec(name, opts, section, explicit=True, where=f"{where}.streams.{name}")
+            )
+    else:
+        for name, file in DEFAULT_FILES.items():
+            stem = getattr(config.streams, name, "") if config is not None else ""
+            if stem and "/" not in stem:
+                file = stem if stem.endswith(".csv") else f"{stem}.csv"
+            specs.append(_make_spec(name, {"file": file}, section, explicit=False, where=where))
+    return specs, files
+
+
+# --------------------------------------------------------------------------- reading one file
+
+
+def _present(folder: Path) -> str:
+    try:
+        names = sorted(p.name for p in folder.iterdir() if not p.name.startswith("."))
+    except OSError:
+        names = []
+    return ", ".join(names) or "(none)"
+
+
+def _line_list(lines: Sequence[int], limit: int = 5) -> str:
+    shown = ", ".join(str(x) for x in lines[:limit])
+    return shown + (f" and {len(lines) - limit} more" if len(lines) > limit else "")
+
+
+def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[Stream, list[str]]:
+    """Read one CSV file as the stream ``spec`` describes.
+
+    Returns the Stream (SI units, stamps int64 ns) and the warnings.  Raises
+    MissingStreamError (file or column absent) or RecordingError (bad cells,
+    time not strictly increasing, empty file).
+    """
+    p = Path(path)
+    warnings: list[str] = []
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError as err:
+        msg = (
+            f"{p}: file not found (stream {spec.name}); files present in "
+            f"{p.parent}: {_present(p.parent)}"
+        )
+        raise MissingStreamError(msg) from err
+    except OSError as err:
+        msg = f"{p}: cannot read: {err}"
+        raise RecordingError(msg) from err
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")
+    if not text.strip():
+        msg = f"{p}: empty file (stream {spec.name})"
+        raise RecordingError(msg)
+    ends_with_newline = text.endswith(("\n", "\r"))
+    lines = text.splitlines()
+    while lines and not lines[-1].strip():
+        lines.pop()
+        ends_with_newline = True
+    rows = list(csv.reader(lines, delimiter=spec.delimiter))
+    first = 0
+    while not lines[first].strip():
+        first += 1
+    width: int
+    if spec.header:
+        names = [c.strip() for c in rows[first]]
+        width = len(names)
+        lookup = {n: i for i, n in enumerate(names)}
+        folded = {n.lower(): i for i, n in enumerate(names)}
+
+        def _index(col: str | int) -> int:
+            if isinstance(col, int):
+                return col
+            if col in lookup:
+                return lookup[col]
+            if col.strip().lower() in folded:
+                return folded[col.strip().lower()]
+            msg = (
+                f"{p}: column {col!r} not found (stream {spec.name}); "
+                f"columns present: {', '.join(names)}"
+            )
+            raise MissingStreamError(msg)
+
+        start = first + 1
+    else:
+        width = len(rows[first])
+
+        def _index(col: str | int) -> int:
+            if not isinstance(col, int) or not 0 <= col < width:
+                msg = f"{p}: column index {col!r} out of range; the file has {width} columns"
+                raise MissingStreamError(msg)
+            return col
+
+        start = first
+    col_idx = [_index(c) for c in spec.columns]
+    t_idx = None if spec.time_column is None else _index(spec.time_column)
+
+    body = rows[start:]
+    line_nos = list(range(start + 1, start + 1 + len(body)))
+    for j, r in enumerate(body):
+        if len(r) != width:
+            if j == len(body) - 1 and not ends_with_newline:
+                warnings.append(
+                    f"{p}:{line_nos[j]}: truncated last line ({len(r)} of {width} cells) dropped"
+                )
+                body.pop()
+                line_nos.pop()
+                break
+            msg = f"{p}:{line_nos[j]}: {len(r)} cells, expected {width}"
+            raise RecordingError(msg)
+    canon = KIND_COLUMNS[spec.kind]
+    colnames = [str(c) for c in spec.columns]
+    sel = [[r[c] for c in col_idx] for r in body]
+    try:
+        values = cells_to_float(sel, path=p, line_numbers=line_nos, column_names=colnames)
+    except RecordingError:
+        if body and not ends_with_newline:
+            warnings.append(f"{p}:{line_nos[-1]}: truncated last line dropped")
+            body.pop()
+            line_nos.pop()
+            sel.pop()
+            values = cells_to_float(sel, path=p, line_numbers=line_nos, column_names=colnames)
+        else:
+            raise
+    n = len(body)
+    missing = np.any(np.isnan(values), axis=1)
+    stamp_ns = np.zeros(n, dtype=np.int64)
+    stamp_source: StampSource
+    if t_idx is not None:
+        stamp_source = "file"
+        for j, r in enumerate(body):
+            cell = r[t_idx]
+            try:
+                stamp_ns[j] = seconds_text_to_ns(cell, digits=spec.time_digits)
+            except ValueError:
+                if cell.strip().lower() in ("", "nan", "null", "na", "n/a"):
+                    missing[j] = True
+                    continue
+                msg = f"{p}:{line_nos[j]}: column {spec.time_column!r}: not a time: {cell!r}"
+                raise RecordingError(msg) from None
+    else:
+        stamp_source = "rate"
+        rate = float(spec.rate_hz or 0.0)
+        stamp_ns = np.rint(np.arange(n) * (1e9 / rate)).astype(np.int64)
+    if spec.kind == "pose":
+        qn = np.linalg.norm(values[:, 3:7], axis=1)
+        zero_q = qn < 1e-6
+        if np.any(zero_q & ~missing):
+            missing |= zero_q
+    if np.any(missing):
+        bad_lines = [line_nos[j] for j in np.flatnonzero(missing)]
+        warnings.append(
+            f"{p}: {len(bad_lines)} of {n} rows with missing values (NaN, empty or a zero "
+            f"quaternion) dropped: line {_line_list(bad_lines)}"
+        )
+    keep = ~missing
+    kept_lines = [line_nos[j] for j in np.flatnonzero(keep)]
+    stamp_ns = stamp_ns[keep]
+    values = values[keep] * np.asarray(spec.scale)
+    if len(stamp_ns) > 1:
+        dt = np.diff(stamp_ns)
+        bad = np.flatnonzero(dt <= 0)
+        if len(bad):
+            k = int(bad[0])
+            how = "is repeated" if dt[k] == 0 else "goes back"
+            msg = (
+                f"{p}:{kept_lines[k + 1]}: time {how} ({stamp_ns[k + 1] / 1e9:.9f} s after "
+                f"{stamp_ns[k] / 1e9:.9f} s on line {kept_lines[k]}); time must increase"
+            )
+            raise RecordingError(msg)
+    if spec.kind == "pose" and len(values):
+        if spec.quaternion_order == "wxyz":
+            values = np.hstack([values[:, :3], values[:, 4:7], values[:, 3:4]])
+        qn = np.linalg.norm(values[:, 3:7], axis=1)
+        dev = float(np.max(np.abs(qn - 1.0)))
+        if dev > _QNORM_TOL:
+            warnings.append(
+                f"{p}: quaternion norms range {qn.min():.4g} to {qn.max():.4g}; normalised "
+                "(check the quaternion columns and their order)"
+            )
+        # leave exactly-unit rows untouched so written files read back bit for bit
+        off = np.abs(qn - 1.0) > 4 * np.finfo(np.float64).eps
+        values[off, 3:7] /= qn[off, None]
+        pmax = float(np.max(np.abs(values[:, :3])))
+        if pmax > _MAX_POSITION_M:
+            warnings.append(
+                f"{p}: positions up to {pmax:.4g} m; they look like millimetres "
+                '(declare position_unit = "mm" in [csv.streams])'
+            )
+    if spec.kind == "wrench" and len(values):
+        fmax = float(np.max(np.abs(values[:, :3])))
+        if fmax > _MAX_FORCE_N:
+            warnings.append(f"{p}: forces up to {fmax:.4g} N; check force_unit (N, kN, mN)")
+    stream = Stream(
+        stamp_ns,
+        values,
+        kind=spec.kind,
+        columns=canon,
+        frame=spec.frame,
+        source=str(p),
+        clock=spec.clock,
+        stamp_source=stamp_source,
+    )
+    return stream, warnings
+
+
+# --------------------------------------------------------------------------- folders
+
+
+def _load_sidecar(folder: Path) -> dict[str, Any] | None:
+    sp = folder / SIDECAR
+    if not sp.is_file():
+        return None
+    try:
+        data = json.loads(sp.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        msg = f"{sp}: unreadable sidecar: {err}"
+        raise RecordingError(msg) from err
+    if not isinstance(data, dict) or data.get("format") != _SIDECAR_FORMAT:
+        msg = f"{sp}: not a phri CSV sidecar (format {_SIDECAR_FORMAT!r} expected)"
+        raise RecordingError(msg)
+    return data
+
+
+def read_csv_folder(
+    path: str | os.PathLike[str],
+    config: TrialConfig | None = None,
+    *,
+    require: Sequence[str] = (),
+) -> Recording:
+    """Read a CSV trial folder into a Recording (see the module docstring).
+
+    config : its ``[csv]`` section is the column map (ConfigError when invalid)
+    require : stream names that must be present (MissingStreamError naming the
+        files present otherwise); files named by the config are always required
+    """
+    folder = Path(path)
+    if not folder.exists():
+        msg = f"{folder}: path does not exist"
+        raise RecordingError(msg)
+    if not folder.is_dir():
+        msg = f"{folder}: expected a CSV trial folder"
+        raise RecordingError(msg)
+    specs, files = csv_specs_from_config(config)
+    sidecar = _load_sidecar(folder)
+    configured = config is not None and "streams" in config.section("csv")
+    if sidecar is not None and not configured:
+        specs = []
+        for name, m in sidecar.get("streams", {}).items():
+            if m.get("file", "").endswith(".csv"):
+                specs.append(
+                    _make_spec(
+                        name,
+                        {"file": m["file"], "kind": m["kind"], "columns": list(m["columns"])},
+                        {},
+                        explicit=True,
+                        where=str(folder / SIDECAR),
+                    )
+                )
+    warnings: list[str] = []
+    streams: dict[str, Stream] = {}
+    for spec in specs:
+        fp = folder / spec.file
+        if not fp.is_file() and not spec.explicit and spec.name not in require:
+            continue
+        stream, w = read_csv_stream(fp, spec)
+        streams[spec.name] = stream
+        warnings.extend(w)
+    qtm_meta: dict[str, Any] = {}
+    for key, prefix in (("mocap_file", "mocap"), ("markers_file", "markers")):
+        entry = files[key]
+        if sidecar is not None and not configured:
+            side = sidecar.get(prefix)
+            entry = (side["file"], True) if side else None
+        if entry is None:
+            continue
+        fname, explicit = entry
+        fp = folder / fname
+        if not fp.is_file():
+            if explicit:
+                msg = f"{fp}: QTM export not found; files present in {folder}: {_present(folder)}"
+                raise MissingStreamError(msg)
+            continue
+        export = read_qtm_tsv(fp)
+        warnings.extend(export.warnings)
+        shift = 0
+        if sidecar is not None and sidecar.get(prefix):
+            shift = int(sidecar[prefix]["t0_ns"])
+        for body, s in export.bodies.items():
+            streams[f"mocap/{body}"] = s.with_values(stamp_ns=s.stamp_ns + shift)
+        for marker, s in export.markers.items():
+            streams[f"markers/{marker}"] = s.with_values(stamp_ns=s.stamp_ns + shift)
+        qtm_meta[fname] = {
+            "frequency_hz": export.frequency_hz,
+            "n_frames": export.n_frames,
+            "time_stamp": export.time_stamp,
+            "time_stamp_s": export.time_stamp_s,
+            "n_lost": dict(export.n_lost),
+            "t0_ns": shift,
+        }
+    missing = [r for r in require if r not in streams]
+    if missing:
+        msg = (
+            f"{folder}: stream(s) {', '.join(missing)} not found; files present: "
+            f"{_present(folder)}"
+        )
+        raise MissingStreamError(msg)
+    if not streams:
+        expected = [s.file for s in specs] + [e[0] for e in files.values() if e]
+        msg = (
+            f"{folder}: no stream files found (expected any of {', '.join(expected)}); "
+            f"files present: {_present(folder)}"
+        )
+        raise MissingStreamError(msg)
+    metadata: dict[str, Any] = {}
+    if sidecar is not None:
+        metadata.update(sidecar.get("metadata", {}))
+        for name, m in sidecar.get("streams", {}).items():
+            if name in streams:
+                streams[name] = streams[name].with_values(
+                    frame=m.get("frame", streams[name].frame),
+                    clock=m.get("clock", streams[name].clock),
+                    stamp_source=m.get("stamp_source", streams[name].stamp_source),
+                    unit=m.get("unit", streams[name].unit),
+                )
+    metadata.update(
+        {
+            "source_path": str(folder),
+            "format": "csv",
+            "warnings": warnings,
+        }
+    )
+    if qtm_meta:
+        metadata["qtm"] = qtm_meta
+    return Recording(streams, metadata)
+
+
+def _nominal_rate_hz(streams: Sequence[Stream]) -> float:
+    diffs = [np.diff(s.stamp_ns) for s in streams if len(s) > 1]
+    if not diffs:
+        return 100.0
+    med = float(np.median(np.concatenate(diffs)))
+    if med <= 0:
+        msg = "mocap stamps do not increase; cannot write a QTM export"
+        raise RecordingError(msg)
+    rate = 1e9 / med
+    # integer nanosecond periods of 120 Hz and the like round the rate off
+    return float(round(rate)) if abs(rate - round(rate)) < 1e-5 * rate else rate
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, Mapping):
+        return dict(obj)
+    return str(obj)
+
+
+def _csv_text(stream: Stream) -> str:
+    lines = [",".join(["time", *stream.columns])]
+    stamps = stream.stamp_ns.tolist()
+    for t, row in zip(stamps, stream.values.tolist(), strict=True):
+        lines.append(ns_to_seconds_text(t) + "," + ",".join(map(repr, row)))
+    return "\n".join(lines) + "\n"
+
+
+def write_csv_folder(
+    recording: Recording, path: str | os.PathLike[str], *, force: bool = False
+) -> Path:
+    """Write ``recording`` as a CSV trial folder, atomically (see the module docstring).
+
+    ``mocap/<body>`` pose streams go to ``mocap.tsv`` (QTM 6D, rate from the
+    median stamp step, Time 0 at the earliest mocap stamp), ``markers/<name>``
+    to ``markers.tsv`` (QTM 3D), every other stream to ``<name>.csv`` (``/``
+    written as ``__``).  Raises OutputExistsError without ``force``.
+    """
+    bodies: dict[str, Stream] = {}
+    markers: dict[str, Stream] = {}
+    side_streams: dict[str, dict[str, Any]] = {}
+    csv_files: dict[str, str] = {}
+    for name, s in recording.streams.items():
+        meta = s.meta()
+        if name.startswith("mocap/") and s.kind == "pose" and len(name) > 6:
+            bodies[name[6:]] = s
+            meta["file"] = "mocap.tsv"
+        elif name.startswith("markers/") and s.kind == "markers" and len(name) > 8:
+            markers[name[8:]] = s
+            meta["file"] = "markers.tsv"
+        else:
+            if s.kind not in KIND_COLUMNS or s.columns != KIND_COLUMNS[s.kind]:
+                msg = (
+                    f"stream {name}: kind {s.kind} with columns {s.columns} has no CSV layout "
+                    f"(expected one of {', '.join(KIND_COLUMNS)} with their standard columns)"
+                )
+                raise RecordingError(msg)
+            fname = DEFAULT_FILES.get(name, name.replace("/", "__") + ".csv")
+            csv_files[name] = fname
+            meta["file"] = fname
+        side_streams[name] = meta
+    sidecar: dict[str, Any] = {
+        "format": _SIDECAR_FORMAT,
+        "version": 1,
+        "streams": side_streams,
+        "metadata": {
+            k: v
+            for k, v in recording.metadata.items()
+            if k not in ("warnings", "source_path", "format", "qtm")
+        },
+    }
+    with atomic_dir(path, force=force) as tmp:
+        for name, fname in csv_files.items():
+            (tmp / fname).write_text(_csv_text(recording.streams[name]), encoding="utf-8")
+        for key, group, fname in (
+            ("mocap", bodies, "mocap.tsv"),
+            ("markers", markers, "markers.tsv"),
+        ):
+            if not group:
+                continue
+            rate = _nominal_rate_hz(list(group.values()))
+            firsts = [int(s.stamp_ns[0]) for s in group.values() if len(s)]
+            t0 = min(firsts) if firsts else 0
+            if key == "mocap":
+                write_qtm_6d(tmp / fname, group, rate_hz=rate, t0_ns=t0)
+            else:
+                write_qtm_3d(tmp / fname, group, rate_hz=rate, t0_ns=t0)
+            sidecar[key] = {"file": fname, "t0_ns": t0, "rate_hz": rate}
+        (tmp / SIDECAR).write_text(
+            json.dumps(sidecar, indent=2, default=_json_default) + "\n", encoding="utf-8"
+        )
+    return Path(path)
