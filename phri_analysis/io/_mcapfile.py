@@ -1,0 +1,653 @@
+"""MCAP at the record level: a vectorised writer and a raw-bytes reader.
+
+The writer composes the file from the mcap library's record classes (header,
+schemas, channels, chunks, statistics, indexes, footer) the way
+``mcap.writer.Writer`` lays them out, but builds the message records of a
+chunk and its message indexes with numpy instead of one Python call per
+message.  The reader walks the top-level records, decompresses each chunk
+once and gathers the payloads of the wanted channels through the chunk's
+message indexes (one fancy-index per channel and payload length); records the
+indexes do not cover (schemas, channels inside chunks, a chunk without
+indexes) are walked one by one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import mmap
+import os
+import struct
+import zlib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from phri_analysis.errors import FormatError, RecordingError
+
+__all__ = [
+    "ChannelInfo",
+    "ChannelSpec",
+    "McapRaw",
+    "RawBlock",
+    "read_mcap_raw",
+    "write_mcap_fast",
+]
+
+MAGIC = b"\x89MCAP0\r\n"
+_OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 1, 2, 3, 4, 5
+_OP_CHUNK, _OP_MSGINDEX, _OP_METADATA, _OP_DATAEND = 6, 7, 12, 15
+_MSG_HEAD = 31  # opcode 1 + length 8 + channel 2 + sequence 4 + log 8 + publish 8
+
+
+@dataclass(frozen=True)
+class ChannelSpec:
+    """A channel to write: topic, encodings, schema and the payload rows."""
+
+    topic: str
+    message_encoding: str
+    schema_name: str
+    schema_encoding: str
+    schema_data: bytes
+    log_time_ns: NDArray[np.int64]
+    rows: NDArray[np.uint8]
+    metadata: Mapping[str, str] = field(default_factory=dict)
+
+
+def _compress(data: bytes, compression: str) -> bytes:
+    if compression == "zstd":
+        import zstandard
+
+        return bytes(zstandard.ZstdCompressor(level=1).compress(data))
+    if compression == "lz4":
+        import lz4.frame
+
+        return bytes(lz4.frame.compress(data))
+    return data
+
+
+def write_mcap_fast(
+    out: IO[bytes],
+    channels: Sequence[ChannelSpec],
+    *,
+    metadata: Mapping[str, Mapping[str, str]] | None = None,
+    profile: str = "ros2",
+    library: str = "phri",
+    compression: str = "zstd",
+    chunk_size: int = 1 << 20,
+) -> None:
+    """Write a complete, indexed MCAP file to the binary stream ``out``.
+
+    Messages of all channels are interleaved by log time (stable: ties keep
+    the channel order), split into chunks of about ``chunk_size`` bytes.
+    """
+    from mcap.data_stream import RecordBuilder
+    from mcap.opcode import Opcode
+    from mcap.records import (
+        Channel,
+        Chunk,
+        ChunkIndex,
+        DataEnd,
+        Footer,
+        Header,
+        Metadata,
+        MetadataIndex,
+        Schema,
+        Statistics,
+        SummaryOffset,
+    )
+
+    stream = out
+    pos = 0
+
+    def emit(data: bytes) -> None:
+        nonlocal pos
+        stream.write(data)
+        pos += len(data)
+
+    rb: Any = RecordBuilder()
+    emit(MAGIC)
+    Header(profile=profile, library=library).write(rb)
+    emit(rb.end())
+
+    schemas: dict[tuple[str, str, bytes], Any] = {}
+    chans: list[Any] = []
+    for spec in channels:
+        key = (spec.schema_name, spec.schema_encoding, spec.schema_data)
+        if key not in schemas:
+            schemas[key] = Schema(
+                id=len(schemas) + 1,
+                name=spec.schema_name,
+                encoding=spec.schema_encoding,
+                data=spec.schema_data,
+            )
+            schemas[key].write(rb)
+        ch = Channel(
+            id=len(chans) + 1,
+            topic=spec.topic,
+            message_encoding=spec.message_encoding,
+            schema_id=schemas[key].id,
+            metadata=dict(spec.metadata),
+        )
+        ch.write(rb)
+        chans.append(ch)
+    emit(rb.end())
+
+    # --- all messages, interleaved by log time
+    counts = np.array([len(s.log_time_ns) for s in channels], dtype=np.int64)
+    total = int(counts.sum())
+    chan_of = np.repeat(np.arange(len(channels)), counts)
+    log_all = (
+        np.concatenate([np.asarray(s.log_time_ns, np.int64) for s in channels])
+        if channels
+        else np.zeros(0, np.int64)
+    )
+    rec_size = np.array([_MSG_HEAD + s.rows.shape[1] for s in channels], dtype=np.int64)
+    order = np.argsort(log_all, kind="stable")
+    sizes_sorted = rec_size[chan_of[order]] if total else np.zeros(0, np.int64)
+    start_sorted = np.concatenate([[0], np.cumsum(sizes_sorted)[:-1]]) if total else sizes_sorted
+    buf_size = int(sizes_sorted.sum())
+    chunk_of_sorted = start_sorted // chunk_size
+    # global byte offset of each message, in the original (per channel) order
+    start_orig = np.empty(total, dtype=np.int64)
+    start_orig[order] = start_sorted
+    buf = np.empty(buf_size, dtype=np.uint8)
+    first = 0
+    for ci, spec in enumerate(channels):
+        n = int(counts[ci])
+        size = int(rec_size[ci])
+        starts = start_orig[first : first + n]
+        logs = np.asarray(spec.log_time_ns, dtype="<u8")
+        block = 16384
+        ar = np.arange(size, dtype=np.int64)
+        for a in range(0, n, block):
+            b = min(n, a + block)
+            rec = np.empty((b - a, size), dtype=np.uint8)
+            rec[:, 0] = _OP_MESSAGE
+            rec[:, 1:9] = np.frombuffer(np.uint64(size - 9).tobytes(), np.uint8)
+            rec[:, 9:11] = np.frombuffer(np.uint16(chans[ci].id).tobytes(), np.uint8)
+            rec[:, 11:15] = np.arange(a, b, dtype="<u4").view(np.uint8).reshape(-1, 4)
+            lg = logs[a:b].view(np.uint8).reshape(-1, 8)
+            rec[:, 15:23] = lg
+            rec[:, 23:31] = lg
+            rec[:, 31:] = spec.rows[a:b]
+            buf[(starts[a:b, None] + ar).ravel()] = rec.ravel()
+        first += n
+
+    chunk_indexes: list[Any] = []
+    msg_counts: dict[int, int] = {c.id: int(counts[i]) for i, c in enumerate(chans)}
+    if total:
+        bounds = np.flatnonzero(np.diff(chunk_of_sorted)) + 1
+        edges = np.concatenate([[0], bounds, [total]])
+        chan_ids = np.array([c.id for c in chans], dtype=np.int64)
+        for a, b in itertools.pairwise(edges):
+            sel = order[a:b]
+            c0 = int(start_sorted[a])
+            c1 = int(start_sorted[b - 1] + sizes_sorted[b - 1])
+            data = buf[c0:c1].tobytes()
+            logs_c = log_all[sel]
+            compressed = _compress(data, compression)
+            chunk = Chunk(
+                compression=compression,
+                data=compressed,
+                message_start_time=int(logs_c.min()),
+                message_end_time=int(logs_c.max()),
+                uncompressed_crc=zlib.crc32(data),
+                uncompressed_size=len(data),
+            )
+            chunk_start = pos
+            chunk.write(rb)
+            emit(rb.end())
+            chunk_len = pos - chunk_start
+            index_start = pos
+            offsets: dict[int, int] = {}
+            cids = chan_ids[chan_of[sel]]
+            within = start_sorted[a:b] - c0
+            parts: list[bytes] = []
+            local = 0
+            for cid in np.unique(cids):
+                m = cids == cid
+                pairs = np.empty((int(m.sum()), 2), dtype="<u8")
+                pairs[:, 0] = logs_c[m]
+                pairs[:, 1] = within[m]
+                body = pairs.tobytes()
+                rec_b = (
+                    struct.pack("<BQHI", _OP_MSGINDEX, 2 + 4 + len(body), int(cid), len(body))
+                    + body
+                )
+                offsets[int(cid)] = index_start + local
+                local += len(rec_b)
+                parts.append(rec_b)
+            emit(b"".join(parts))
+            chunk_indexes.append(
+                ChunkIndex(
+                    message_start_time=chunk.message_start_time,
+                    message_end_time=chunk.message_end_time,
+                    chunk_start_offset=chunk_start,
+                    chunk_length=chunk_len,
+                    message_index_offsets=offsets,
+                    message_index_length=pos - index_start,
+                    compression=compression,
+                    compressed_size=len(compressed),
+                    uncompressed_size=len(data),
+                )
+            )
+    del buf
+
+    metadata_indexes: list[Any] = []
+    for name, values in (metadata or {}).items():
+        start = pos
+        Metadata(name=name, metadata=dict(values)).write(rb)
+        emit(rb.end())
+        metadata_indexes.append(MetadataIndex(offset=start, length=pos - start, name=name))
+
+    DataEnd(0).write(rb)
+    emit(rb.end())
+
+    summary_start = pos
+    sb: Any = RecordBuilder()
+    offsets_list: list[Any] = []
+
+    def group(opcode: int, records: Sequence[Any]) -> None:
+        if not records:
+            return
+        g0 = sb.count
+        for r in records:
+            r.write(sb)
+        offsets_list.append(
+            SummaryOffset(
+                group_opcode=opcode, group_start=summary_start + g0, group_length=sb.count - g0
+            )
+        )
+
+    group(Opcode.SCHEMA, list(schemas.values()))
+    group(Opcode.CHANNEL, chans)
+    group(
+        Opcode.STATISTICS,
+        [
+            Statistics(
+                message_count=total,
+                schema_count=len(schemas),
+                channel_count=len(chans),
+                attachment_count=0,
+                metadata_count=len(metadata_indexes),
+                chunk_count=len(chunk_indexes),
+                message_start_time=int(log_all.min()) if total else 0,
+                message_end_time=int(log_all.max()) if total else 0,
+                channel_message_counts=msg_counts,
+            )
+        ],
+    )
+    group(Opcode.CHUNK_INDEX, chunk_indexes)
+    group(Opcode.METADATA_INDEX, metadata_indexes)
+    summary_offset_start = summary_start + sb.count
+    for so in offsets_list:
+        so.write(sb)
+    summary = sb.end()
+    crc = zlib.crc32(summary)
+    crc = zlib.crc32(
+        struct.pack("<BQQQ", _OP_FOOTER, 20, summary_start, summary_offset_start), crc
+    )
+    emit(summary)
+    Footer(
+        summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc
+    ).write(rb)
+    emit(rb.end())
+    emit(MAGIC)
+
+
+# ---------------------------------------------------------------- reading
+
+
+@dataclass(frozen=True)
+class ChannelInfo:
+    """A channel of an MCAP file with its schema."""
+
+    id: int
+    topic: str
+    message_encoding: str
+    schema_name: str
+    schema_encoding: str
+    schema_data: bytes
+    metadata: Mapping[str, str]
+
+
+@dataclass(frozen=True)
+class RawBlock:
+    """Payloads of one channel with one length: log times (N,) and rows (N, L)."""
+
+    log_time_ns: NDArray[np.int64]
+    rows: NDArray[np.uint8]
+
+
+@dataclass
+class McapRaw:
+    """What :func:`read_mcap_raw` found."""
+
+    profile: str = ""
+    library: str = ""
+    channels: dict[int, ChannelInfo] = field(default_factory=dict)
+    counts: dict[int, int] = field(default_factory=dict)
+    blocks: dict[int, list[RawBlock]] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    span_ns: tuple[int, int] | None = None
+
+
+class _Truncated(Exception):
+    pass
+
+
+def _str(buf: Any, pos: int) -> tuple[str, int]:
+    (n,) = struct.unpack_from("<I", buf, pos)
+    pos += 4
+    if pos + n > len(buf):
+        raise _Truncated
+    return bytes(buf[pos : pos + n]).decode("utf-8", "replace"), pos + n
+
+
+def _map(buf: Any, pos: int) -> tuple[dict[str, str], int]:
+    (n,) = struct.unpack_from("<I", buf, pos)
+    end = pos + 4 + n
+    pos += 4
+    out: dict[str, str] = {}
+    while pos < end:
+        k, pos = _str(buf, pos)
+        v, pos = _str(buf, pos)
+        out[k] = v
+    return out, end
+
+
+def _decompress(data: Any, compression: str, size: int, where: str) -> Any:
+    if compression == "":
+        return data
+    try:
+        if compression == "zstd":
+            import zstandard
+
+            return zstandard.ZstdDecompressor().decompress(bytes(data), max_output_size=size)
+        if compression == "lz4":
+            import lz4.frame
+
+            return lz4.frame.decompress(bytes(data))
+    except Exception as err:
+        msg = f"{where}: cannot decompress a {compression} chunk: {err}"
+        raise RecordingError(msg) from err
+    msg = f"{where}: unsupported MCAP chunk compression {compression!r} (expected zstd, lz4)"
+    raise FormatError(msg)
+
+
+class _Collector:
+    """Accumulates channels, counts and payload blocks while walking."""
+
+    def __init__(self, raw: McapRaw, want: Callable[[ChannelInfo], bool]) -> None:
+        self.raw = raw
+        self.want = want
+        self.schemas: dict[int, tuple[str, str, bytes]] = {}
+        self.pending: dict[int, tuple[str, str, int, dict[str, str]]] = {}
+        self.wanted: dict[int, bool] = {}
+        self.t_min: int | None = None
+        self.t_max: int | None = None
+
+    def schema(self, buf: Any, pos: int) -> None:
+        (sid,) = struct.unpack_from("<H", buf, pos)
+        name, p = _str(buf, pos + 2)
+        enc, p = _str(buf, p)
+        (n,) = struct.unpack_from("<I", buf, p)
+        self.schemas[sid] = (name, enc, bytes(buf[p + 4 : p + 4 + n]))
+
+    def channel(self, buf: Any, pos: int) -> None:
+        cid, sid = struct.unpack_from("<HH", buf, pos)
+        topic, p = _str(buf, pos + 4)
+        enc, p = _str(buf, p)
+        meta, p = _map(buf, p)
+        self.pending[cid] = (topic, enc, sid, meta)
+
+    def info(self, cid: int) -> ChannelInfo | None:
+        if cid in self.raw.channels:
+            return self.raw.channels[cid]
+        if cid not in self.pending:
+            return None
+        topic, enc, sid, meta = self.pending[cid]
+        sname, senc, sdata = self.schemas.get(sid, ("", "", b""))
+        ch = ChannelInfo(cid, topic, enc, sname, senc, sdata, meta)
+        self.raw.channels[cid] = ch
+        self.raw.counts.setdefault(cid, 0)
+        self.wanted[cid] = bool(self.want(ch))
+        return ch
+
+    def times(self, lo: int, hi: int) -> None:
+        self.t_min = lo if self.t_min is None else min(self.t_min, lo)
+        self.t_max = hi if self.t_max is None else max(self.t_max, hi)
+
+    def add(self, cid: int, logs: NDArray[np.int64], rows: NDArray[np.uint8]) -> None:
+        if self.info(cid) is None:
+            return
+        self.raw.counts[cid] = self.raw.counts.get(cid, 0) + len(logs)
+        if len(logs):
+            self.times(int(logs.min()), int(logs.max()))
+        if self.wanted.get(cid):
+            self.raw.blocks.setdefault(cid, []).append(RawBlock(logs, rows))
+
+    def count_only(self, cid: int, logs: NDArray[np.int64]) -> None:
+        if self.info(cid) is None:
+            return
+        self.raw.counts[cid] = self.raw.counts.get(cid, 0) + len(logs)
+        if len(logs):
+            self.times(int(logs.min()), int(logs.max()))
+
+
+def _walk(buf: Any, start: int, end: int, col: _Collector, where: str) -> None:
+    """Walk records inside a chunk between ``start`` and ``end`` one by one."""
+    pos = start
+    msgs: dict[int, list[tuple[int, int, int]]] = {}
+    while pos < end:
+        if pos + 9 > end:
+            raise _Truncated
+        op, length = struct.unpack_from("<BQ", buf, pos)
+        body = pos + 9
+        if body + length > end:
+            raise _Truncated
+        if op == _OP_SCHEMA:
+            col.schema(buf, body)
+        elif op == _OP_CHANNEL:
+            col.channel(buf, body)
+        elif op == _OP_MESSAGE:
+            cid, _seq, log = struct.unpack_from("<HIQ", buf, body)
+            msgs.setdefault(cid, []).append((log, body + 22, length - 22))
+        pos = body + length
+    arr = np.frombuffer(buf, dtype=np.uint8) if msgs else None
+    for cid, items in msgs.items():
+        info = col.info(cid)
+        if info is None:
+            continue
+        logs = np.array([t for t, _, _ in items], dtype=np.int64)
+        if not col.wanted.get(cid):
+            col.count_only(cid, logs)
+            continue
+        offs = np.array([o for _, o, _ in items], dtype=np.int64)
+        lens = np.array([n for _, _, n in items], dtype=np.int64)
+        assert arr is not None
+        _gather(col, cid, arr, logs, offs, lens)
+
+
+def _gather(
+    col: _Collector,
+    cid: int,
+    arr: NDArray[np.uint8],
+    logs: NDArray[np.int64],
+    data_off: NDArray[np.int64],
+    data_len: NDArray[np.int64],
+) -> None:
+    for length in np.unique(data_len):
+        m = data_len == length
+        idx = data_off[m, None] + np.arange(int(length), dtype=np.int64)
+        col.add(cid, logs[m], arr[idx] if length else np.zeros((int(m.sum()), 0), np.uint8))
+
+
+def _chunk(
+    buf: Any,
+    body: int,
+    length: int,
+    indexes: list[tuple[int, NDArray[np.uint64]]],
+    col: _Collector,
+    where: str,
+) -> None:
+    _t0, _t1, usize, _crc = struct.unpack_from("<QQQI", buf, body)
+    compression, p = _str(buf, body + 28)
+    (rlen,) = struct.unpack_from("<Q", buf, p)
+    p += 8
+    if p + rlen > body + length:
+        raise _Truncated
+    data = _decompress(memoryview(buf)[p : p + rlen], compression, usize, where)
+    if len(data) != usize:
+        msg = f"{where}: chunk decompressed to {len(data)} bytes, expected {usize}"
+        raise RecordingError(msg)
+    arr = np.frombuffer(data, dtype=np.uint8)
+    if not indexes:
+        _walk(data, 0, len(data), col, where)
+        return
+    # records the indexes cover are messages; the gaps hold schemas/channels
+    all_off = np.concatenate([e[:, 1] for _, e in indexes]).astype(np.int64)
+    if len(all_off) and (all_off.max() + 9 > len(arr) or all_off.min() < 0):
+        _walk(data, 0, len(data), col, where)
+        return
+    lens_all = (
+        np.ascontiguousarray(arr[all_off[:, None] + np.arange(1, 9)]).view("<u8")[:, 0]
+    ).astype(np.int64)
+    order = np.argsort(all_off)
+    so = all_off[order]
+    ends = so + 9 + lens_all[order]
+    gap_starts = np.concatenate([[0], ends])
+    gap_ends = np.concatenate([so, [len(arr)]])
+    for a, b in zip(gap_starts, gap_ends, strict=True):
+        if b > a:
+            _walk(data, int(a), int(b), col, where)
+        elif b < a:  # overlapping index entries: the indexes are corrupt
+            msg = f"{where}: MCAP message index overlaps records"
+            raise RecordingError(msg)
+    first = 0
+    for cid, entries in indexes:
+        n = len(entries)
+        lens = lens_all[first : first + n]
+        first += n
+        info = col.info(cid)
+        if info is None:
+            continue
+        logs = entries[:, 0].astype(np.int64)
+        if not col.wanted.get(cid):
+            col.count_only(cid, logs)
+            continue
+        offs = entries[:, 1].astype(np.int64)
+        _gather(col, cid, arr, logs, offs + _MSG_HEAD, lens - 22)
+
+
+def read_mcap_raw(path: str | os.PathLike[str], *, want: Callable[[ChannelInfo], bool]) -> McapRaw:
+    """Read the channels, counts, metadata and (for ``want``-ed channels) raw payloads."""
+    p = Path(path)
+    where = str(p)
+    raw = McapRaw()
+    col = _Collector(raw, want)
+    try:
+        fh = p.open("rb")
+    except FileNotFoundError as err:
+        msg = f"{p}: file not found"
+        raise RecordingError(msg) from err
+    except OSError as err:
+        msg = f"{p}: cannot open: {err.strerror}"
+        raise RecordingError(msg) from err
+    with fh:
+        size = os.fstat(fh.fileno()).st_size
+        if size == 0:
+            msg = f"{p}: empty file (0 bytes), not an MCAP recording"
+            raise RecordingError(msg)
+        mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        try:
+            _read_all(mm, size, col, where)
+        except _Truncated:
+            msg = f"{p}: truncated MCAP file ({size} bytes): a record runs past the end"
+            raise RecordingError(msg) from None
+        except struct.error as err:
+            msg = f"{p}: truncated or corrupt MCAP file ({size} bytes): {err}"
+            raise RecordingError(msg) from err
+        finally:
+            with contextlib.suppress(BufferError):  # views still alive: GC closes it
+                mm.close()
+    if col.t_min is not None and col.t_max is not None:
+        raw.span_ns = (col.t_min, col.t_max)
+    return raw
+
+
+def _read_all(mm: Any, size: int, col: _Collector, where: str) -> None:
+    if size < 8 or mm[:8] != MAGIC:
+        msg = f"{where}: not an MCAP file (no MCAP magic at the start)"
+        raise FormatError(msg)
+    pos = 8
+    pending_chunk: tuple[int, int] | None = None
+    indexes: list[tuple[int, NDArray[np.uint64]]] = []
+    loose: dict[int, list[tuple[int, int, int]]] = {}
+    done = False
+
+    def flush_chunk() -> None:
+        nonlocal pending_chunk
+        if pending_chunk is not None:
+            _chunk(mm, pending_chunk[0], pending_chunk[1], list(indexes), col, where)
+            pending_chunk = None
+        indexes.clear()
+
+    while pos < size:
+        if pos + 9 > size:
+            raise _Truncated
+        op, length = struct.unpack_from("<BQ", mm, pos)
+        body = pos + 9
+        if body + length > size:
+            raise _Truncated
+        if op == _OP_MSGINDEX:
+            cid, rlen = struct.unpack_from("<HI", mm, body)
+            entries = np.frombuffer(mm, dtype="<u8", count=rlen // 8, offset=body + 6).reshape(
+                -1, 2
+            )
+            indexes.append((cid, entries.copy()))
+        else:
+            flush_chunk()
+            if op == _OP_HEADER:
+                col.raw.profile, q = _str(mm, body)
+                col.raw.library, _ = _str(mm, q)
+            elif op == _OP_SCHEMA:
+                col.schema(mm, body)
+            elif op == _OP_CHANNEL:
+                col.channel(mm, body)
+            elif op == _OP_CHUNK:
+                pending_chunk = (body, length)
+            elif op == _OP_MESSAGE:
+                cid, _seq, log = struct.unpack_from("<HIQ", mm, body)
+                loose.setdefault(cid, []).append((log, body + 22, length - 22))
+            elif op == _OP_METADATA:
+                name, q = _str(mm, body)
+                values, _ = _map(mm, q)
+                col.raw.metadata[name] = values
+            elif op in (_OP_DATAEND, _OP_FOOTER):
+                done = True
+                break
+        pos = body + length
+    flush_chunk()
+    if not done:
+        raise _Truncated
+    if loose:
+        arr = np.frombuffer(mm, dtype=np.uint8)
+        for cid, items in loose.items():
+            if col.info(cid) is None:
+                continue
+            logs = np.array([t for t, _, _ in items], dtype=np.int64)
+            if not col.wanted.get(cid):
+                col.count_only(cid, logs)
+                continue
+            offs = np.array([o for _, o, _ in items], dtype=np.int64)
+            lens = np.array([n for _, _, n in items], dtype=np.int64)
+            _gather(col, cid, arr, logs, offs, lens)
+    # channels that never had a message still count
+    for cid in list(col.pending):
+        col.info(cid)

@@ -1,0 +1,492 @@
+"""Shared by the ROS importers and writers: topic <-> stream, decoding, assembly.
+
+Stream names and topics follow INTERFACES.md: ``ft_robot``, ``ft_human``,
+``robot_pose``, ``robot_twist_cmd`` from ``config.streams``; every
+``/qualisys/<body>/pose`` topic is the stream ``mocap/<body>``; a
+``tf2_msgs/TFMessage`` topic gives one pose stream per
+``config.streams.tf_child_frames`` entry.
+
+Repairs are bounded and reported (decided here, documented in
+:func:`assemble`): samples are sorted by stamp when a few are out of order,
+exact duplicates are dropped; more than :data:`MAX_REPAIR_FRACTION` of
+the samples needing either is an error.  NaN rows are kept (NaN is phri's
+"missing" marker, e.g. a mocap dropout) and counted in a warning.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from phri_analysis.config import TrialConfig
+from phri_analysis.errors import MissingStreamError, RecordingError
+from phri_analysis.io._cdr import FIXED_TYPES, decode_block, normalize_type
+from phri_analysis.recording import KIND_COLUMNS, Recording, Stream, StreamKind
+
+__all__ = [
+    "KIND_TYPES",
+    "MAX_REPAIR_FRACTION",
+    "Accumulator",
+    "StreamRequest",
+    "assemble",
+    "message_values",
+    "missing_error",
+    "plan_requests",
+    "stream_topics",
+]
+
+#: More than this fraction of out-of-order or duplicated samples is an error.
+MAX_REPAIR_FRACTION = 0.01
+
+#: Message type written for each stream kind (ROS 2 spelling).
+KIND_TYPES: Mapping[str, str] = {
+    "wrench": "geometry_msgs/msg/WrenchStamped",
+    "pose": "geometry_msgs/msg/PoseStamped",
+    "twist": "geometry_msgs/msg/TwistStamped",
+}
+
+#: Types accepted per kind when reading.
+_READ_KIND = {
+    "geometry_msgs/msg/WrenchStamped": "wrench",
+    "geometry_msgs/msg/PoseStamped": "pose",
+    "geometry_msgs/msg/TransformStamped": "pose",
+    "nav_msgs/msg/Odometry": "pose",
+    "geometry_msgs/msg/TwistStamped": "twist",
+}
+_TF_TYPES = {"tf2_msgs/msg/TFMessage", "tf/msg/tfMessage"}
+_MOCAP_RE = re.compile(r"^/qualisys/([^/]+)/pose$")
+
+#: Frame each stream carries in a Recording (MATH.md frame names).
+_DEFAULT_FRAMES = {"ft_robot": "s_r", "ft_human": "s_h"}
+
+
+def default_frame(name: str) -> str:
+    """The phri frame of a stream read from a ROS file (``s_r``, ``s_h``, ``w``)."""
+    return _DEFAULT_FRAMES.get(name, "w")
+
+
+def _body_of(topic: str) -> str | None:
+    m = _MOCAP_RE.match(topic)
+    return m.group(1) if m else None
+
+
+def stream_topics(config: TrialConfig) -> dict[str, str]:
+    """Stream name -> topic for the configured streams (not the extra mocap bodies)."""
+    s = config.streams
+    body = _body_of(s.mocap_human) or "human"
+    return {
+        "ft_robot": s.ft_robot,
+        "ft_human": s.ft_human,
+        "robot_pose": s.robot_pose,
+        f"mocap/{body}": s.mocap_human,
+        "robot_twist_cmd": s.robot_twist_cmd,
+    }
+
+
+def topic_for_stream(name: str, config: TrialConfig) -> str:
+    """Topic a writer uses for stream ``name``."""
+    topics = stream_topics(config)
+    if name in topics:
+        return topics[name]
+    if name.startswith("mocap/") and "/" not in name[6:] and name[6:]:
+        return f"/qualisys/{name[6:]}/pose"
+    msg = f"stream {name!r} has no topic: expected one of {', '.join(topics)} or mocap/<body>"
+    raise RecordingError(msg)
+
+
+@dataclass(frozen=True)
+class StreamRequest:
+    """One stream to read: from ``topic``, optionally a TF child frame."""
+
+    name: str
+    topic: str
+    child_frame: str | None = None
+
+
+def plan_requests(
+    topics: Mapping[str, str], config: TrialConfig
+) -> tuple[list[StreamRequest], list[str]]:
+    """Which streams to read from a file whose topics -> types are ``topics``.
+
+    Returns the requests and the names of configured streams whose topic is
+    absent (for the missing-stream error).
+    """
+    reqs: list[StreamRequest] = []
+    absent: list[str] = []
+    tf_frames = dict(config.streams.tf_child_frames)
+    for name, topic in stream_topics(config).items():
+        if topic not in topics:
+            if name not in tf_frames:
+                absent.append(name)
+            continue
+        t = normalize_type(topics[topic])
+        if t in _TF_TYPES:
+            child = tf_frames.get(name)
+            if child is None:
+                absent.append(name)
+                continue
+            reqs.append(StreamRequest(name, topic, child))
+        else:
+            reqs.append(StreamRequest(name, topic))
+    have = {r.name for r in reqs}
+    for topic in sorted(topics):
+        body = _body_of(topic)
+        if body is not None and f"mocap/{body}" not in have:
+            reqs.append(StreamRequest(f"mocap/{body}", topic))
+            have.add(f"mocap/{body}")
+    # TF child frames for streams not given (or not found) as a topic: /tf, /tf_static
+    for name, child in tf_frames.items():
+        if name in have:
+            continue
+        for tf_topic in ("/tf", "/tf_static"):
+            if tf_topic in topics and normalize_type(topics[tf_topic]) in _TF_TYPES:
+                reqs.append(StreamRequest(name, tf_topic, child))
+        if any(r.name == name for r in reqs):
+            have.add(name)
+            if name in absent:
+                absent.remove(name)
+    return reqs, absent
+
+
+def kind_of_type(msgtype: str) -> str | None:
+    """Stream kind read from a message type, ``pose`` for TF; None if not readable."""
+    t = normalize_type(msgtype)
+    if t in _TF_TYPES:
+        return "pose"
+    return _READ_KIND.get(t)
+
+
+def is_tf(msgtype: str) -> bool:
+    """Whether ``msgtype`` is a TF message (several transforms per message)."""
+    return normalize_type(msgtype) in _TF_TYPES
+
+
+def _stamp(header: Any) -> int:
+    st = header.stamp
+    sec = getattr(st, "sec", None)
+    if sec is None:
+        sec = st.secs if hasattr(st, "secs") else 0
+    nsec = getattr(st, "nanosec", None)
+    if nsec is None:
+        nsec = st.nsecs if hasattr(st, "nsecs") else 0
+    return int(sec) * 1_000_000_000 + int(nsec)
+
+
+def _v3(v: Any) -> list[float]:
+    return [float(v.x), float(v.y), float(v.z)]
+
+
+def _q(q: Any) -> list[float]:
+    return [float(q.x), float(q.y), float(q.z), float(q.w)]
+
+
+def message_values(msgtype: str, msg: Any) -> tuple[int, list[float], str, str | None]:
+    """(stamp ns, values, frame_id, child_frame_id) of one deserialized message."""
+    t = normalize_type(msgtype)
+    stamp = _stamp(msg.header)
+    frame = str(msg.header.frame_id)
+    if t == "geometry_msgs/msg/WrenchStamped":
+        return stamp, _v3(msg.wrench.force) + _v3(msg.wrench.torque), frame, None
+    if t == "geometry_msgs/msg/PoseStamped":
+        return stamp, _v3(msg.pose.position) + _q(msg.pose.orientation), frame, None
+    if t == "geometry_msgs/msg/TwistStamped":
+        return stamp, _v3(msg.twist.linear) + _v3(msg.twist.angular), frame, None
+    if t == "geometry_msgs/msg/TransformStamped":
+        tr = msg.transform
+        return stamp, _v3(tr.translation) + _q(tr.rotation), frame, str(msg.child_frame_id)
+    if t == "nav_msgs/msg/Odometry":
+        p = msg.pose.pose
+        return stamp, _v3(p.position) + _q(p.orientation), frame, str(msg.child_frame_id)
+    msg_ = f"message type {msgtype} is not a stream type"
+    raise RecordingError(msg_)
+
+
+def json_values(msgtype: str, obj: Mapping[str, Any]) -> tuple[int, list[float], str, str | None]:
+    """Like :func:`message_values` for a JSON-decoded message (dicts)."""
+
+    class _A:
+        def __init__(self, d: Any) -> None:
+            self._d = d
+
+        def __getattr__(self, k: str) -> Any:
+            v = self._d[k] if isinstance(self._d, Mapping) and k in self._d else None
+            if v is None:
+                raise AttributeError(k)
+            return _A(v) if isinstance(v, Mapping) else v
+
+    return message_values(msgtype, _A(obj))
+
+
+@dataclass
+class _Parts:
+    log: list[NDArray[np.int64]] = field(default_factory=list)
+    stamp: list[NDArray[np.int64]] = field(default_factory=list)
+    values: list[NDArray[np.float64]] = field(default_factory=list)
+    frame_ids: set[str] = field(default_factory=set)
+    slow: int = 0
+
+
+class Accumulator:
+    """Collects decoded samples per stream, from fast blocks or single messages."""
+
+    def __init__(self, requests: Sequence[StreamRequest], source: str) -> None:
+        self.requests = list(requests)
+        self.source = source
+        self.by_topic: dict[str, list[StreamRequest]] = {}
+        for r in self.requests:
+            self.by_topic.setdefault(r.topic, []).append(r)
+        self.parts: dict[str, _Parts] = {r.name: _Parts() for r in self.requests}
+        self.kinds: dict[str, str] = {}
+        self.types: dict[str, str] = {}
+        self.warnings: list[str] = []
+        self._pending: dict[str, list[tuple[int, int, list[float]]]] = {}
+
+    def set_type(self, topic: str, msgtype: str) -> None:
+        """Check ``topic``'s type is readable as the requested streams."""
+        kind = kind_of_type(msgtype)
+        for r in self.by_topic.get(topic, []):
+            if kind is None:
+                readable = ", ".join(sorted({*FIXED_TYPES, "tf2_msgs/msg/TFMessage"}))
+                msg = (
+                    f"{self.source}: topic {topic} (stream {r.name}) has type {msgtype}, "
+                    f"which phri cannot read as a stream; readable types: {readable}"
+                )
+                raise RecordingError(msg)
+            if r.name in self.kinds and self.types.get(r.name) != normalize_type(msgtype):
+                msg = (
+                    f"{self.source}: topic {topic} has connections of different types "
+                    f"({self.types[r.name]}, {normalize_type(msgtype)})"
+                )
+                raise RecordingError(msg)
+            self.kinds[r.name] = kind
+            self.types[r.name] = normalize_type(msgtype)
+
+    def wants(self, topic: str) -> bool:
+        """Whether any request reads ``topic``."""
+        return topic in self.by_topic
+
+    def add_block(
+        self,
+        topic: str,
+        msgtype: str,
+        log_ns: NDArray[np.int64],
+        rows: NDArray[np.uint8],
+        *,
+        ros1: bool,
+        deserialize: Callable[[bytes], Any],
+    ) -> None:
+        """Payload rows (N, L) of one length; fast decode, else one by one."""
+        reqs = self.by_topic.get(topic, [])
+        if not reqs or len(log_ns) == 0:
+            return
+        if not is_tf(msgtype):
+            dec = decode_block(msgtype, rows, ros1=ros1)
+            if dec is not None:
+                for r in reqs:
+                    if r.child_frame is not None:
+                        continue
+                    p = self.parts[r.name]
+                    p.log.append(np.asarray(log_ns, np.int64))
+                    p.stamp.append(dec.stamp_ns)
+                    p.values.append(dec.values)
+                    p.frame_ids.add(dec.frame_id)
+                return
+        for i in range(len(log_ns)):
+            self.add_message(topic, msgtype, int(log_ns[i]), deserialize(rows[i].tobytes()))
+
+    def add_message(self, topic: str, msgtype: str, log_ns: int, msg: Any) -> None:
+        """One deserialized message (the slow path and TF)."""
+        reqs = self.by_topic.get(topic, [])
+        if not reqs:
+            return
+        if is_tf(msgtype):
+            for tr in msg.transforms:
+                child = str(tr.child_frame_id).lstrip("/")
+                for r in reqs:
+                    if r.child_frame is not None and r.child_frame.lstrip("/") == child:
+                        st, vals, frame, _ = message_values(
+                            "geometry_msgs/msg/TransformStamped", tr
+                        )
+                        self._one(r.name, log_ns, st, vals, frame)
+            return
+        st, vals, frame, _ = message_values(msgtype, msg)
+        for r in reqs:
+            self._one(r.name, log_ns, st, vals, frame)
+
+    def add_values(self, topic: str, log_ns: int, decoded: tuple[int, list[float], str]) -> None:
+        """Already-extracted values (JSON channels)."""
+        for r in self.by_topic.get(topic, []):
+            self._one(r.name, log_ns, decoded[0], decoded[1], decoded[2])
+
+    def _one(self, name: str, log_ns: int, stamp: int, vals: list[float], frame: str) -> None:
+        p = self.parts[name]
+        p.slow += 1
+        p.frame_ids.add(frame)
+        self._pending.setdefault(name, []).append((log_ns, stamp, vals))
+        if len(self._pending[name]) >= 65536:
+            self._flush(name)
+
+    def _flush(self, name: str) -> None:
+        items = self._pending.pop(name, [])
+        if not items:
+            return
+        p = self.parts[name]
+        p.log.append(np.array([a for a, _, _ in items], dtype=np.int64))
+        p.stamp.append(np.array([b for _, b, _ in items], dtype=np.int64))
+        p.values.append(np.array([c for _, _, c in items], dtype=np.float64))
+
+    def finish(self, config: TrialConfig, metadata: Mapping[str, Any]) -> Recording:
+        """All requested streams that got a type, assembled (see :func:`assemble`)."""
+        for name in list(self._pending):
+            self._flush(name)
+        streams: dict[str, Stream] = {}
+        warnings = list(self.warnings)
+        frame_ids: dict[str, str] = {}
+        for r in self.requests:
+            if r.name in streams or r.name not in self.kinds:
+                continue
+            p = self.parts[r.name]
+            kind = self.kinds[r.name]
+            src = f"{self.source}:{r.topic}" + (f"[{r.child_frame}]" if r.child_frame else "")
+            stream, w = assemble(
+                name=r.name,
+                kind=kind,
+                log=p.log,
+                stamp=p.stamp,
+                values=p.values,
+                source=src,
+            )
+            warnings.extend(w)
+            streams[r.name] = stream
+            if p.frame_ids:
+                frame_ids[r.name] = sorted(p.frame_ids)[0]
+                if len(p.frame_ids) > 1:
+                    warnings.append(
+                        f"{src}: header.frame_id varies ({', '.join(sorted(p.frame_ids))})"
+                    )
+        meta = dict(metadata)
+        meta["warnings"] = [*meta.get("warnings", []), *warnings]
+        meta["ros_frame_ids"] = frame_ids
+        meta.setdefault("config", config.to_dict())
+        return Recording(streams, meta)
+
+
+def assemble(
+    *,
+    name: str,
+    kind: str,
+    log: Iterable[NDArray[np.int64]],
+    stamp: Iterable[NDArray[np.int64]],
+    values: Iterable[NDArray[np.float64]],
+    source: str,
+) -> tuple[Stream, list[str]]:
+    """Concatenate decoded parts into a Stream, with the bounded repairs.
+
+    * a zero ``header.stamp`` is replaced by the log time (stamp_source
+      ``log`` when every stamp was zero), with a warning;
+    * samples are sorted by stamp (stable) and exact duplicates (same stamp,
+      same values) dropped, each with a warning, when at most
+      :data:`MAX_REPAIR_FRACTION` of the samples need it; beyond that, or
+      for duplicated stamps with different values beyond it, RecordingError;
+    * NaN rows are kept and counted in a warning.
+    """
+    cols = KIND_COLUMNS[kind]
+    k = len(cols)
+    log_l, st_l, v_l = list(log), list(stamp), list(values)
+    logs = np.concatenate(log_l) if log_l else np.zeros(0, np.int64)
+    st = np.concatenate(st_l) if st_l else np.zeros(0, np.int64)
+    vals = np.concatenate(v_l) if v_l else np.zeros((0, k))
+    warnings: list[str] = []
+    stamp_source = "header"
+    zero = st == 0
+    nz = int(zero.sum())
+    if nz:
+        st = np.where(zero, logs, st)
+        if nz == len(st):
+            stamp_source = "log"
+            warnings.append(f"{source}: header.stamp is zero in every message; using log time")
+        else:
+            warnings.append(
+                f"{source}: header.stamp is zero in {nz} of {len(st)} messages; "
+                "using log time for those"
+            )
+    n = len(st)
+    if n > 1:
+        back = int(np.count_nonzero(np.diff(st) < 0))
+        if back:
+            if back > MAX_REPAIR_FRACTION * n:
+                msg = (
+                    f"{source}: stamps not monotonic: {back} of {n} samples go back in time "
+                    f"(more than {MAX_REPAIR_FRACTION:.0%}; refusing to reorder)"
+                )
+                raise RecordingError(msg)
+            order = np.argsort(st, kind="stable")
+            st, vals = st[order], vals[order]
+            warnings.append(f"{source}: {back} samples out of order; sorted by stamp")
+        dup = np.flatnonzero(np.diff(st) == 0) + 1
+        if len(dup):
+            same = np.all(
+                (vals[dup] == vals[dup - 1]) | (np.isnan(vals[dup]) & np.isnan(vals[dup - 1])),
+                axis=1,
+            )
+            n_diff = int(np.count_nonzero(~same))
+            if len(dup) > MAX_REPAIR_FRACTION * n or n_diff:
+                msg = (
+                    f"{source}: {len(dup)} duplicated stamps of {n} "
+                    f"({n_diff} with different values), e.g. {int(st[dup[0]])} ns"
+                )
+                raise RecordingError(msg)
+            keep = np.ones(n, bool)
+            keep[dup] = False
+            st, vals = st[keep], vals[keep]
+            warnings.append(f"{source}: {len(dup)} duplicated messages dropped")
+    nan_rows = int(np.count_nonzero(np.isnan(vals).any(axis=1))) if len(vals) else 0
+    if nan_rows:
+        if nan_rows == len(vals):
+            msg = f"{source}: every sample of stream {name} is NaN"
+            raise RecordingError(msg)
+        warnings.append(
+            f"{source}: {nan_rows} of {len(vals)} samples contain NaN (kept as missing)"
+        )
+    stream_kind: StreamKind = kind  # type: ignore[assignment]
+    stream = Stream(
+        stamp_ns=st,
+        values=vals,
+        kind=stream_kind,
+        columns=cols,
+        frame=default_frame(name),
+        source=source,
+        clock="ros",
+        stamp_source=stamp_source,  # type: ignore[arg-type]
+    )
+    return stream, warnings
+
+
+def missing_error(
+    source: str,
+    require: Sequence[str],
+    recording: Recording,
+    config: TrialConfig,
+    topics: Iterable[str],
+) -> None:
+    """Raise MissingStreamError naming the missing topics and those present."""
+    names = stream_topics(config)
+    missing = [r for r in require if r not in recording.streams]
+    if not missing:
+        return
+    tf = dict(config.streams.tf_child_frames)
+    what = []
+    for m in missing:
+        topic = names.get(m, m)
+        what.append(f"topic {topic} (child frame {tf[m]})" if m in tf else f"topic {topic}")
+    present = ", ".join(sorted(topics)) or "(none)"
+    msg = (
+        f"{source}: {'; '.join(what)} not found (stream {', '.join(missing)}); "
+        f"topics present: {present}"
+    )
+    raise MissingStreamError(msg)
