@@ -1,9 +1,386 @@
-"""CLI commands: batch_cmd (filled in by its stage)."""
+"""``phri batch``: re-estimate many recordings, locally or on a Dask / SLURM / PBS cluster."""
 
 from __future__ import annotations
 
+import glob
+import json
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
 import typer
+
+from cli._common import handle_errors
+from phri_analysis.errors import ConfigError, RecordingError
+
+__all__ = ["BatchInput", "collect_inputs", "default_cache_dir", "register", "summary_row"]
+
+batch_app = typer.Typer(
+    name="batch",
+    help="Run one analysis over many recordings (local processes, Dask, SLURM, PBS).",
+    no_args_is_help=True,
+)
+
+_MANIFEST_SUFFIXES = (".csv", ".toml")
+_RECORDING_SUFFIXES = (".mcap", ".bag", ".db3", ".parquet")
+_AXES = ("x", "y", "z")
+_WRENCH = ("fx", "fy", "fz", "tx", "ty", "tz")
+
+
+@dataclass(frozen=True)
+class BatchInput:
+    """One recording to process: its output name, path and own config (or None)."""
+
+    name: str
+    path: Path
+    config: Path | None = None
+
+
+def default_cache_dir() -> Path:
+    """``$PHRI_CACHE_DIR``, else ``$XDG_CACHE_HOME/phri``, else ``~/.cache/phri``."""
+    if os.environ.get("PHRI_CACHE_DIR"):
+        return Path(os.environ["PHRI_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "phri"
+
+
+def _safe(name: str) -> str:
+    parts = [p for p in Path(name).parts if p not in ("", ".", "..", "/")]
+    return "/".join(parts) or "trial"
+
+
+def _names_for(paths: list[Path]) -> list[str]:
+    """Output names: the path relative to the matches' common folder, suffix dropped."""
+    if not paths:
+        return []
+    absolute = [p.resolve() for p in paths]
+    common = Path(os.path.commonpath([str(p.parent) for p in absolute]))
+    rel = [p.relative_to(common) for p in absolute]
+    names = [_safe(str(r.with_suffix("")) if r.suffix else str(r)) for r in rel]
+    if len(set(names)) != len(names):  # t.mcap beside t.bag: keep the suffixes
+        names = [_safe(str(r).replace(".", "_")) for r in rel]
+    return names
+
+
+def collect_inputs(spec: str) -> list[BatchInput]:
+    """The recordings named by a glob, a study manifest, a study folder or one path."""
+    p = Path(spec)
+    if p.is_dir() and any((p / n).is_file() for n in ("study.csv", "study.toml")):
+        p = p / "study.csv" if (p / "study.csv").is_file() else p / "study.toml"
+    if p.is_file() and p.suffix.lower() in _MANIFEST_SUFFIXES:
+        from phri_analysis.study.manifest import read_manifest
+
+        manifest = read_manifest(p)
+        return [
+            BatchInput(_safe(r.key), r.path, r.config or manifest.config) for r in manifest.rows
+        ]
+    if p.exists():
+        return [BatchInput(_safe(p.stem if p.is_file() else p.name), p)]
+    matches = sorted({Path(m) for m in glob.glob(spec, recursive=True)})
+    # a ROS 2 bag folder's own .mcap/.db3 files are part of the folder, not recordings
+    matches = [m for m in matches if not (m.is_file() and (m.parent / "metadata.yaml").is_file())]
+    matches = [m for m in matches if m.is_dir() or m.suffix.lower() in _RECORDING_SUFFIXES]
+    if not matches:
+        msg = (
+            f"{spec}: no recordings match (expected a glob of {', '.join(_RECORDING_SUFFIXES)} "
+            "files or bag/CSV folders, a study folder or a study.csv/study.toml manifest)"
+        )
+        raise RecordingError(msg)
+    return [BatchInput(n, m) for n, m in zip(_names_for(matches), matches, strict=True)]
+
+
+def _at(seq: Any, *idx: int) -> float | None:
+    try:
+        v = seq
+        for i in idx:
+            v = v[i]
+        return None if v is None else float(v)
+    except (IndexError, KeyError, TypeError, ValueError):
+        return None
+
+
+def summary_row(item: BatchInput, outcome: Any) -> dict[str, Any]:
+    """One row of ``summary.parquet`` (NaN-free: missing values are None)."""
+    d: dict[str, Any] = outcome.value or {}
+    exc = d.get("excitation") or {}
+    row: dict[str, Any] = {
+        "trial": item.name,
+        "path": str(item.path),
+        "status": "ok" if outcome.error is None else "failed",
+        "error": outcome.error,
+        "cached": bool(outcome.cached),
+        "attempts": int(outcome.attempts),
+        "method": d.get("method"),
+        "mass_kg": _at(d, "mass_kg") if "mass_kg" in d else None,
+    }
+    for k, ax in enumerate(_AXES):
+        row[f"com_{ax}_m"] = _at(d.get("com_m"), k)
+    for name, key in (("inertia", "inertia_kg_m2"), ("inertia_com", "inertia_com_kg_m2")):
+        for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)):
+            row[f"{name}_{_AXES[i]}{_AXES[j]}_kg_m2"] = _at(d.get(key), i, j)
+    consistent = d.get("physically_consistent")
+    row["physically_consistent"] = None if consistent is None else bool(consistent)
+    for k, w in enumerate(_WRENCH):
+        row[f"residual_rms_{w}"] = _at(d.get("residual_rms"), k)
+    row["samples"] = int(d["samples"]) if d.get("samples") is not None else None
+    row["duration_s"] = _at(d, "duration_s") if "duration_s" in d else None
+    row["clock_offset_s"] = _at(d, "clock_offset_s") if "clock_offset_s" in d else None
+    row["min_eigenvalue"] = _at(exc, "min_eigenvalue") if "min_eigenvalue" in exc else None
+    row["condition_number"] = _at(exc, "condition_number") if "condition_number" in exc else None
+    unid = exc.get("unidentifiable")
+    row["unidentifiable"] = None if unid is None else ",".join(map(str, unid))
+    return row
+
+
+@contextmanager
+def _progress_bar(total: int, label: str) -> Iterator[Any]:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    console = Console(stderr=True)
+    bar = Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=False,
+        disable=not console.is_terminal and os.environ.get("PHRI_PROGRESS") != "1",
+    )
+    with bar:
+        task = bar.add_task(label, total=total)
+
+        def update(done: int, n: int) -> None:
+            bar.update(task, completed=done, total=n)
+
+        yield update
+
+
+def _cluster_spec(
+    kind: str | None,
+    *,
+    queue: str | None,
+    cores: int,
+    memory: str,
+    walltime: str,
+    workers: int,
+    processes: int | None,
+    account: str | None,
+    job_extra: list[str] | None,
+    prologue: list[str] | None,
+    interface: str | None,
+    log_directory: str | None,
+) -> Any:
+    if kind is None:
+        return None
+    from phri_analysis.execution import ClusterSpec
+
+    return ClusterSpec(
+        kind=kind,  # type: ignore[arg-type]  # validated by ClusterSpec
+        queue=queue,
+        cores=cores,
+        memory=memory,
+        walltime=walltime,
+        workers=workers,
+        processes=processes,
+        account=account,
+        job_extra_directives=tuple(job_extra or ()),
+        job_script_prologue=tuple(prologue or ()),
+        interface=interface,
+        log_directory=log_directory,
+    )
+
+
+# Options shared by `estimate` and `job-script`.
+_CLUSTER = typer.Option(None, "--cluster", help="Start Dask workers as queue jobs: slurm or pbs.")
+_QUEUE = typer.Option(None, "--queue", help="SLURM partition / PBS queue.")
+_CORES = typer.Option(1, "--cores", min=1, help="Cores per queue job.")
+_MEMORY = typer.Option("4GB", "--memory", help="Memory per queue job, e.g. 8GB.")
+_WALLTIME = typer.Option("01:00:00", "--walltime", help="Walltime per queue job, HH:MM:SS.")
+_WORKERS = typer.Option(1, "--workers", min=1, help="Number of queue jobs to submit.")
+_PROCESSES = typer.Option(
+    None, "--processes", min=1, help="Dask worker processes per job (default: one per core)."
+)
+_ACCOUNT = typer.Option(None, "--account", help="Accounting string (-A).")
+_JOB_EXTRA = typer.Option(
+    None, "--job-extra", help="Extra #SBATCH/#PBS directive (repeatable), e.g. --constraint=avx2."
+)
+_PROLOGUE = typer.Option(
+    None,
+    "--prologue",
+    help="Shell line run before the worker (repeatable), e.g. 'source /shared/venv/bin/activate'.",
+)
+_INTERFACE = typer.Option(None, "--interface", help="Network interface (ib0, eth0).")
+_LOGDIR = typer.Option(None, "--log-directory", help="Where the queue writes job logs.")
+
+
+@batch_app.command("estimate")
+@handle_errors
+def estimate_cmd(
+    inputs: str = typer.Argument(
+        ...,
+        metavar="GLOB_OR_MANIFEST",
+        help="A glob of recordings (quote it: 'data/**/*.mcap'), a study folder or manifest.",
+    ),
+    out: Path = typer.Option(..., "--out", help="Output folder: <trial>/estimate.json each."),
+    config: Path | None = typer.Option(None, "--config", help="Trial config TOML for all."),
+    method: str = typer.Option("wls", "--method", help="rls | ols | wls | tls | consistent."),
+    offsets: bool = typer.Option(False, "--offsets", help="Estimate sensor offsets too."),
+    causal: bool = typer.Option(False, "--causal", help="Causal filter instead of smoother."),
+    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Local worker processes."),
+    scheduler: str | None = typer.Option(
+        None, "--scheduler", help="Address of a running Dask scheduler, e.g. tcp://host:8786."
+    ),
+    cluster: str | None = _CLUSTER,
+    queue: str | None = _QUEUE,
+    cores: int = _CORES,
+    memory: str = _MEMORY,
+    walltime: str = _WALLTIME,
+    workers: int = _WORKERS,
+    processes: int | None = _PROCESSES,
+    account: str | None = _ACCOUNT,
+    job_extra: list[str] | None = _JOB_EXTRA,
+    prologue: list[str] | None = _PROLOGUE,
+    interface: str | None = _INTERFACE,
+    log_directory: str | None = _LOGDIR,
+    retries: int = typer.Option(1, "--retries", min=0, help="Retries of a failed trial."),
+    use_cache: bool = typer.Option(
+        True, "--cache/--no-cache", help="Skip recordings whose result is cached."
+    ),
+    cache_dir: Path | None = typer.Option(
+        None, "--cache-dir", help="Cache folder (default $PHRI_CACHE_DIR or ~/.cache/phri)."
+    ),
+    force: bool = typer.Option(False, "--force", help="Replace an existing --out folder."),
+) -> None:
+    """Re-estimate many recordings: DIR/<trial>/estimate.json and DIR/summary.parquet."""
+    import pandas as pd
+
+    from phri_analysis.config import load_config
+    from phri_analysis.execution import (
+        ESTIMATION_METHODS,
+        EstimateTask,
+        ResultCache,
+        estimate_recording,
+        run_tasks,
+    )
+    from phri_analysis.fsutil import atomic_dir, check_output
+
+    if method not in ESTIMATION_METHODS:
+        msg = f"--method {method!r} unknown; known: {', '.join(ESTIMATION_METHODS)}"
+        raise ConfigError(msg)
+    if scheduler is not None and cluster is not None:
+        msg = "give either --scheduler or --cluster, not both"
+        raise ConfigError(msg)
+    check_output(out, force=force)  # fail before any work is done
+    spec = _cluster_spec(
+        cluster,
+        queue=queue,
+        cores=cores,
+        memory=memory,
+        walltime=walltime,
+        workers=workers,
+        processes=processes,
+        account=account,
+        job_extra=job_extra,
+        prologue=prologue,
+        interface=interface,
+        log_directory=log_directory,
+    )
+    items = collect_inputs(inputs)
+    base = load_config(config)
+    configs: dict[Path, Any] = {}
+    tasks = []
+    for it in items:
+        cfg = base
+        if it.config is not None and config is None:  # --config overrides the manifest's
+            if it.config not in configs:
+                configs[it.config] = load_config(it.config)
+            cfg = configs[it.config]
+        mode = "causal" if causal else "smoothed"
+        tasks.append(EstimateTask(it.path, cfg, method=method, offsets=offsets, mode=mode))
+    cache = ResultCache(cache_dir or default_cache_dir()) if use_cache else None
+    where = (
+        f"Dask scheduler {scheduler}"
+        if scheduler
+        else f"{cluster} cluster ({workers} job(s))"
+        if cluster
+        else f"{jobs} local process(es)"
+    )
+    typer.echo(f"estimating {len(tasks)} recording(s) with {method} on {where}", err=True)
+    with _progress_bar(len(tasks), f"batch estimate ({method})") as progress:
+        outcomes = run_tasks(
+            estimate_recording,
+            tasks,
+            keys=[it.name for it in items],
+            jobs=jobs,
+            scheduler=scheduler,
+            cluster=spec,
+            retries=retries,
+            cache=cache,
+            progress=progress,
+        )
+    rows = [summary_row(it, o) for it, o in zip(items, outcomes, strict=True)]
+    with atomic_dir(out, force=force) as tmp:
+        for it, o in zip(items, outcomes, strict=True):
+            trial_dir = tmp / it.name
+            trial_dir.mkdir(parents=True, exist_ok=True)
+            if o.error is None:
+                doc = {"recording": str(it.path), **o.value}
+                text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
+                (trial_dir / "estimate.json").write_text(text, encoding="utf-8")
+            else:
+                (trial_dir / "error.txt").write_text(o.error + "\n", encoding="utf-8")
+        pd.DataFrame(rows).to_parquet(tmp / "summary.parquet", index=False)
+    failed = [(it, o) for it, o in zip(items, outcomes, strict=True) if o.error is not None]
+    n_cached = sum(o.cached for o in outcomes)
+    typer.echo(
+        f"{len(outcomes)} recording(s): {len(outcomes) - len(failed)} ok "
+        f"({n_cached} from the cache), {len(failed)} failed; wrote {out}/summary.parquet"
+    )
+    if failed:
+        typer.echo("failed:", err=True)
+        for it, o in failed:
+            typer.echo(f"  {it.name} ({it.path}): {o.error}", err=True)
+        raise typer.Exit(1)
+
+
+@batch_app.command("job-script")
+@handle_errors
+def job_script_cmd(
+    cluster: str = typer.Option(..., "--cluster", help="slurm or pbs."),
+    queue: str | None = _QUEUE,
+    cores: int = _CORES,
+    memory: str = _MEMORY,
+    walltime: str = _WALLTIME,
+    workers: int = _WORKERS,
+    processes: int | None = _PROCESSES,
+    account: str | None = _ACCOUNT,
+    job_extra: list[str] | None = _JOB_EXTRA,
+    prologue: list[str] | None = _PROLOGUE,
+    interface: str | None = _INTERFACE,
+    log_directory: str | None = _LOGDIR,
+) -> None:
+    """Print the job script `--cluster` would submit for each worker job (needs no queue)."""
+    spec = _cluster_spec(
+        cluster,
+        queue=queue,
+        cores=cores,
+        memory=memory,
+        walltime=walltime,
+        workers=workers,
+        processes=processes,
+        account=account,
+        job_extra=job_extra,
+        prologue=prologue,
+        interface=interface,
+        log_directory=log_directory,
+    )
+    typer.echo(spec.job_script())
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to ``app``."""
+    """Add the ``batch`` command group to ``app``."""
+    app.add_typer(batch_app, name="batch")
