@@ -1,0 +1,117 @@
+"""Clock alignment: the pose-vs-wrench offset that minimises the model residual.
+
+MATH.md: a few milliseconds between the wrench and the pose streams bias the
+inertia terms.  Convention (INTERFACES.md): a pose sample of true time ``t``
+carries stamp ``t + offset``.  With kinematics computed as if the offset were
+zero, the true kinematics at ``t`` are the computed ones at ``t + offset``;
+so for each candidate ``τ`` we shift the (filtered, smooth) kinematics by
+``τ``, solve the batch least squares ``y = [Φ, I₆] [θ; b]`` (weighted by the
+wrench noise) and take the ``τ`` with the smallest residual: a grid search
+at one-sample steps on a decimated set, then golden-section refinement at
+full rate (sub-sample).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import CubicSpline
+from scipy.optimize import minimize_scalar
+
+from phri_analysis.dynamics import regressor
+from phri_analysis.errors import PreprocessError
+
+__all__ = ["OffsetEstimate", "estimate_pose_offset"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class OffsetEstimate:
+    """Result of :func:`estimate_pose_offset`.
+
+    offset_s : pose minus wrench clock (s), or None when the residual is flat
+    (no motion to align on); shifts_s, rss : the coarse search curve;
+    identifiable : False when the curve is flat.
+    """
+
+    offset_s: float | None
+    shifts_s: Array
+    rss: Array
+    identifiable: bool
+
+
+def estimate_pose_offset(
+    t_s: ArrayLike,
+    y: ArrayLike,
+    a: ArrayLike,
+    g: ArrayLike,
+    omega: ArrayLike,
+    omega_dot: ArrayLike,
+    *,
+    range_s: float,
+    sigma: ArrayLike = (0.15, 0.15, 0.15, 0.008, 0.008, 0.008),
+    step_s: float | None = None,
+) -> OffsetEstimate:
+    """Offset (s) of the kinematics that minimises the weighted residual of ``y = Φθ + b``.
+
+    t_s : (N,) uniform grid; y : (N, 6) filtered wrench in r; a, g, omega,
+    omega_dot : (N, 3) filtered kinematics computed with offset zero;
+    range_s : search ``[-range_s, range_s]``; sigma : (6,) channel weights.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    yy = np.asarray(y, dtype=np.float64)
+    kin = np.hstack([np.asarray(x, dtype=np.float64) for x in (a, g, omega, omega_dot)])
+    dt = float(t[1] - t[0])
+    step = dt if step_s is None else float(step_s)
+    inner = (t >= t[0] + range_s + dt) & (t <= t[-1] - range_s - dt)
+    if inner.sum() < 50:
+        msg = (
+            f"clock alignment: the trial ({t[-1] - t[0]:.3f} s) is too short for a search "
+            f"range of ±{range_s:g} s"
+        )
+        raise PreprocessError(msg)
+    spline = CubicSpline(t, kin, axis=0)
+    w = 1.0 / np.asarray(sigma, dtype=np.float64)
+    idx_full = np.flatnonzero(inner)
+    decim = max(1, round(1.0 / (250.0 * dt)))
+    idx_coarse = idx_full[::decim]
+
+    def rss(tau: float, idx: NDArray[np.intp]) -> float:
+        k = spline(t[idx] + tau)
+        Phi = regressor(k[:, 0:3], k[:, 3:6], k[:, 6:9], k[:, 9:12])
+        A = np.concatenate([Phi, np.broadcast_to(np.eye(6), (len(idx), 6, 6))], axis=2)
+        A = (A * w[None, :, None]).reshape(-1, 16)
+        b = (yy[idx] * w).reshape(-1)
+        # normal equations (16 x 16) are far cheaper than an SVD of the stack; the
+        # residual is then formed explicitly, no cancellation
+        M = A.T @ A
+        scale = np.sqrt(np.maximum(np.diag(M), 1e-300))
+        theta = np.linalg.lstsq(M / np.outer(scale, scale), (A.T @ b) / scale, rcond=1e-12)[0]
+        r = b - A @ (theta / scale)
+        return float(r @ r)
+
+    n_steps = int(np.floor(range_s / step + 1e-9))
+    shifts = np.arange(-n_steps, n_steps + 1) * step
+    curve = np.array([rss(float(s), idx_coarse) for s in shifts])
+    spread = (curve.max() - curve.min()) / max(curve.min(), 1e-300)
+    if not np.all(np.isfinite(curve)) or spread < 1e-6:
+        return OffsetEstimate(None, shifts.astype(np.float64), curve, identifiable=False)
+    i = int(np.argmin(curve))
+    if i in (0, len(shifts) - 1):
+        msg = (
+            f"clock alignment: the best pose-vs-wrench offset lies at the edge of the "
+            f"search range ±{range_s:g} s ({shifts[i]:+.4f} s); increase [preprocess] "
+            "align_range_s or give the offset ([clock] pose_minus_ft_s)"
+        )
+        raise PreprocessError(msg)
+    lo, hi = float(shifts[i - 1]), float(shifts[i + 1])
+    res = minimize_scalar(
+        lambda s: rss(float(s), idx_full),
+        bounds=(lo, hi),
+        method="bounded",
+        options={"xatol": 1e-6},
+    )
+    return OffsetEstimate(float(res.x), shifts.astype(np.float64), curve, identifiable=True)

@@ -1,0 +1,110 @@
+"""One LTI operator for every signal that enters ``y = Φ θ`` (MATH.md).
+
+Why one operator.  ``y_k = Φ_k θ`` holds sample by sample with the true
+signals.  Any linear time-invariant filter ``L`` applied to both sides keeps
+it exact for the parts of ``Φ`` that are linear in the kinematics
+(``a - g``, ``ω̇``, ``g - a``): ``L[y] = L[Φ] θ``.  So the regression stays
+unbiased when the wrench and every kinematic column see the *same* ``L`` —
+with the same phase, in causal as in smoothed mode.  A lag between them (a
+causal filter on one side only, or two different filters) biases every
+parameter.  Only the quadratic ``ω`` terms (``ω×ω×``, ``ω×Jω``) do not commute
+with ``L``; they differ by what ``L`` removes from the motion, which is small
+when the cutoff lies above the motion's band.
+
+The operator.  ``L`` is the acceleration state of a constant-acceleration
+(or constant-jerk) Kalman filter / RTS smoother fed with the signal integrated
+twice.  Why this is the natural choice: the KF's acceleration estimate of a
+position ``p`` is exactly ``L`` applied to the centred second difference of
+``p`` (the filter is equivariant to the polynomials its model follows), so
+``a`` from positions, ``ω̇`` from rotations, ``ω`` from the centred first
+difference, gravity and the wrenches are all filtered by the *same* Kalman
+filter.  Its frequency response is ``W(ω) = 1/(1 + (ω/ω_c)^(2n))`` (zero
+phase) for the smoother and a minimum-phase low-pass with unit DC gain for the
+causal filter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from phri_analysis.config import SensorsConfig
+from phri_analysis.errors import PreprocessError
+from phri_analysis.preprocess.kalman import (
+    GainSchedule,
+    LtiModel,
+    gain_schedule,
+    integrator_model,
+    kalman_filter,
+    q_from_cutoff,
+    rts_smoother,
+)
+from phri_analysis.preprocess.settings import PreprocessSettings
+
+__all__ = ["SignalFilter", "make_signal_filter"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class SignalFilter:
+    """The shared operator ``L``: a model, its gains and the mode.
+
+    model : the Kalman model (gains depend only on ``q / r``)
+    mode : ``smoothed`` (RTS, zero phase) or ``causal`` (forward only)
+    """
+
+    model: LtiModel
+    mode: str
+    schedule: GainSchedule
+
+    def describe(self) -> str:
+        kind = (
+            "RTS smoother (zero phase)"
+            if self.mode == "smoothed"
+            else "forward Kalman filter (causal)"
+        )
+        return (
+            f"{self.model.name} model, {kind}, half-power cutoff {self.model.cutoff_hz():.3g} Hz "
+            f"(q={self.model.q:.3g}, r={self.model.R:.3g}, dt={self.model.dt_s:.6g} s, "
+            f"{self.schedule.n_transient} transient steps); the same operator on the wrenches, "
+            "a, g, omega and omega_dot"
+        )
+
+    def __call__(self, s: ArrayLike) -> Array:
+        """Apply ``L`` to every column of ``s`` (N, C) or (N,)."""
+        arr = np.asarray(s, dtype=np.float64)
+        flat = arr.reshape(len(arr), -1)
+        if not np.all(np.isfinite(flat)):
+            msg = "signal to filter contains NaN or inf"
+            raise PreprocessError(msg)
+        dt = self.model.dt_s
+        # a constant is tracked exactly from the prior x0 = 0 once it is removed, so
+        # subtract a short start-up mean (linear in the data: still one operator)
+        n0 = max(1, min(len(flat), round(1.0 / (2 * np.pi * self.model.cutoff_hz() * dt))))
+        c = flat[:n0].mean(axis=0)
+        s0 = flat - c
+        # Y2 with centred second difference (Y2[k+1] - 2 Y2[k] + Y2[k-1]) / dt² = s0[k]
+        v = np.cumsum(s0, axis=0) * dt
+        y2 = np.zeros_like(s0)
+        y2[1:] = np.cumsum(v[:-1], axis=0) * dt
+        run = rts_smoother if self.mode == "smoothed" else kalman_filter
+        states = run(y2, self.model, schedule=self.schedule)
+        out = states[:, 2, :] + c
+        return np.asarray(out.reshape(arr.shape))
+
+
+def make_signal_filter(
+    settings: PreprocessSettings, sensors: SensorsConfig, *, dt_s: float, n_samples: int
+) -> SignalFilter:
+    """Build ``L`` from the settings: ``r`` from the pose sensor, ``q`` from the cutoff or PSD."""
+    sigma = sensors.pose_position_sigma_m if sensors.pose_position_sigma_m > 0 else 1e-5
+    r = sigma**2
+    if settings.position_jerk_psd is not None:
+        q = settings.position_jerk_psd
+    else:
+        q = q_from_cutoff(settings.cutoff_hz, r=r, dt_s=dt_s, model=settings.model)
+    model = integrator_model(dt_s=dt_s, q=q, r=r, model=settings.model)
+    return SignalFilter(model, settings.mode, gain_schedule(model, n_samples))

@@ -1,0 +1,333 @@
+"""Linear Kalman filter and Rauch–Tung–Striebel smoother, vectorised over channels.
+
+The models here are linear and time-invariant (LTI): a chain of integrators
+(constant acceleration ``ca``: states p, v, a driven by white jerk; constant
+jerk ``cj``: p, v, a, j driven by white snap) observed through its first
+state.  For an LTI model the gain sequence does not depend on the data, so it
+is computed once and shared by every channel, and after the Riccati recursion
+has converged (to machine precision) the filter and the smoother are LTI
+recursions that run as first-order IIR filters on the eigen-modes of the
+closed-loop matrices (:func:`scipy.signal.lfilter`, compiled code).  During the
+transient the exact time-varying gains are used, so the output equals
+filterpy's ``KalmanFilter.batch_filter`` + ``rts_smoother`` (same model, same
+prior) to rounding.
+
+Conventions follow filterpy: ``x0``/``P0`` is the prior *before* the first
+sample, each step is predict (``x = F x``, ``P = F P Fᵀ + Q``) then update
+(Joseph form).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import factorial
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+from numpy.typing import ArrayLike, NDArray
+
+from phri_analysis.errors import PreprocessError
+
+__all__ = [
+    "MODEL_ORDERS",
+    "GainSchedule",
+    "LtiModel",
+    "gain_schedule",
+    "integrator_model",
+    "kalman_filter",
+    "q_from_cutoff",
+    "rts_smoother",
+]
+
+Array = NDArray[np.float64]
+
+#: model name -> number of states (p, v, a[, j]).
+MODEL_ORDERS = {"ca": 3, "cj": 4}
+
+
+@dataclass(frozen=True, eq=False)
+class LtiModel:
+    """A scalar-measurement LTI model shared by many channels.
+
+    F : (n, n) transition; H : (1, n) measurement; Q : (n, n) process noise;
+    R : measurement variance (unit²); P0 : (n, n) prior covariance before the
+    first sample; dt_s : sample period (s); name : ``ca`` or ``cj``;
+    q : white-noise spectral density of the driving derivative.
+    """
+
+    F: Array
+    H: Array
+    Q: Array
+    R: float
+    P0: Array
+    dt_s: float
+    name: str
+    q: float
+
+    @property
+    def dim_x(self) -> int:
+        return int(self.F.shape[0])
+
+    def cutoff_hz(self) -> float:
+        """Half-power frequency of the steady-state smoother (Wiener) response (Hz)."""
+        n = self.dim_x
+        return float((self.q / (self.R * self.dt_s)) ** (1.0 / (2 * n)) / (2 * np.pi))
+
+
+def q_from_cutoff(cutoff_hz: float, *, r: float, dt_s: float, model: str = "ca") -> float:
+    """Spectral density ``q`` giving a smoother with half-power at ``cutoff_hz``.
+
+    For an n-fold integrator driven by white noise of density ``q`` and
+    measured with variance ``r`` every ``dt_s``, the zero-phase (Wiener)
+    smoother is ``W(ω) = 1 / (1 + (ω/ω_c)^(2n))`` with ``ω_c^(2n) = q / (r dt)``.
+    """
+    n = _order(model)
+    if not cutoff_hz > 0 or not r > 0 or not dt_s > 0:
+        msg = f"cutoff_hz, r and dt_s must be positive, got {cutoff_hz!r}, {r!r}, {dt_s!r}"
+        raise PreprocessError(msg)
+    return float(r * dt_s * (2 * np.pi * cutoff_hz) ** (2 * n))
+
+
+def _order(model: str) -> int:
+    try:
+        return MODEL_ORDERS[model]
+    except KeyError:
+        msg = f"unknown Kalman model {model!r}; known: {', '.join(MODEL_ORDERS)}"
+        raise PreprocessError(msg) from None
+
+
+def integrator_model(
+    *, dt_s: float, q: float, r: float, model: str = "ca", P0: ArrayLike | None = None
+) -> LtiModel:
+    """Constant-acceleration (``ca``) or constant-jerk (``cj``) model.
+
+    ``Q`` is the exact discretisation of white noise of density ``q`` on the
+    highest derivative (filterpy's ``Q_continuous_white_noise``).  ``P0``
+    defaults to 100 times the steady-state prior covariance: weakly informative,
+    so the start-up transient is short.
+    """
+    n = _order(model)
+    if not dt_s > 0 or not q > 0 or not r > 0:
+        msg = f"dt_s, q and r must be positive, got {dt_s!r}, {q!r}, {r!r}"
+        raise PreprocessError(msg)
+    F = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            F[i, j] = dt_s ** (j - i) / factorial(j - i)
+    Q = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            a, b = n - 1 - i, n - 1 - j
+            Q[i, j] = q * dt_s ** (a + b + 1) / (factorial(a) * factorial(b) * (a + b + 1))
+    H = np.zeros((1, n))
+    H[0, 0] = 1.0
+    if P0 is None:
+        Pp = _dare_prior(F, H, Q, r)
+        P0_arr = 100.0 * Pp
+    else:
+        P0_arr = np.asarray(P0, dtype=np.float64)
+        if P0_arr.shape != (n, n):
+            msg = f"P0: expected shape ({n}, {n}), got {P0_arr.shape}"
+            raise PreprocessError(msg)
+    return LtiModel(F, H, Q, float(r), P0_arr, float(dt_s), model, float(q))
+
+
+def _dare_prior(F: Array, H: Array, Q: Array, r: float) -> Array:
+    """Steady-state prior covariance (discrete algebraic Riccati equation)."""
+    # scale the states by powers of dt so the DARE is well conditioned
+    n = F.shape[0]
+    dt = F[0, 1]
+    S = np.diag(dt ** np.arange(n))
+    Si = np.diag(dt ** -np.arange(n))
+    Fs, Qs, Hs = Si @ F @ S, Si @ Q @ Si.T, H @ S
+    P = scipy.linalg.solve_discrete_are(Fs.T, Hs.T, Qs, np.array([[r]]))
+    out: Array = S @ P @ S.T
+    return 0.5 * (out + out.T)
+
+
+@dataclass(frozen=True, eq=False)
+class GainSchedule:
+    """Data-independent gains of a model over ``n_samples``.
+
+    K : (n_t, n) Kalman gains of the first ``n_t`` steps; K_ss : (n,) after;
+    P : (n_t, n, n) posterior covariances of those steps; P_ss : (n, n);
+    G : (n_t, n, n) RTS gains ``P_k Fᵀ (F P_k Fᵀ + Q)⁻¹``; G_ss : (n, n).
+    """
+
+    K: Array
+    K_ss: Array
+    P: Array
+    P_ss: Array
+    G: Array
+    G_ss: Array
+
+    @property
+    def n_transient(self) -> int:
+        return len(self.K)
+
+
+def gain_schedule(model: LtiModel, n_samples: int, *, rtol: float = 1e-15) -> GainSchedule:
+    """Run the Riccati recursion until the gain stops changing (or ``n_samples``)."""
+    F, H, Q, R = model.F, model.H, model.Q, model.R
+    n = model.dim_x
+    eye = np.eye(n)
+    P = model.P0.copy()
+    Ks: list[Array] = []
+    Ps: list[Array] = []
+    Gs: list[Array] = []
+    stable = 0
+    K_prev = np.full(n, np.inf)
+    for _ in range(max(n_samples, 1)):
+        Pp = F @ P @ F.T + Q  # P = FPF' + Q
+        S = float((H @ Pp @ H.T)[0, 0]) + R
+        K = (Pp @ H.T)[:, 0] / S  # K = PH'inv(S)
+        I_KH = eye - np.outer(K, H[0])
+        P = I_KH @ Pp @ I_KH.T + R * np.outer(K, K)  # Joseph form, as filterpy
+        Ks.append(np.asarray(K, dtype=np.float64))
+        Ps.append(P)
+        Ppn = F @ P @ F.T + Q  # RTS gain P F' inv(Pp)
+        Gs.append(np.asarray(np.linalg.solve(Ppn.T, (P @ F.T).T).T, dtype=np.float64))
+        if np.all(np.abs(K - K_prev) <= rtol * np.abs(K)):
+            stable += 1
+            if stable >= 8:
+                break
+        else:
+            stable = 0
+        K_prev = K
+    return GainSchedule(
+        K=np.asarray(Ks),
+        K_ss=Ks[-1],
+        P=np.asarray(Ps),
+        P_ss=Ps[-1],
+        G=np.asarray(Gs),
+        G_ss=Gs[-1],
+    )
+
+
+def _as_channels(z: ArrayLike) -> tuple[Array, bool]:
+    arr = np.asarray(z, dtype=np.float64)
+    squeeze = arr.ndim == 1
+    if squeeze:
+        arr = arr[:, None]
+    if arr.ndim != 2 or len(arr) == 0:
+        msg = f"measurements: expected shape (N,) or (N, C) with N > 0, got {arr.shape}"
+        raise PreprocessError(msg)
+    if not np.all(np.isfinite(arr)):
+        msg = "measurements contain NaN or inf"
+        raise PreprocessError(msg)
+    return arr, squeeze
+
+
+def _modal_recursion(
+    A: Array, drive: Array, s_init: Array, *, tol_cond: float = 1e8
+) -> Array | None:
+    """Run ``x[k] = A x[k-1] + drive[k]`` from ``x[-1] = s_init`` with IIR filters.
+
+    A : (n, n); drive : (M, n, C); s_init : (n, C).  Returns (M, n, C) or None
+    when ``A`` is too close to defective for an accurate eigen-decomposition.
+    """
+    lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) > tol_cond:
+        return None
+    Vi = np.linalg.inv(V)
+    d = np.einsum("ij,mjc->mic", Vi, drive)
+    s0 = Vi @ s_init
+    out = np.empty(d.shape, dtype=np.complex128)
+    for j in range(len(lam)):
+        zi = (lam[j] * s0[j])[None, :]
+        out[:, j, :], _ = scipy.signal.lfilter([1.0], [1.0, -lam[j]], d[:, j, :], axis=0, zi=zi)
+    return np.asarray(np.einsum("ij,mjc->mic", V, out).real)
+
+
+def kalman_filter(
+    z: ArrayLike,
+    model: LtiModel,
+    *,
+    x0: ArrayLike | None = None,
+    schedule: GainSchedule | None = None,
+) -> Array:
+    """Forward (causal) Kalman filter of every channel.
+
+    z : shape (N,) or (N, C) — measurements of the first state
+    x0 : shape (n,) or (n, C) — prior mean before the first sample (zeros)
+    Returns the posterior means, shape (N, n) or (N, n, C).
+    """
+    zz, squeeze = _as_channels(z)
+    xf = _filter(zz, model, x0, schedule or gain_schedule(model, len(zz)))
+    return xf[:, :, 0] if squeeze else xf
+
+
+def _filter(z: Array, model: LtiModel, x0: ArrayLike | None, sch: GainSchedule) -> Array:
+    N, C = z.shape
+    n = model.dim_x
+    F, h = model.F, model.H[0]
+    x = (
+        np.zeros((n, C))
+        if x0 is None
+        else np.broadcast_to(np.asarray(x0, float).reshape(n, -1), (n, C)).copy()
+    )
+    xf = np.empty((N, n, C))
+    n_t = min(sch.n_transient, N)
+    for k in range(n_t):
+        xp = F @ x
+        x = xp + np.outer(sch.K[k], z[k] - h @ xp)  # x = x + K(z - Hx)
+        xf[k] = x
+    if n_t < N:
+        K = sch.K_ss
+        A = (np.eye(n) - np.outer(K, h)) @ F
+        drive = K[None, :, None] * z[n_t:, None, :]
+        rest = _modal_recursion(A, drive, x)
+        if rest is None:  # pragma: no cover - near-defective closed loop
+            for k in range(n_t, N):
+                x = A @ x + np.outer(K, z[k])
+                xf[k] = x
+        else:
+            xf[n_t:] = rest
+    return xf
+
+
+def rts_smoother(
+    z: ArrayLike,
+    model: LtiModel,
+    *,
+    x0: ArrayLike | None = None,
+    schedule: GainSchedule | None = None,
+) -> Array:
+    """Zero-phase estimate: forward filter then the Rauch–Tung–Striebel pass.
+
+    z : shape (N,) or (N, C); returns smoothed means, shape (N, n) or (N, n, C).
+    Equals filterpy's ``batch_filter`` followed by ``rts_smoother``.
+    """
+    zz, squeeze = _as_channels(z)
+    sch = schedule or gain_schedule(model, len(zz))
+    xf = _filter(zz, model, x0, sch)
+    xs = _smooth(xf, model, sch)
+    return xs[:, :, 0] if squeeze else xs
+
+
+def _smooth(xf: Array, model: LtiModel, sch: GainSchedule) -> Array:
+    N, n, _C = xf.shape
+    F = model.F
+    xs = np.empty_like(xf)
+    xs[N - 1] = xf[N - 1]
+    n_t = min(sch.n_transient, N)
+    # steady part, k = N-2 .. n_t, backwards: xs[k] = G xs[k+1] + (I - G F) xf[k]
+    k_lo = max(n_t, 0)
+    if k_lo <= N - 2:
+        G = sch.G_ss
+        B = np.eye(n) - G @ F
+        seg = xf[k_lo : N - 1][::-1]  # k = N-2 down to k_lo
+        drive = np.einsum("ij,mjc->mic", B, seg)
+        rest = _modal_recursion(G, drive, xs[N - 1])
+        if rest is None:  # pragma: no cover
+            x = xs[N - 1]
+            for m, k in enumerate(range(N - 2, k_lo - 1, -1)):
+                x = G @ x + drive[m]
+                xs[k] = x
+        else:
+            xs[k_lo : N - 1] = rest[::-1]
+    for k in range(min(n_t, N - 1) - 1, -1, -1):
+        Gk = sch.G[k]
+        xs[k] = xf[k] + Gk @ (xs[k + 1] - F @ xf[k])  # x += K (x[k+1] - F x)
+    return xs

@@ -1,0 +1,487 @@
+"""Recording -> TrialSignals: resample, align, differentiate on SO(3), filter, sum (16).
+
+Steps of :func:`preprocess`:
+
+1. check the streams (``ft_robot``, ``ft_human``, ``robot_pose``; optional
+   ``mocap/human``), put them on the trial time base (F/T clock, zero at the
+   first ``ft_robot`` sample);
+2. the pose clock offset: the keyword, else ``[clock] pose_minus_ft_s``, else
+   estimated (:mod:`phri_analysis.preprocess.align`) when ``align``, else 0;
+3. one uniform grid (the F/T rate) inside every stream; gaps longer than
+   ``max_gap_s`` are an error or a reported trim, never bridged silently;
+4. wrenches interpolated linearly, sign applied, moved to ``r`` and summed
+   (MATH.md (16)); positions interpolated, orientations by Slerp;
+5. raw kinematics in ``r``: ``a = R_w_rᵀ p̈_w_r``, ``g = R_w_rᵀ g_w``,
+   ``ω``, ``ω̇`` from relative rotations (never Euler angles);
+6. the same Kalman operator on every signal (zero-phase RTS smoother by
+   default, forward filter in ``causal`` mode) — see
+   :mod:`phri_analysis.preprocess.filtering` for why this keeps ``y = Φθ`` unbiased.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation, RotationSpline
+
+from phri_analysis.config import TrialConfig, paper_setup
+from phri_analysis.errors import PreprocessError
+from phri_analysis.frames import R_from_q_xyzw, continuous_q_xyzw, transform_wrench
+from phri_analysis.preprocess.align import estimate_pose_offset
+from phri_analysis.preprocess.filtering import SignalFilter, make_signal_filter
+from phri_analysis.preprocess.resample import (
+    TimedStream,
+    common_window,
+    find_gaps,
+    interp_linear,
+    longest_clean_stretch,
+    timed_stream,
+    uniform_grid,
+)
+from phri_analysis.preprocess.settings import PreprocessSettings, settings_from_config
+from phri_analysis.preprocess.signals import Gap, ProcessingLog, TrialSignals
+from phri_analysis.preprocess.so3 import body_rates, second_difference, slerp_q_xyzw
+from phri_analysis.recording import Recording
+
+__all__ = ["G_W", "HumanForceSignals", "preprocess", "preprocess_human_force"]
+
+Array = NDArray[np.float64]
+
+#: Gravity in the world frame (MATH.md), m/s².
+G_W = np.array([0.0, 0.0, -9.81])
+
+_MOCAP_HUMAN = "mocap/human"
+
+
+@dataclass(frozen=True, eq=False)
+class HumanForceSignals:
+    """What the study needs from a trial (the cheap path, no kinematics).
+
+    t_s : (N,) trial time base (s); f_human_w : (N, 3) handle force in w (N);
+    f_human_sensor : (N, 3) in the handle sensor frame (N); p_w_h_mocap :
+    (N, 3) or None; metadata, log as in :class:`TrialSignals`.
+    """
+
+    t_s: Array
+    f_human_w: Array
+    f_human_sensor: Array
+    p_w_h_mocap: Array | None = None
+    metadata: dict[str, Any] = field(default_factory=dict)
+    log: ProcessingLog = field(default_factory=lambda: ProcessingLog(mode="smoothed"))
+
+
+@dataclass(frozen=True, eq=False)
+class _Loaded:
+    t_ref_ns: int
+    streams: dict[str, TimedStream]
+    mocap: TimedStream | None
+    rate_hz: float
+    notes: tuple[str, ...]
+
+
+def _load(recording: Recording, settings: PreprocessSettings, names: tuple[str, ...]) -> _Loaded:
+    # the trial time base is the robot F/T clock (zero at its first sample) when present
+    ref_name = "ft_robot" if "ft_robot" in recording else names[0]
+    ref = recording[ref_name]
+    if len(ref) == 0:
+        msg = f"{ref.source or 'recording'}: stream {ref_name!r} is empty"
+        raise PreprocessError(msg)
+    t_ref_ns = int(np.min(ref.stamp_ns))
+    kinds = {"ft_robot": "wrench", "ft_human": "wrench", "robot_pose": "pose"}
+    streams: dict[str, TimedStream] = {}
+    notes: list[str] = []
+    clock = ref.clock
+    for name in names:
+        st = recording[name]
+        if len(st) == 0:
+            msg = f"{st.source or 'recording'}: stream {name!r} is empty"
+            raise PreprocessError(msg)
+        ts = timed_stream(name, st, kind=kinds[name], t_ref_ns=t_ref_ns)
+        if name == "robot_pose":
+            q = continuous_q_xyzw(ts.values[:, 3:7])
+            norms = np.linalg.norm(q, axis=1)
+            if np.any(np.abs(norms - 1.0) > 1e-3):
+                i = int(np.argmax(np.abs(norms - 1.0)))
+                msg = (
+                    f"stream 'robot_pose': quaternion of norm {norms[i]:.6g} at {ts.t_s[i]:.4f} s"
+                )
+                raise PreprocessError(msg)
+            ts = TimedStream(
+                name, ts.t_s, np.hstack([ts.values[:, :3], q / norms[:, None]]), ts.notes
+            )
+        if st.clock != clock:
+            notes.append(f"{name} is on clock {st.clock!r}, the F/T on {clock!r}")
+        streams[name] = ts
+        notes.extend(ts.notes)
+    mocap = None
+    if _MOCAP_HUMAN in recording and len(recording[_MOCAP_HUMAN]):
+        mc = recording[_MOCAP_HUMAN]
+        mocap = timed_stream(_MOCAP_HUMAN, mc, kind="pose", t_ref_ns=t_ref_ns, allow_nan_rows=True)
+        notes.extend(mocap.notes)
+    rate = settings.rate_hz or 1e9 / float(np.median(np.diff(np.sort(ref.stamp_ns))))
+    return _Loaded(t_ref_ns, streams, mocap, float(rate), tuple(notes))
+
+
+def _grid(
+    loaded: _Loaded, settings: PreprocessSettings, shifts: dict[str, float]
+) -> tuple[Array, list[Gap], list[str]]:
+    """The common uniform grid, every gap found, notes (trims)."""
+    spans = {n: ts.span(shifts.get(n, 0.0)) for n, ts in loaded.streams.items()}
+    t0, t1, notes = common_window(
+        spans,
+        max_trim_s=settings.max_trim_s,
+        on_gap=settings.on_gap,
+        quiet_s=2.0 / loaded.rate_hz,
+    )
+    gaps: list[Gap] = []
+    for n, ts in loaded.streams.items():
+        gaps += find_gaps(
+            ts,
+            gap_factor=settings.gap_factor,
+            max_gap_s=settings.max_gap_s,
+            shift_s=shifts.get(n, 0.0),
+        )
+    bad = [g for g in gaps if not g.bridged and g.stop_s > t0 and g.start_s < t1]
+    if bad:
+        if settings.on_gap == "error":
+            g = max(bad, key=lambda x: x.duration_s)
+            msg = (
+                f"stream {g.stream!r} has a gap of {g.duration_s:.3f} s from {g.start_s:.3f} s "
+                f"to {g.stop_s:.3f} s (trial time), longer than "
+                f"max_gap_s = {settings.max_gap_s:g} s"
+                f"{f' ({len(bad)} such gaps)' if len(bad) > 1 else ''}; "
+                'set [preprocess] on_gap = "trim" to keep the longest clean stretch'
+            )
+            raise PreprocessError(msg)
+        s0, s1 = longest_clean_stretch(t0, t1, bad)
+        notes.append(
+            f"trimmed to [{s0:.3f}, {s1:.3f}] s, the longest stretch without a gap longer than "
+            f"{settings.max_gap_s:g} s ({len(bad)} gap(s): "
+            + ", ".join(f"{g.stream} {g.start_s:.3f}-{g.stop_s:.3f} s" for g in bad)
+            + ")"
+        )
+        t0, t1 = s0, s1
+    grid = uniform_grid(t0, t1, loaded.rate_hz)
+    return grid, gaps, notes
+
+
+def _pose_on_grid(ts: TimedStream, grid: Array, shift_s: float) -> tuple[Array, Array, str]:
+    t = ts.t_s - shift_s
+    dt_grid = float(grid[1] - grid[0])
+    if ts.nominal_dt_s > 1.5 * dt_grid:
+        # slower than the grid: C2 interpolants, so second differences stay meaningful
+        p = np.asarray(CubicSpline(t, ts.values[:, :3], axis=0)(grid))
+        sel = (grid >= t[0]) & (grid <= t[-1])
+        rot = RotationSpline(t, Rotation.from_quat(ts.values[:, 3:7]))(np.clip(grid, t[0], t[-1]))
+        if not np.all(sel):  # pragma: no cover - the grid is inside the span
+            msg = "robot_pose: grid outside the pose samples"
+            raise PreprocessError(msg)
+        return p, continuous_q_xyzw(rot.as_quat()), "cubic spline + rotation spline"
+    p = interp_linear(t, ts.values[:, :3], grid)
+    q = slerp_q_xyzw(t, ts.values[:, 3:7], grid)
+    return p, q, "linear + Slerp"
+
+
+def _frames(config: TrialConfig) -> dict[str, Array]:
+    fr = config.frames
+    R_r_h = R_from_q_xyzw(fr.array("q_r_h_xyzw"))
+    R_h_sh = R_from_q_xyzw(fr.array("q_h_sh_xyzw"))
+    return {
+        "R_r_sr": R_from_q_xyzw(fr.array("q_r_sr_xyzw")),
+        "p_r_sr": fr.array("p_r_sr_m"),
+        "R_r_sh": R_r_h @ R_h_sh,
+        "p_r_sh": fr.array("p_r_h_m") + R_r_h @ fr.array("p_h_sh_m"),
+        "R_w_mocap": R_from_q_xyzw(fr.array("q_w_mocap_xyzw")),
+        "p_w_mocap": fr.array("p_w_mocap_m"),
+    }
+
+
+def _mocap_on_grid(
+    mocap: TimedStream,
+    grid: Array,
+    shift_s: float,
+    settings: PreprocessSettings,
+    fr: dict[str, Array],
+) -> tuple[Array, list[Gap], list[str]]:
+    """Mocap positions in w on the grid; NaN outside its span and in long gaps (reported)."""
+    t = mocap.t_s - shift_s
+    p_w = mocap.values[:, :3] @ fr["R_w_mocap"].T + fr["p_w_mocap"]
+    out = np.full((len(grid), 3), np.nan)
+    inside = (grid >= t[0]) & (grid <= t[-1])
+    notes: list[str] = []
+    if np.any(inside):
+        out[inside] = interp_linear(t, p_w, grid[inside])
+    if not np.all(inside):
+        notes.append(
+            f"{_MOCAP_HUMAN}: {int((~inside).sum())} grid sample(s) outside the mocap span "
+            f"[{t[0]:.3f}, {t[-1]:.3f}] s left NaN (no extrapolation)"
+        )
+    gaps = find_gaps(
+        mocap, gap_factor=settings.gap_factor, max_gap_s=settings.mocap_max_gap_s, shift_s=shift_s
+    )
+    for g in gaps:
+        if not g.bridged:
+            out[(grid > g.start_s) & (grid < g.stop_s)] = np.nan
+    if any(not g.bridged for g in gaps):
+        notes.append(
+            f"{_MOCAP_HUMAN}: gaps longer than mocap_max_gap_s = "
+            f"{settings.mocap_max_gap_s:g} s left NaN"
+        )
+    return out, gaps, notes
+
+
+@dataclass(frozen=True, eq=False)
+class _Raw:
+    grid: Array
+    p_w_r: Array
+    q_w_r: Array
+    channels: Array  # (N, 30): a, g, omega, omega_dot, u_robot_r, u_human_r, f_h_w, f_h_s
+    gaps: list[Gap]
+    notes: list[str]
+    interp: str
+
+
+def _raw(
+    loaded: _Loaded,
+    config: TrialConfig,
+    settings: PreprocessSettings,
+    offset_s: float,
+    *,
+    kinematics: bool = True,
+) -> _Raw:
+    shifts = {"robot_pose": offset_s}
+    grid, gaps, notes = _grid(loaded, settings, shifts)
+    dt = float(grid[1] - grid[0])
+    fr = _frames(config)
+    sens = config.sensors
+    wr = (
+        interp_linear(loaded.streams["ft_robot"].t_s, loaded.streams["ft_robot"].values, grid)
+        if "ft_robot" in loaded.streams
+        else None
+    )
+    wh = interp_linear(loaded.streams["ft_human"].t_s, loaded.streams["ft_human"].values, grid)
+    p, q, interp = _pose_on_grid(loaded.streams["robot_pose"], grid, offset_s)
+    R_w_r = R_from_q_xyzw(q)
+    f_sh = sens.human_sign * wh[:, :3]
+    tau_sh = sens.human_sign * wh[:, 3:]
+    f_hr, tau_hr = transform_wrench(f_sh, tau_sh, fr["R_r_sh"], fr["p_r_sh"])  # (16)
+    f_h_w = np.einsum("nij,nj->ni", R_w_r, f_hr)  # R_w_h f_h = R_w_r R_r_sh f_sh
+    cols: list[Array] = []
+    if kinematics:
+        if wr is None:  # pragma: no cover - ft_robot is required with kinematics
+            msg = "ft_robot is required"
+            raise PreprocessError(msg)
+        f_rr, tau_rr = transform_wrench(
+            sens.robot_sign * wr[:, :3], sens.robot_sign * wr[:, 3:], fr["R_r_sr"], fr["p_r_sr"]
+        )
+        a_raw = np.einsum("nji,nj->ni", R_w_r, second_difference(p, dt))  # a = R_w_rᵀ p̈_w_r
+        g_raw = np.einsum("nji,j->ni", R_w_r, G_W)  # g = R_w_rᵀ g_w
+        omega_raw, omega_dot_raw = body_rates(q, dt)
+        cols = [a_raw, g_raw, omega_raw, omega_dot_raw, f_rr, tau_rr, f_hr, tau_hr]
+    cols += [f_h_w, f_sh]
+    return _Raw(grid, p, q, np.hstack(cols), gaps, notes, interp)
+
+
+def _resolve_offset(
+    name: str, keyword: float | None, configured: float | None
+) -> tuple[float | None, str]:
+    if keyword is not None:
+        if not np.isfinite(keyword):
+            msg = f"{name}: expected a finite number of seconds, got {keyword!r}"
+            raise PreprocessError(msg)
+        return float(keyword), "keyword"
+    if configured is not None:
+        return float(configured), "config"
+    return None, "none"
+
+
+def preprocess(
+    recording: Recording,
+    config: TrialConfig | None = None,
+    *,
+    mode: str | None = None,
+    clock_offset_s: float | None = None,
+    align: bool = True,
+) -> TrialSignals:
+    """Filter, align and differentiate one trial (see the module docstring).
+
+    recording : streams ``ft_robot``, ``ft_human``, ``robot_pose`` (and
+    optionally ``mocap/human``); config : frames, sensor signs and noise,
+    ``[clock]``, ``[preprocess]`` (default: the paper's setup);
+    mode : ``smoothed`` (default) or ``causal``; clock_offset_s : pose minus
+    F/T clock (s), overrides the config; align : estimate the offset when it
+    is neither given nor configured (and ``[preprocess] align`` is true).
+    Raises :class:`~phri_analysis.errors.PreprocessError` for streams that do
+    not overlap, stop early, have long gaps or NaN values.
+    """
+    cfg = config or paper_setup()
+    settings = settings_from_config(cfg, mode=mode)
+    loaded = _load(recording, settings, ("ft_robot", "ft_human", "robot_pose"))
+    notes = list(loaded.notes)
+    offset, source = _resolve_offset("clock_offset_s", clock_offset_s, cfg.clock.pose_minus_ft_s)
+    filt: SignalFilter | None = None
+    if offset is None and align and settings.align:
+        raw0 = _raw(loaded, cfg, settings, 0.0)
+        filt = make_signal_filter(
+            settings,
+            cfg.sensors,
+            dt_s=float(raw0.grid[1] - raw0.grid[0]),
+            n_samples=len(raw0.grid),
+        )
+        sm = filt(raw0.channels[:, :24])
+        y0 = sm[:, 12:18] + sm[:, 18:24]
+        sens = cfg.sensors
+        sigma = [s if s > 0 else 1.0 for s in (sens.force_sigma_n, sens.torque_sigma_nm)]
+        sigma = [sigma[0]] * 3 + [sigma[1]] * 3
+        est = estimate_pose_offset(
+            raw0.grid,
+            y0,
+            sm[:, 0:3],
+            sm[:, 3:6],
+            sm[:, 6:9],
+            sm[:, 9:12],
+            range_s=settings.align_range_s,
+            sigma=sigma,
+        )
+        if est.identifiable and est.offset_s is not None:
+            offset, source = est.offset_s, "estimated"
+        else:
+            offset, source = 0.0, "none"
+            notes.append("clock offset not identifiable (the model residual is flat); 0 used")
+    if offset is None:
+        offset = 0.0
+    raw = _raw(loaded, cfg, settings, offset)
+    dt = float(raw.grid[1] - raw.grid[0])
+    if filt is None or filt.model.dt_s != dt or filt.schedule.n_transient > len(raw.grid):
+        filt = make_signal_filter(settings, cfg.sensors, dt_s=dt, n_samples=len(raw.grid))
+    out = filt(raw.channels)
+    notes += raw.notes
+    fr = _frames(cfg)
+    p_mocap = None
+    mocap_offset = None
+    gaps = list(raw.gaps)
+    if loaded.mocap is not None:
+        mocap_offset, p_mocap, m_gaps, m_notes = _mocap(loaded, cfg, settings, raw.grid, fr)
+        gaps += m_gaps
+        notes += m_notes
+    log = ProcessingLog(
+        mode=settings.mode,
+        filters={
+            "all": filt.describe(),
+            "pose_interpolation": raw.interp,
+            "wrench_interpolation": "linear",
+        },
+        clock_offset_s=float(offset),
+        clock_offset_source=source,
+        mocap_offset_s=mocap_offset,
+        gaps=tuple(gaps),
+        trimmed_s=(
+            loaded.t_ref_ns * 1e-9 + float(raw.grid[0]),
+            loaded.t_ref_ns * 1e-9 + float(raw.grid[-1]),
+        ),
+        notes=tuple(notes),
+    )
+    metadata = {**recording.metadata, "t0_ns": loaded.t_ref_ns}
+    return TrialSignals(
+        t_s=raw.grid,
+        y=out[:, 12:18] + out[:, 18:24],  # (16): y = u_robot_in_r + u_human_in_r
+        a=out[:, 0:3],
+        g=out[:, 3:6],
+        omega=out[:, 6:9],
+        omega_dot=out[:, 9:12],
+        u_robot_r=out[:, 12:18],
+        u_human_r=out[:, 18:24],
+        f_human_w=out[:, 24:27],
+        f_human_sensor=out[:, 27:30],
+        p_w_r=raw.p_w_r,
+        q_w_r_xyzw=raw.q_w_r,
+        p_w_h_mocap=p_mocap,
+        metadata=metadata,
+        log=log,
+    )
+
+
+def _mocap(
+    loaded: _Loaded,
+    cfg: TrialConfig,
+    settings: PreprocessSettings,
+    grid: Array,
+    fr: dict[str, Array],
+) -> tuple[float, Array, list[Gap], list[str]]:
+    assert loaded.mocap is not None
+    notes: list[str] = []
+    if cfg.clock.mocap_minus_ft_s is not None:
+        m_off = float(cfg.clock.mocap_minus_ft_s)
+    else:
+        m_off = 0.0
+        span = loaded.mocap.span()
+        if span[1] < grid[0] or span[0] > grid[-1]:
+            # another clock with no configured offset: assume both recordings start together
+            m_off = span[0] - float(grid[0])
+            notes.append(
+                f"{_MOCAP_HUMAN}: its clock does not overlap the F/T clock and [clock] "
+                "mocap_minus_ft_s is not set; assumed it starts with the trial "
+                f"(offset {m_off:.3f} s)"
+            )
+    p, gaps, m_notes = _mocap_on_grid(loaded.mocap, grid, m_off, settings, fr)
+    return m_off, p, gaps, notes + m_notes
+
+
+def preprocess_human_force(
+    recording: Recording,
+    config: TrialConfig | None = None,
+    *,
+    mode: str | None = None,
+    clock_offset_s: float | None = None,
+) -> HumanForceSignals:
+    """The study's cheap path: the handle force in w and in the sensor frame.
+
+    Uses ``ft_human`` and ``robot_pose`` only (no kinematics, no alignment
+    search: the offset is the keyword, else ``[clock] pose_minus_ft_s``, else
+    0), with the same filter and time base as :func:`preprocess`, so
+    ``f_human_w`` equals :attr:`TrialSignals.f_human_w` when ``ft_robot``
+    has the same stamps as ``ft_human``.
+    """
+    cfg = config or paper_setup()
+    settings = settings_from_config(cfg, mode=mode)
+    loaded = _load(recording, settings, ("ft_human", "robot_pose"))
+    offset, source = _resolve_offset("clock_offset_s", clock_offset_s, cfg.clock.pose_minus_ft_s)
+    off = 0.0 if offset is None else offset
+    raw = _raw(loaded, cfg, settings, off, kinematics=False)
+    dt = float(raw.grid[1] - raw.grid[0])
+    filt = make_signal_filter(settings, cfg.sensors, dt_s=dt, n_samples=len(raw.grid))
+    out = filt(raw.channels)
+    fr = _frames(cfg)
+    notes = [*loaded.notes, *raw.notes]
+    gaps = list(raw.gaps)
+    p_mocap = None
+    mocap_offset = None
+    if loaded.mocap is not None:
+        mocap_offset, p_mocap, m_gaps, m_notes = _mocap(loaded, cfg, settings, raw.grid, fr)
+        gaps += m_gaps
+        notes += m_notes
+    log = ProcessingLog(
+        mode=settings.mode,
+        filters={"all": filt.describe(), "pose_interpolation": raw.interp},
+        clock_offset_s=off,
+        clock_offset_source=source,
+        mocap_offset_s=mocap_offset,
+        gaps=tuple(gaps),
+        trimmed_s=(
+            loaded.t_ref_ns * 1e-9 + float(raw.grid[0]),
+            loaded.t_ref_ns * 1e-9 + float(raw.grid[-1]),
+        ),
+        notes=tuple(notes),
+    )
+    return HumanForceSignals(
+        t_s=raw.grid,
+        f_human_w=out[:, 0:3],
+        f_human_sensor=out[:, 3:6],
+        p_w_h_mocap=p_mocap,
+        metadata={**recording.metadata, "t0_ns": loaded.t_ref_ns},
+        log=log,
+    )
