@@ -1,0 +1,422 @@
+"""One simulated trial: shared assembly and the identification run (paper V-B)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
+
+from phri_analysis.config import TrialConfig, paper_setup
+from phri_analysis.dynamics import InertialParameters
+from phri_analysis.errors import ConfigError
+from phri_analysis.frames import transform_wrench
+from phri_analysis.motion import (
+    PAPER_ID_AMPLITUDE,
+    PAPER_ID_FREQUENCY_HZ,
+    identification_twist,
+    proposed_command,
+)
+from phri_analysis.recording import Recording
+from phri_analysis.simulate.bodies import paper_plate
+from phri_analysis.simulate.models import RobotModel, SubjectModel, tremor
+from phri_analysis.simulate.physics import (
+    G_W,
+    LagStep,
+    RotationTrajectory,
+    integrate_lagged,
+    integrate_lagged_hold,
+    integrate_rotation,
+    newton_euler_r,
+    rotvec_error,
+)
+from phri_analysis.simulate.sensors import (
+    MOCAP_BODY,
+    MocapNoise,
+    draw_mocap_noise,
+    mocap_stream,
+    pose_stream,
+    twist_stream,
+    wrench_stream,
+    wrench_to_sensor,
+)
+from phri_analysis.simulate.truth import SensorNoise, Truth
+
+__all__ = [
+    "DEFAULT_P0_W_R",
+    "EPOCH_NS",
+    "SimulatedTrial",
+    "TrialSetup",
+    "simulate_identification",
+]
+
+Array = NDArray[np.float64]
+
+#: A realistic epoch for stamps (Nov 2023), ns.
+EPOCH_NS = 1_700_000_000_000_000_000
+#: Where r starts in the world (m): the object at table height.
+DEFAULT_P0_W_R = (0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True, eq=False)
+class SimulatedTrial:
+    """A simulated recording and the truth it was made from."""
+
+    recording: Recording
+    truth: Truth
+
+
+@dataclass(frozen=True, eq=False)
+class TrialSetup:
+    """What a trial's random draws and config fix before the physics runs (internal)."""
+
+    config: TrialConfig
+    body: InertialParameters
+    noise: SensorNoise
+    lag: LagStep
+    n: int
+    rate_hz: float
+    mocap_every: int
+    start_ns: int
+    off_robot: Array
+    off_human: Array
+    p_r_h: Array
+    R_r_h: Array
+
+
+def _offsets(
+    rng: np.random.Generator, sensor_offsets: bool | Mapping[str, ArrayLike] | None
+) -> tuple[Array, Array]:
+    if sensor_offsets is None or sensor_offsets is False:
+        return np.zeros(6), np.zeros(6)
+    if sensor_offsets is True:
+        scale = np.array([2.0, 2.0, 2.0, 0.1, 0.1, 0.1])  # N, N m: a drifted JR3
+        return rng.normal(size=6) * scale, rng.normal(size=6) * scale
+    try:
+        r = np.asarray(sensor_offsets.get("ft_robot", np.zeros(6)), dtype=np.float64).reshape(6)
+        h = np.asarray(sensor_offsets.get("ft_human", np.zeros(6)), dtype=np.float64).reshape(6)
+    except (AttributeError, ValueError, TypeError) as err:
+        msg = (
+            "sensor_offsets: expected True/None or {'ft_robot': 6 numbers, 'ft_human': 6}, "
+            f"got {sensor_offsets!r}"
+        )
+        raise ConfigError(msg) from err
+    return r, h
+
+
+def make_setup(
+    *,
+    rng: np.random.Generator,
+    duration_s: float,
+    body: InertialParameters | None,
+    config: TrialConfig | None,
+    noise: SensorNoise,
+    sensor_offsets: bool | Mapping[str, ArrayLike] | None,
+    robot: RobotModel,
+) -> TrialSetup:
+    """Validate options and draw the trial-level randomness (epoch, offsets)."""
+    cfg = config or paper_setup()
+    rate = cfg.sensors.ft_rate_hz
+    ratio = rate / cfg.sensors.mocap_rate_hz
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        msg = (
+            f"[sensors] ft_rate_hz / mocap_rate_hz must be an integer for the simulator, got "
+            f"{rate} / {cfg.sensors.mocap_rate_hz}"
+        )
+        raise ConfigError(msg)
+    if not (np.isfinite(duration_s) and duration_s > 0.05):
+        msg = f"duration_s: expected a positive number of seconds (> 0.05), got {duration_s}"
+        raise ConfigError(msg)
+    start_ns = EPOCH_NS + int(rng.integers(0, 30 * 86_400)) * 1_000_000_000
+    off_r, off_h = _offsets(rng, sensor_offsets)
+    return TrialSetup(
+        config=cfg,
+        body=body if body is not None else paper_plate(),
+        noise=noise,
+        lag=LagStep(1.0 / rate, robot.lag_s),
+        n=round(duration_s * rate) + 1,
+        rate_hz=rate,
+        mocap_every=round(ratio),
+        start_ns=start_ns,
+        off_robot=off_r,
+        off_human=off_h,
+        p_r_h=cfg.frames.array("p_r_h_m"),
+        R_r_h=Rotation.from_quat(cfg.frames.array("q_r_h_xyzw")).as_matrix(),
+    )
+
+
+def feed_forward_w(body: InertialParameters, subject: SubjectModel, lever0_w: Array) -> Array:
+    """The human's static force (world): a share of the weight up, a pull along the object."""
+    horiz = np.array([lever0_w[0], lever0_w[1], 0.0])
+    norm = float(np.linalg.norm(horiz))
+    axis = horiz / norm if norm > 1e-9 else np.zeros(3)
+    return np.asarray(
+        axis * subject.pull_n + np.array([0.0, 0.0, subject.weight_share * body.mass_kg * 9.81])
+    )
+
+
+def assemble(
+    setup: TrialSetup,
+    *,
+    rng: np.random.Generator,
+    rot: RotationTrajectory,
+    p_w_r: Array,
+    v_w_r: Array,
+    a_w_r: Array,
+    twist_cmd_w: Array,
+    f_human_w: Array,
+    tau_human_w: Array,
+    mocap_noise: MocapNoise,
+    clock_offset_s: float,
+    seed: int | None,
+    metadata: Mapping[str, Any],
+    extra: Mapping[str, Any],
+) -> SimulatedTrial:
+    """Wrenches from Newton–Euler, the human's share, sensor streams and the truth."""
+    cfg, body = setup.config, setup.body
+    R = rot.R_w_r
+    y_r = newton_euler_r(body, R, a_w_r, rot.omega_w, rot.omega_dot_w)
+    lever_w = np.einsum("nij,j->ni", R, setup.p_r_h)
+    # the human's wrench moved to r: f_r = Rᵀ f, τ_r = Rᵀ (τ_h + p_r_h × f)  (16)
+    u_human_r = np.concatenate(
+        [
+            np.einsum("nji,nj->ni", R, f_human_w),
+            np.einsum("nji,nj->ni", R, tau_human_w + np.cross(lever_w, f_human_w)),
+        ],
+        axis=1,
+    )
+    u_robot_r = y_r - u_human_r  # the robot supplies the rest (4)
+    R_w_h = np.einsum("nij,jk->nik", R, setup.R_r_h)
+    u_human_h = np.concatenate(
+        [np.einsum("nji,nj->ni", R_w_h, f_human_w), np.einsum("nji,nj->ni", R_w_h, tau_human_w)],
+        axis=1,
+    )
+    fr = cfg.frames
+    R_r_sr = Rotation.from_quat(fr.array("q_r_sr_xyzw")).as_matrix()
+    R_h_sh = Rotation.from_quat(fr.array("q_h_sh_xyzw")).as_matrix()
+    u_sr = wrench_to_sensor(u_robot_r, R_r_sr, fr.array("p_r_sr_m"))
+    u_sh = wrench_to_sensor(u_human_h, R_h_sh, fr.array("p_h_sh_m"))
+
+    dt_ns = round(1e9 / setup.rate_hz)
+    ft_ns = setup.start_ns + np.arange(setup.n, dtype=np.int64) * dt_ns
+    pose_ns = ft_ns + round(clock_offset_s * 1e9)
+    sig = cfg.sensors
+    noise = setup.noise
+    streams = {
+        "ft_robot": wrench_stream(
+            "ft_robot",
+            ft_ns,
+            u_sr,
+            sign=sig.robot_sign,
+            offset=setup.off_robot,
+            noise=noise,
+            rng=rng,
+            frame="s_r",
+        ),
+        "ft_human": wrench_stream(
+            "ft_human",
+            ft_ns,
+            u_sh,
+            sign=sig.human_sign,
+            offset=setup.off_human,
+            noise=noise,
+            rng=rng,
+            frame="s_h",
+        ),
+        "robot_pose": pose_stream(pose_ns, p_w_r, R, noise=noise, rng=rng),
+        "robot_twist_cmd": twist_stream(pose_ns, twist_cmd_w),
+    }
+    m_idx = np.arange(0, setup.n, setup.mocap_every)
+    p_w_h = p_w_r + lever_w
+    streams[f"mocap/{MOCAP_BODY}"] = mocap_stream(
+        ft_ns[m_idx], p_w_h[m_idx], R_w_h[m_idx], mocap_noise, cfg
+    )
+    # the constant bias the offsets add to y, in r (MATH.md "Sensor offsets")
+    b_f_r, b_t_r = transform_wrench(
+        sig.robot_sign * setup.off_robot[:3],
+        sig.robot_sign * setup.off_robot[3:],
+        R_r_sr,
+        fr.array("p_r_sr_m"),
+    )
+    R_r_sh = setup.R_r_h @ R_h_sh
+    p_r_sh = setup.p_r_h + setup.R_r_h @ fr.array("p_h_sh_m")
+    h_f_r, h_t_r = transform_wrench(
+        sig.human_sign * setup.off_human[:3], sig.human_sign * setup.off_human[3:], R_r_sh, p_r_sh
+    )
+    t_s = np.arange(setup.n) / setup.rate_hz
+    truth = Truth(
+        theta=body.theta,
+        body=body,
+        seed=seed,
+        scenario=str(metadata.get("scenario", "")),
+        condition=str(metadata.get("condition", "")),
+        subject=str(metadata.get("subject", "")),
+        trial=int(metadata.get("trial", 0)),
+        noise=noise,
+        offsets=np.concatenate([b_f_r + h_f_r, b_t_r + h_t_r]),
+        sensor_offsets_robot=setup.off_robot,
+        sensor_offsets_human=setup.off_human,
+        clock_offset_s=float(clock_offset_s),
+        stamp0_ns=int(ft_ns[0]),
+        frames=cfg.to_dict()["frames"],
+        extra=dict(extra),
+        t_s=t_s,
+        a_r=np.einsum("nji,nj->ni", R, a_w_r),
+        g_r=np.einsum("nji,j->ni", R, G_W),
+        omega_r=np.einsum("nji,nj->ni", R, rot.omega_w),
+        omega_dot_r=np.einsum("nji,nj->ni", R, rot.omega_dot_w),
+        p_w_r=p_w_r,
+        q_w_r_xyzw=rot.q_w_r_xyzw,
+        y_r=y_r,
+        f_human_w=f_human_w,
+        u_human_r=u_human_r,
+        u_robot_r=u_robot_r,
+    )
+    meta = {
+        "simulated": True,
+        "seed": seed,
+        "config": cfg.to_dict(),
+        **dict(metadata),
+    }
+    return SimulatedTrial(Recording(streams, meta), truth)
+
+
+def human_wrench_w(
+    subject: SubjectModel,
+    *,
+    x_h: Array,
+    v_h: Array,
+    x_d: Array,
+    v_d: Array,
+    f_ff: Array,
+    f_noise: Array,
+    R_w_h: Array,
+    R_w_h_d: Array,
+    omega_w: Array,
+) -> tuple[Array, Array]:
+    """Impedance model (6) with damping and feed-forward, world axes, about h."""
+    K = np.asarray(subject.stiffness_n_m)
+    D = np.asarray(subject.damping_n_s_m)
+    f = f_ff + K * (x_d - x_h) + D * (v_d - v_h) + f_noise
+    tau = (
+        subject.rot_stiffness_nm_rad * rotvec_error(R_w_h_d, R_w_h)
+        - subject.rot_damping_nms_rad * omega_w
+    )
+    return np.asarray(f), np.asarray(tau)
+
+
+def simulate_identification(
+    *,
+    rng: np.random.Generator,
+    duration_s: float = 30.0,
+    body: InertialParameters | None = None,
+    config: TrialConfig | None = None,
+    noise: SensorNoise | None = None,
+    sensor_offsets: bool | Mapping[str, ArrayLike] | None = None,
+    clock_offset_s: float = 0.0,
+    motion: str = "square",
+    amplitude: ArrayLike = PAPER_ID_AMPLITUDE,
+    frequency_hz: ArrayLike = PAPER_ID_FREQUENCY_HZ,
+    rise_s: float = 0.1,
+    robot: RobotModel | None = None,
+    subject: SubjectModel | None = None,
+    seed: int | None = None,
+) -> SimulatedTrial:
+    """The identification run of V-B: the human holds still, the robot rotates the
+    object about the human's grasp point with the square-wave ω_id (case (i) of (30)
+    with zero human velocity).
+
+    rng : the generator every random draw comes from; seed : recorded in the truth only.
+    body : the object (default :func:`paper_plate`); config : frames, signs, rates;
+    noise : sensor noise (default JR3/encoder/Qualisys levels; ``SensorNoise.none()``
+    for exact checks); sensor_offsets : True draws random constant offsets, or
+    ``{"ft_robot": (6,), "ft_human": (6,)}``; clock_offset_s : pose minus wrench stamps;
+    motion : ``square`` (the paper's) or ``smooth`` (raised-cosine edges of ``rise_s``).
+    """
+    robot = robot or RobotModel()
+    subject = subject or SubjectModel(name="holder", force_noise_n=0.2)
+    noise = noise if noise is not None else SensorNoise()
+    setup = make_setup(
+        rng=rng,
+        duration_s=duration_s,
+        body=body,
+        config=config,
+        noise=noise,
+        sensor_offsets=sensor_offsets,
+        robot=robot,
+    )
+    t = np.arange(setup.n) / setup.rate_hz
+    x_id = identification_twist(
+        t, amplitude=amplitude, frequency_hz=frequency_hz, motion=motion, rise_s=rise_s
+    )
+    p0 = np.asarray(DEFAULT_P0_W_R)
+    rot = integrate_rotation(x_id[:, 3:], np.eye(3), setup.lag)
+    lever_w = np.einsum("nij,j->ni", rot.R_w_r, setup.p_r_h)
+    # (30), case (i): the human's redundant motion is the hold correction
+    # ẋ_h^R = k (x_h0 - x_h), linear in the state; with zero correction the
+    # feed-forward part is the closed form v_r = -ω_id × p_r_h, so the command is
+    # w - k (p - p0) with w = (30) evaluated at ẋ_h^R = k (p_r_h(0) - p_r_h(t)).
+    k_hold = robot.hold_gain_1_s
+    ff = proposed_command(lever_w, k_hold * (lever_w[0] - lever_w), x_id[:, 3:])
+    if k_hold > 0:
+        dp, v, a, c_v = integrate_lagged_hold(ff[:, :3], setup.lag, k_hold)
+    else:
+        dp, v, a = integrate_lagged(ff[:, :3], np.zeros(3), np.zeros(3), setup.lag)
+        c_v = ff[:, :3]
+    p = p0 + dp
+    cmd = np.concatenate([c_v, ff[:, 3:]], axis=1)
+    f_noise = tremor(
+        rng,
+        setup.n,
+        rate_hz=setup.rate_hz,
+        sigma=subject.force_noise_n,
+        bandwidth_hz=subject.noise_bandwidth_hz,
+    )
+    mocap_noise = draw_mocap_noise(rng, len(range(0, setup.n, setup.mocap_every)), noise)
+    x_h = p + lever_w
+    R_w_h = np.einsum("nij,jk->nik", rot.R_w_r, setup.R_r_h)
+    f_h, tau_h = human_wrench_w(
+        subject,
+        x_h=x_h,
+        v_h=v + np.cross(rot.omega_w, lever_w),
+        x_d=x_h[0],
+        v_d=np.zeros(3),
+        f_ff=feed_forward_w(setup.body, subject, lever_w[0]),
+        f_noise=f_noise,
+        R_w_h=R_w_h,
+        R_w_h_d=R_w_h[0],
+        omega_w=rot.omega_w,
+    )
+    meta = {
+        "scenario": "identification",
+        "condition": "identification",
+        "subject": subject.name,
+        "trial": 0,
+    }
+    extra = {
+        "motion": motion,
+        "amplitude_rad_s": np.asarray(amplitude, dtype=float).tolist(),
+        "frequency_hz": np.asarray(frequency_hz, dtype=float).tolist(),
+        "robot": robot.to_dict(),
+        "subject": subject.to_dict(),
+        "duration_s": float(duration_s),
+    }
+    return assemble(
+        setup,
+        rng=rng,
+        rot=rot,
+        p_w_r=p,
+        v_w_r=v,
+        a_w_r=a,
+        twist_cmd_w=cmd,
+        f_human_w=f_h,
+        tau_human_w=tau_h,
+        mocap_noise=mocap_noise,
+        clock_offset_s=clock_offset_s,
+        seed=seed,
+        metadata=meta,
+        extra=extra,
+    )
