@@ -1,0 +1,334 @@
+"""The report's figures (matplotlib, Agg, one style): the paper's Fig. 3–5 and more.
+
+Every function takes arrays and returns a :class:`matplotlib.figure.Figure`
+built without pyplot (no global state, no display needed: the Agg and SVG
+canvases are picked per format by ``savefig``, safe in worker processes);
+:func:`render` turns it into PNG bytes and SVG text.  Colours follow the
+paper: reference blue, proposed green, naive red.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
+
+__all__ = [
+    "CONDITION_COLOURS",
+    "STYLE",
+    "RenderedFigure",
+    "fig_estimates",
+    "fig_excitation",
+    "fig_interaction_error",
+    "fig_mean_force",
+    "fig_subject_overview",
+    "fig_tradeoff",
+    "render",
+]
+
+Array = NDArray[np.float64]
+
+CONDITION_COLOURS: Mapping[str, str] = {
+    "reference": "#1f5fbf",
+    "proposed": "#2a9d3a",
+    "naive": "#d62728",
+}
+_EXTRA = ("#8c564b", "#9467bd", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
+_AXES = ("x", "y", "z")
+
+#: rcParams applied to every figure (inside :func:`matplotlib.rc_context`).
+STYLE: Mapping[str, Any] = {
+    "font.size": 9,
+    "axes.titlesize": 10,
+    "axes.labelsize": 9,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.6,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "lines.linewidth": 1.4,
+    "legend.fontsize": 8,
+    "legend.frameon": False,
+    "svg.fonttype": "none",
+    "svg.hashsalt": "phri",
+    "figure.dpi": 100,
+    "savefig.dpi": 110,
+    "savefig.bbox": "tight",
+}
+
+
+def _rc() -> Any:
+    """The figures' style as a context manager."""
+    return matplotlib.rc_context(dict(STYLE))  # type: ignore[arg-type]
+
+
+def colour(condition: str, index: int = 0) -> str:
+    """The colour of a condition (paper's colours; others cycle)."""
+    return CONDITION_COLOURS.get(condition, _EXTRA[index % len(_EXTRA)])
+
+
+@dataclass(frozen=True)
+class RenderedFigure:
+    """A figure as PNG bytes and SVG text (``svg`` has no XML prolog, for inlining)."""
+
+    name: str
+    title: str
+    png: bytes
+    svg: str
+
+
+def render(fig: Figure, *, name: str, title: str = "") -> RenderedFigure:
+    """PNG and SVG of ``fig`` (metadata stripped so output is reproducible)."""
+    with _rc():
+        png = io.BytesIO()
+        fig.savefig(png, format="png", metadata={"Software": None})
+        svg = io.StringIO()
+        fig.savefig(svg, format="svg", metadata={"Date": None, "Creator": None})
+    text = svg.getvalue()
+    start = text.find("<svg")
+    return RenderedFigure(name=name, title=title, png=png.getvalue(), svg=text[max(start, 0) :])
+
+
+def _figure(rows: int, cols: int, *, size: tuple[float, float], **kw: Any) -> tuple[Figure, Any]:
+    with _rc():
+        fig = Figure(figsize=size, layout="constrained")
+        axs = fig.subplots(rows, cols, squeeze=False, **kw)
+    return fig, axs
+
+
+def fig_estimates(
+    t_s: Array,
+    theta: Array,
+    *,
+    truth: Array | None = None,
+    title: str = "Estimates of the object dynamics over time",
+) -> Figure:
+    """Fig. 3: mass, CoM and inertia estimates over time, truth dotted.
+
+    t_s : shape (T,), s; theta : shape (T, 10) — θ (3) over time;
+    truth : shape (10,) or None.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    th = np.asarray(theta, dtype=np.float64)
+    with _rc():
+        fig, axs = _figure(3, 1, size=(7.0, 7.0), sharex=True)
+        ax_m, ax_c, ax_j = axs[0, 0], axs[1, 0], axs[2, 0]
+        m = th[:, 0]
+        ax_m.plot(t, m, color="black", label="m̂")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            c = th[:, 1:4] / np.where(np.abs(m) > 1e-9, m, np.nan)[:, None]
+        c_cols = ("#1f77b4", "#ff7f0e", "#2ca02c")
+        for k in range(3):
+            ax_c.plot(t, c[:, k], color=c_cols[k], label=f"c_{_AXES[k]}")
+        j_names = ("J_xx", "J_xy", "J_xz", "J_yy", "J_yz", "J_zz")
+        j_cols = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
+        for k in range(6):
+            ax_j.plot(t, th[:, 4 + k], color=j_cols[k], label=j_names[k])
+        if truth is not None:
+            tr = np.asarray(truth, dtype=np.float64)
+            ax_m.axhline(tr[0], color="black", linestyle=":", label="true")
+            for k in range(3):
+                ax_c.axhline(tr[1 + k] / tr[0], color=c_cols[k], linestyle=":")
+            for k in range(6):
+                ax_j.axhline(tr[4 + k], color=j_cols[k], linestyle=":")
+        _robust_ylim(ax_m, m, truth=None if truth is None else [float(truth[0])])
+        _robust_ylim(
+            ax_c, c, truth=None if truth is None else list(np.asarray(truth)[1:4] / truth[0])
+        )
+        _robust_ylim(ax_j, th[:, 4:], truth=None if truth is None else list(np.asarray(truth)[4:]))
+        ax_m.set_ylabel("mass (kg)")
+        ax_c.set_ylabel("CoM in r (m)")
+        ax_j.set_ylabel("inertia about r (kg m²)")
+        ax_j.set_xlabel("time (s)")
+        for ax in (ax_m, ax_c, ax_j):
+            ax.legend(loc="upper right", ncol=7 if ax is ax_j else 4)
+        fig.suptitle(title)
+    return fig
+
+
+def _robust_ylim(ax: Axes, values: Array, *, truth: Sequence[float] | None) -> None:
+    """Limits from the 2–98 % range after the first samples (RLS starts far off)."""
+    v = np.asarray(values, dtype=np.float64)
+    v = v[len(v) // 20 :] if len(v) > 40 else v
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return
+    lo, hi = np.percentile(v, [1, 99])
+    if truth is not None:
+        lo, hi = min(lo, *truth), max(hi, *truth)
+    pad = 0.1 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.1
+    ax.set_ylim(lo - pad, hi + pad)
+
+
+def fig_mean_force(
+    tau: Array,
+    mean_force: Mapping[str, Array],
+    std_force: Mapping[str, Array] | None = None,
+    *,
+    subject: str,
+) -> Figure:
+    """Fig. 4: one subject's mean human force per condition, one panel per axis.
+
+    tau : shape (L,), normalised time 0–1; mean_force, std_force : condition -> (L, 3), N.
+    """
+    x = 100.0 * np.asarray(tau, dtype=np.float64)
+    with _rc():
+        fig, axs = _figure(1, 3, size=(10.0, 3.2))
+        for i, (cond, f) in enumerate(mean_force.items()):
+            col = colour(cond, i)
+            for k in range(3):
+                ax = axs[0, k]
+                ax.plot(x, f[:, k], color=col, label=cond)
+                if std_force is not None and cond in std_force:
+                    s = std_force[cond][:, k]
+                    ax.fill_between(x, f[:, k] - s, f[:, k] + s, color=col, alpha=0.15, lw=0)
+        for k in range(3):
+            axs[0, k].set_title(f"f_h,{_AXES[k]}")
+            axs[0, k].set_xlabel("normalised time (%)")
+        axs[0, 0].set_ylabel("human force (N)")
+        axs[0, 2].legend(loc="best")
+        fig.suptitle(f"Mean interaction force of subject {subject} (± 1 sd over trials)")
+    return fig
+
+
+def fig_interaction_error(
+    tau: Array,
+    across_mean: Mapping[str, Array],
+    across_std: Mapping[str, Array],
+    *,
+    conditions: Sequence[str] | None = None,
+) -> Figure:
+    """Fig. 5: interaction error, mean and spread across subjects, per axis.
+
+    One row per condition (naive on top, as in the paper), one column per axis.
+    tau : shape (L,); across_mean, across_std : condition -> (L, 3), dimensionless.
+    """
+    x = 100.0 * np.asarray(tau, dtype=np.float64)
+    conds = list(conditions) if conditions is not None else _fig5_order(across_mean)
+    top = max((float(np.nanmax(across_mean[c] + across_std[c])) for c in conds), default=1.0)
+    with _rc():
+        fig, axs = _figure(len(conds), 3, size=(10.0, 2.6 * len(conds) + 0.4), sharey=True)
+        for r, cond in enumerate(conds):
+            col = colour(cond, r)
+            for k in range(3):
+                ax = axs[r, k]
+                mu, sd = across_mean[cond][:, k], across_std[cond][:, k]
+                ax.fill_between(x, mu - sd, mu + sd, color=col, alpha=0.2, lw=0, label="± σ")
+                ax.plot(x, mu, color=col, label=f"μ ({cond})")
+                ax.axhline(1.0, color="0.4", lw=0.8, ls="--")
+                ax.set_ylim(0.0, 1.05 * top)
+                if r == 0:
+                    ax.set_title(f"f_h,{_AXES[k]}")
+                if r == len(conds) - 1:
+                    ax.set_xlabel("normalised time (%)")
+            axs[r, 0].set_ylabel(f"{cond}\ninteraction error e")
+            axs[r, 2].legend(loc="upper right")
+        fig.suptitle("Interaction error across subjects (mean μ and standard deviation σ)")
+    return fig
+
+
+def _fig5_order(d: Mapping[str, Array]) -> list[str]:
+    rank = {"naive": 0, "proposed": 1}
+    return sorted(d, key=lambda c: (rank.get(c, 2), c))
+
+
+def fig_excitation(
+    t_s: Array,
+    min_eig: Array,
+    condition_number: Array | None = None,
+    *,
+    threshold: float | None = None,
+    title: str = "Persistence of excitation over time (22)",
+) -> Figure:
+    """Smallest eigenvalue (and condition number) of the windowed information matrix.
+
+    t_s : shape (T,), s; min_eig : shape (T,); condition_number : shape (T,) or None.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    rows = 2 if condition_number is not None else 1
+    with _rc():
+        fig, axs = _figure(rows, 1, size=(7.0, 2.4 * rows + 0.4), sharex=True)
+        ax = axs[0, 0]
+        ax.semilogy(t, np.maximum(np.asarray(min_eig, dtype=np.float64), 1e-300), color="black")
+        if threshold is not None:
+            ax.axhline(threshold, color="#d62728", ls="--", lw=0.9, label="threshold α")
+            ax.legend(loc="best")
+        ax.set_ylabel("λ_min")
+        if condition_number is not None:
+            axs[1, 0].semilogy(t, np.asarray(condition_number, dtype=np.float64), color="#1f5fbf")
+            axs[1, 0].set_ylabel("condition number")
+        axs[rows - 1, 0].set_xlabel("time (s)")
+        fig.suptitle(title)
+    return fig
+
+
+def fig_subject_overview(
+    per_subject: Mapping[str, Mapping[str, Mapping[str, Sequence[float]]]],
+    *,
+    statistic: str = "mean",
+) -> Figure:
+    """Per subject and axis, the time-mean (or max) interaction error of each condition.
+
+    per_subject : subject -> condition -> {"mean": [x, y, z], "max": [x, y, z]}.
+    """
+    subjects = list(per_subject)
+    conds = _fig5_order({c: np.zeros(1) for s in subjects for c in per_subject[s]})
+    width = 0.8 / max(len(conds), 1)
+    with _rc():
+        fig, axs = _figure(1, 3, size=(10.0, 3.2), sharey=True)
+        xs = np.arange(len(subjects))
+        for i, cond in enumerate(conds):
+            for k in range(3):
+                vals = [
+                    float(per_subject[s][cond][statistic][k]) if cond in per_subject[s] else np.nan
+                    for s in subjects
+                ]
+                axs[0, k].bar(
+                    xs + (i - (len(conds) - 1) / 2) * width,
+                    vals,
+                    width,
+                    color=colour(cond, i),
+                    label=cond,
+                )
+        for k in range(3):
+            ax = axs[0, k]
+            ax.axhline(1.0, color="0.4", lw=0.8, ls="--")
+            ax.set_xticks(xs, subjects, rotation=30 if len(subjects) > 6 else 0)
+            ax.set_title(f"f_h,{_AXES[k]}")
+            ax.set_xlabel("subject")
+        axs[0, 0].set_ylabel(f"interaction error ({statistic} over time)")
+        axs[0, 2].legend(loc="best")
+        fig.suptitle("Interaction error per subject")
+    return fig
+
+
+def fig_tradeoff(
+    condition: Sequence[str],
+    disturbance: Sequence[float],
+    identifiability: Sequence[float],
+    *,
+    identifiability_label: str = "identifiability",
+    disturbance_label: str = "interaction error (time-mean, mean over axes)",
+) -> Figure:
+    """Per trial: disturbance of the human against identifiability, by condition."""
+    cond = list(condition)
+    d = np.asarray(disturbance, dtype=np.float64)
+    q = np.asarray(identifiability, dtype=np.float64)
+    with _rc():
+        fig, axs = _figure(1, 1, size=(6.0, 4.0))
+        ax = axs[0, 0]
+        for i, c in enumerate(dict.fromkeys(cond)):
+            sel = np.array([x == c for x in cond])
+            ax.scatter(d[sel], q[sel], s=18, alpha=0.75, color=colour(c, i), label=c, lw=0)
+        ax.set_xlabel(disturbance_label)
+        ax.set_ylabel(identifiability_label)
+        ax.legend(loc="best")
+        fig.suptitle("Identifiability against disturbance, per trial")
+    return fig

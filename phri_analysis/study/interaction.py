@@ -1,0 +1,404 @@
+"""The study's interaction error (MATH.md, "The study's interaction error"; paper V-C).
+
+Per trial the human interaction force ``f_h`` (world frame by default) is cut
+to a window (the whole trial, or the human's motion from onset to offset),
+resampled to ``L`` samples over normalised time 0–100 %.  Per subject the
+reference trials give ``μ_ref(t)`` and ``σ_ref(t)``; every other trial gets
+
+    e(t) = |f(t) - μ_ref(t)| / σ_ref(t)          per axis
+
+which is averaged over a subject's trials of one condition, then summarised by
+the mean and standard deviation across subjects (the paper's Fig. 5) and by the
+time-mean and time-max of the across-subject mean (the paper's numbers).
+
+A reference trial compared with a mean that contains itself would look better
+than it is; its own error (used by the statistics) is computed against the
+subject's *other* reference trials (leave one out), and every other trial's
+score against the same (n-1)-trial reference sets, so that a trial that
+behaves like the reference scores like one whatever n is.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from phri_analysis.errors import StudyError
+
+__all__ = [
+    "AXES",
+    "REFERENCE",
+    "InteractionError",
+    "TrialForce",
+    "human_force",
+    "interaction_error",
+    "motion_window",
+    "resample_normalised",
+    "trial_force",
+]
+
+Array = NDArray[np.float64]
+ForceFrame = Literal["world", "sensor"]
+WindowMode = Literal["whole", "motion"]
+
+AXES: tuple[str, str, str] = ("x", "y", "z")
+REFERENCE = "reference"
+
+#: Floor of σ_ref (N): a subject whose reference force does not vary at some
+#: instant (e.g. a constant simulated force) would otherwise divide by zero.
+SIGMA_FLOOR_N = 1e-3
+
+
+@dataclass(frozen=True, eq=False)
+class TrialForce:
+    """One trial's human force on normalised time.
+
+    subject, condition, trial : from the manifest
+    f : shape (L, 3) — human force on ``L`` equally spaced normalised instants, N
+    frame : ``world`` or ``sensor``
+    window_s : (start, stop) of the trial window on the trial time base (s)
+    """
+
+    subject: str
+    condition: str
+    trial: str
+    f: Array
+    frame: str = "world"
+    window_s: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        f = np.asarray(self.f, dtype=np.float64)
+        if f.ndim != 2 or f.shape[1] != 3 or len(f) < 2:
+            key = f"{self.subject}/{self.condition}/{self.trial}"
+            msg = f"trial {key}: force must be (L, 3), got {f.shape}"
+            raise StudyError(msg)
+        if not np.all(np.isfinite(f)):
+            msg = (
+                f"trial {self.subject}/{self.condition}/{self.trial}: force has non-finite values"
+            )
+            raise StudyError(msg)
+        object.__setattr__(self, "f", f)
+
+    @property
+    def key(self) -> str:
+        return f"{self.subject}/{self.condition}/{self.trial}"
+
+
+def human_force(
+    f_human_w: Array, f_human_sensor: Array | None = None, *, frame: ForceFrame = "world"
+) -> Array:
+    """The human interaction force to analyse, shape (N, 3), N.
+
+    ``world``: the handle sensor's force rotated into ``w`` (the default of MATH.md);
+    ``sensor``: the force in the handle sensor's own frame.
+    """
+    if frame == "world":
+        return np.asarray(f_human_w, dtype=np.float64)
+    if frame == "sensor":
+        if f_human_sensor is None:
+            msg = "force frame 'sensor' asked for but the trial has no sensor-frame force"
+            raise StudyError(msg)
+        return np.asarray(f_human_sensor, dtype=np.float64)
+    msg = f"force frame must be 'world' or 'sensor', got {frame!r}"
+    raise StudyError(msg)
+
+
+def motion_window(
+    t_s: Array,
+    p_w_h: Array,
+    *,
+    threshold: float = 0.1,
+    smooth_s: float = 0.05,
+) -> tuple[float, float]:
+    """Onset and offset of the human's motion (s) from the tracked hand position.
+
+    The hand speed (central differences, smoothed by a moving average of
+    ``smooth_s``) is compared with ``threshold`` times its peak: onset is the
+    first instant above, offset the last.  Returns (t_start, t_stop); the whole
+    trial when the hand never moves.
+
+    t_s : shape (N,), s; p_w_h : shape (N, 3), m (NaN rows are ignored)
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    p = np.asarray(p_w_h, dtype=np.float64)
+    if p.shape != (len(t), 3):
+        msg = f"motion window: positions {p.shape} do not match times {t.shape}"
+        raise StudyError(msg)
+    ok = np.all(np.isfinite(p), axis=1)
+    if ok.sum() < 3:
+        return float(t[0]), float(t[-1])
+    tt, pp = t[ok], p[ok]
+    v = np.gradient(pp, tt, axis=0)
+    speed = np.linalg.norm(v, axis=1)
+    dt = float(np.median(np.diff(tt)))
+    n = max(1, round(smooth_s / dt)) if dt > 0 else 1
+    if n > 1:
+        speed = np.convolve(speed, np.ones(n) / n, mode="same")
+    peak = float(np.max(speed))
+    if peak <= 1e-6:
+        return float(t[0]), float(t[-1])
+    moving = np.flatnonzero(speed > threshold * peak)
+    start, stop = float(tt[moving[0]]), float(tt[moving[-1]])
+    if stop <= start:
+        return float(t[0]), float(t[-1])
+    return start, stop
+
+
+def resample_normalised(
+    t_s: Array,
+    f: Array,
+    *,
+    length: int = 200,
+    window_s: tuple[float, float] | None = None,
+) -> Array:
+    """Resample ``f`` over ``window_s`` (default: the whole trial) to ``length`` samples.
+
+    Normalised time ``k / (length - 1)`` for ``k = 0 … length-1`` maps linearly
+    onto the window; values are linearly interpolated.  Returns shape (length, K).
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    x = np.asarray(f, dtype=np.float64)
+    if x.ndim == 1:
+        x = x[:, None]
+    if length < 2:
+        msg = f"resample length must be at least 2, got {length}"
+        raise StudyError(msg)
+    if t.ndim != 1 or len(t) != len(x) or len(t) < 2:
+        msg = (
+            "resample: need matching (N,) times and (N, K) values with N >= 2, "
+            f"got {t.shape}, {x.shape}"
+        )
+        raise StudyError(msg)
+    start, stop = (float(t[0]), float(t[-1])) if window_s is None else window_s
+    if not stop > start:
+        msg = f"resample: empty window ({start:.3f} s, {stop:.3f} s)"
+        raise StudyError(msg)
+    tq = np.linspace(start, stop, length)
+    return np.stack([np.interp(tq, t, x[:, k]) for k in range(x.shape[1])], axis=1)
+
+
+def trial_force(
+    t_s: Array,
+    f_human_w: Array,
+    *,
+    subject: str,
+    condition: str,
+    trial: str,
+    f_human_sensor: Array | None = None,
+    p_w_h: Array | None = None,
+    frame: ForceFrame = "world",
+    window: WindowMode = "whole",
+    motion_threshold: float = 0.1,
+    length: int = 200,
+) -> TrialForce:
+    """One trial's force on normalised time (see :func:`resample_normalised`).
+
+    t_s : shape (N,), s; f_human_w, f_human_sensor : shape (N, 3), N;
+    p_w_h : shape (N, 3), m — the human's tracked position, needed for ``window="motion"``
+    (onset/offset at ``motion_threshold`` times the peak hand speed).
+    """
+    f = human_force(f_human_w, f_human_sensor, frame=frame)
+    t = np.asarray(t_s, dtype=np.float64)
+    if window == "whole":
+        win = (float(t[0]), float(t[-1]))
+    elif window == "motion":
+        if p_w_h is None:
+            msg = (
+                f"trial {subject}/{condition}/{trial}: window 'motion' needs the human's "
+                "tracked position (mocap), which this trial does not have"
+            )
+            raise StudyError(msg)
+        win = motion_window(t, p_w_h, threshold=motion_threshold)
+    else:
+        msg = f"window must be 'whole' or 'motion', got {window!r}"
+        raise StudyError(msg)
+    return TrialForce(
+        subject=subject,
+        condition=condition,
+        trial=trial,
+        f=resample_normalised(t, f, length=length, window_s=win),
+        frame=frame,
+        window_s=win,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class InteractionError:
+    """Interaction error of a study.
+
+    length : L; tau : shape (L,), normalised time 0–1
+    subjects : sorted subject ids; conditions : every condition present
+    mu_ref, sigma_ref : subject -> shape (L, 3), N
+    mean_force : subject -> condition -> shape (L, 3), mean force over trials, N
+    std_force : subject -> condition -> shape (L, 3), N (zeros for a single trial)
+    per_subject : subject -> condition -> shape (L, 3), e(t) averaged over trials
+        (non-reference conditions only)
+    across_mean, across_std : condition -> shape (L, 3), mean and std (ddof=1)
+        of ``per_subject`` across subjects (Fig. 5)
+    summary : condition -> {"mean": (3,), "max": (3,)} — time-mean and time-max of
+        ``across_mean`` per axis (the paper's numbers)
+    trial_scores : rows (subject, condition, trial, ex, ey, ez) — time-mean of
+        ``e(t)`` per trial and axis, for the statistics.  Reference trials are
+        scored against the subject's other n-1 reference trials; so that the
+        contrast with the reference is fair, every other trial is scored against
+        the same n-1 sized sets (each leaving one reference trial out), averaged
+    """
+
+    length: int
+    tau: Array
+    subjects: tuple[str, ...]
+    conditions: tuple[str, ...]
+    mu_ref: Mapping[str, Array]
+    sigma_ref: Mapping[str, Array]
+    mean_force: Mapping[str, Mapping[str, Array]]
+    std_force: Mapping[str, Mapping[str, Array]]
+    per_subject: Mapping[str, Mapping[str, Array]]
+    across_mean: Mapping[str, Array]
+    across_std: Mapping[str, Array]
+    summary: Mapping[str, Mapping[str, Array]]
+    trial_scores: tuple[tuple[str, str, str, float, float, float], ...] = field(default=())
+    reference: str = REFERENCE
+
+    def per_subject_summary(self) -> dict[str, dict[str, dict[str, list[float]]]]:
+        """subject -> condition -> {"mean": [x, y, z], "max": [x, y, z]} of e(t)."""
+        return {
+            s: {
+                c: {
+                    "mean": [float(v) for v in e.mean(axis=0)],
+                    "max": [float(v) for v in e.max(axis=0)],
+                }
+                for c, e in conds.items()
+            }
+            for s, conds in self.per_subject.items()
+        }
+
+
+def _e(f: Array, mu: Array, sigma: Array) -> Array:
+    return np.abs(f - mu) / np.maximum(sigma, SIGMA_FLOOR_N)
+
+
+def _loo_score(f: Array, refs: Array, sigma_all: Array) -> Array:
+    """Time-mean of e(t) of ``f`` (L, 3) against reference trials ``refs`` (n, L, 3).
+
+    With a single trial left (two reference trials in all) its spread is
+    unknown; σ of all reference trials, ``sigma_all``, stands in.
+    """
+    sigma = refs.std(axis=0, ddof=1) if len(refs) >= 2 else sigma_all
+    out: Array = _e(f, refs.mean(axis=0), sigma).mean(axis=0)
+    return out
+
+
+def interaction_error(
+    trials: Sequence[TrialForce], *, reference: str = REFERENCE
+) -> InteractionError:
+    """The interaction error of MATH.md from every trial's normalised force.
+
+    Raises :class:`StudyError` when lengths differ, when a subject has fewer
+    than two reference trials (σ_ref undefined) or no other trials.
+    """
+    if not trials:
+        msg = "interaction error: no trials"
+        raise StudyError(msg)
+    length = len(trials[0].f)
+    for tr in trials:
+        if len(tr.f) != length:
+            msg = (
+                f"interaction error: trial {tr.subject}/{tr.condition}/{tr.trial} has "
+                f"{len(tr.f)} samples, the others {length}"
+            )
+            raise StudyError(msg)
+    subjects = tuple(sorted({t.subject for t in trials}))
+    conditions = tuple(
+        sorted({t.condition for t in trials}, key=lambda c: (c != reference, _order(c)))
+    )
+    by: dict[str, dict[str, list[TrialForce]]] = {s: {} for s in subjects}
+    for tr in trials:
+        by[tr.subject].setdefault(tr.condition, []).append(tr)
+
+    mu_ref: dict[str, Array] = {}
+    sigma_ref: dict[str, Array] = {}
+    mean_force: dict[str, dict[str, Array]] = {}
+    std_force: dict[str, dict[str, Array]] = {}
+    per_subject: dict[str, dict[str, Array]] = {}
+    scores: list[tuple[str, str, str, float, float, float]] = []
+    for s in subjects:
+        refs = by[s].get(reference, [])
+        if len(refs) < 2:
+            msg = (
+                f"subject {s!r}: {len(refs)} {reference} trial(s); the interaction error "
+                f"needs at least 2 to estimate σ_ref"
+            )
+            raise StudyError(msg)
+        ref_f = np.stack([t.f for t in refs])  # (n_ref, L, 3)
+        mu_ref[s] = ref_f.mean(axis=0)
+        sigma_ref[s] = ref_f.std(axis=0, ddof=1)
+        mean_force[s] = {}
+        std_force[s] = {}
+        per_subject[s] = {}
+        for c, group in by[s].items():
+            stack = np.stack([t.f for t in group])
+            mean_force[s][c] = stack.mean(axis=0)
+            std_force[s][c] = (
+                stack.std(axis=0, ddof=1) if len(group) > 1 else np.zeros_like(stack[0])
+            )
+            if c == reference:
+                # Each reference trial against the other n-1 reference trials.
+                for i, t in enumerate(refs):
+                    others = np.delete(ref_f, i, axis=0)
+                    m = _loo_score(t.f, others, sigma_ref[s])
+                    scores.append((s, c, t.trial, float(m[0]), float(m[1]), float(m[2])))
+                continue
+            e = np.stack([_e(t.f, mu_ref[s], sigma_ref[s]) for t in group])  # (n, L, 3)
+            per_subject[s][c] = e.mean(axis=0)
+            for t in group:
+                # The same n-1 sized reference sets as the reference trials get, so that
+                # a trial like the reference scores like one (averaged over the n sets).
+                m = np.mean(
+                    [
+                        _loo_score(t.f, np.delete(ref_f, i, axis=0), sigma_ref[s])
+                        for i in range(len(refs))
+                    ],
+                    axis=0,
+                )
+                scores.append((s, c, t.trial, float(m[0]), float(m[1]), float(m[2])))
+        if not per_subject[s]:
+            msg = f"subject {s!r}: only {reference} trials; nothing to compare with"
+            raise StudyError(msg)
+
+    across_mean: dict[str, Array] = {}
+    across_std: dict[str, Array] = {}
+    summary: dict[str, dict[str, Array]] = {}
+    for c in conditions:
+        if c == reference:
+            continue
+        stack = np.stack([per_subject[s][c] for s in subjects if c in per_subject[s]])
+        across_mean[c] = stack.mean(axis=0)
+        across_std[c] = stack.std(axis=0, ddof=1) if len(stack) > 1 else np.zeros_like(stack[0])
+        summary[c] = {"mean": across_mean[c].mean(axis=0), "max": across_mean[c].max(axis=0)}
+    return InteractionError(
+        length=length,
+        tau=np.linspace(0.0, 1.0, length),
+        subjects=subjects,
+        conditions=conditions,
+        mu_ref=mu_ref,
+        sigma_ref=sigma_ref,
+        mean_force=mean_force,
+        std_force=std_force,
+        per_subject=per_subject,
+        across_mean=across_mean,
+        across_std=across_std,
+        summary=summary,
+        trial_scores=tuple(scores),
+        reference=reference,
+    )
+
+
+_KNOWN_ORDER = {"reference": 0, "proposed": 1, "naive": 2}
+
+
+def _order(condition: str) -> tuple[int, str]:
+    return (_KNOWN_ORDER.get(condition, 3), condition)

@@ -1,0 +1,322 @@
+"""A study manifest: ``study.csv`` or ``study.toml`` (RECORDING_FORMAT.md, "A study").
+
+``study.csv`` has one row per trial with the columns ``subject,condition,trial,path``
+and optionally ``config`` (a trial config TOML); paths are relative to the
+manifest.  ``study.toml`` holds the same as an array of tables::
+
+    [study]
+    name = "my study"          # optional
+    config = "setup.toml"      # optional, shared by every trial
+    [[trial]]
+    subject = "S1"
+    condition = "reference"
+    trial = 1
+    path = "S1/reference_01.mcap"
+
+:func:`read_manifest` rejects what cannot be a study (missing or unknown
+columns, empty cells, duplicate rows); :func:`check_design` lists what is
+wrong with its content (missing files, subjects without reference trials or
+seen in one condition only) so that the caller can either stop (``strict``)
+or analyse the rest and report the problems.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from phri_analysis.errors import StudyError
+
+__all__ = [
+    "KNOWN_COLUMNS",
+    "REQUIRED_COLUMNS",
+    "Manifest",
+    "ManifestProblem",
+    "ManifestRow",
+    "check_design",
+    "find_manifest",
+    "read_manifest",
+]
+
+REQUIRED_COLUMNS: tuple[str, ...] = ("subject", "condition", "trial", "path")
+#: Optional columns: ``config`` (per-trial TOML), ``order`` (presentation order), ``notes``.
+KNOWN_COLUMNS: tuple[str, ...] = (*REQUIRED_COLUMNS, "config", "order", "notes")
+MANIFEST_NAMES: tuple[str, ...] = ("study.csv", "study.toml")
+
+
+@dataclass(frozen=True)
+class ManifestRow:
+    """One trial of a study.
+
+    line : the row's line in the manifest (CSV: 1 is the header) or table index (TOML)
+    path : absolute path of the recording; config : absolute path of its config or None
+    """
+
+    subject: str
+    condition: str
+    trial: str
+    path: Path
+    line: int
+    config: Path | None = None
+    extra: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def key(self) -> str:
+        """A stable, unique id: ``subject/condition/trial``."""
+        return f"{self.subject}/{self.condition}/{self.trial}"
+
+
+@dataclass(frozen=True)
+class ManifestProblem:
+    """Something wrong with a study's content; ``rows`` are the affected trial keys."""
+
+    message: str
+    rows: tuple[str, ...] = ()
+    #: ``trial`` (only these rows are skipped) or ``subject`` (the subject is dropped)
+    scope: str = "trial"
+
+
+@dataclass(frozen=True)
+class Manifest:
+    """A parsed manifest.  ``config`` is the study-wide trial config (TOML) or None."""
+
+    path: Path
+    rows: tuple[ManifestRow, ...]
+    name: str = ""
+    config: Path | None = None
+
+    @property
+    def root(self) -> Path:
+        return self.path.parent
+
+    @property
+    def subjects(self) -> tuple[str, ...]:
+        return tuple(sorted({r.subject for r in self.rows}, key=_natural))
+
+    @property
+    def conditions(self) -> tuple[str, ...]:
+        rank = {"reference": 0, "proposed": 1, "naive": 2}
+        return tuple(sorted({r.condition for r in self.rows}, key=lambda c: (rank.get(c, 3), c)))
+
+    def counts(self) -> dict[str, dict[str, int]]:
+        """subject -> condition -> number of trials."""
+        out: dict[str, dict[str, int]] = {s: {} for s in self.subjects}
+        for r in self.rows:
+            out[r.subject][r.condition] = out[r.subject].get(r.condition, 0) + 1
+        return out
+
+
+def _natural(s: str) -> tuple[Any, ...]:
+    import re
+
+    return tuple(int(p) if p.isdigit() else p for p in re.split(r"(\d+)", s))
+
+
+def find_manifest(path: str | os.PathLike[str]) -> Path:
+    """The manifest of a study folder (``study.csv`` before ``study.toml``) or the file itself."""
+    p = Path(path)
+    if p.is_dir():
+        for name in MANIFEST_NAMES:
+            if (p / name).is_file():
+                return p / name
+        msg = f"{p}: no study manifest found (expected {' or '.join(MANIFEST_NAMES)})"
+        raise StudyError(msg)
+    if not p.exists():
+        msg = f"{p}: study manifest not found"
+        raise StudyError(msg)
+    if p.suffix.lower() not in (".csv", ".toml"):
+        msg = f"{p}: a study manifest must be a .csv or .toml file"
+        raise StudyError(msg)
+    return p
+
+
+def _cell(value: Any, where: str, column: str) -> str:
+    if value is None or (isinstance(value, str) and not value.strip()):
+        msg = f"{where}: empty {column!r}"
+        raise StudyError(msg)
+    if isinstance(value, bool) or not isinstance(value, str | int | float):
+        msg = f"{where}: {column!r} must be text or a number, got {value!r}"
+        raise StudyError(msg)
+    return str(value).strip()
+
+
+def _row(record: Mapping[str, Any], *, where: str, line: int, root: Path) -> ManifestRow:
+    unknown = sorted(set(record) - set(KNOWN_COLUMNS))
+    if unknown:
+        msg = f"{where}: unknown column(s) {', '.join(unknown)}; known: {', '.join(KNOWN_COLUMNS)}"
+        raise StudyError(msg)
+    missing = [c for c in REQUIRED_COLUMNS if c not in record]
+    if missing:
+        msg = f"{where}: missing column(s) {', '.join(missing)}"
+        raise StudyError(msg)
+    vals = {c: _cell(record[c], where, c) for c in REQUIRED_COLUMNS}
+    config = record.get("config")
+    cfg = None
+    if config is not None and str(config).strip():
+        cfg = (root / str(config).strip()).resolve()
+    extra = tuple(
+        (k, str(record[k])) for k in ("order", "notes") if k in record and record[k] is not None
+    )
+    return ManifestRow(
+        subject=vals["subject"],
+        condition=vals["condition"],
+        trial=vals["trial"],
+        path=(root / vals["path"]).resolve(),
+        line=line,
+        config=cfg,
+        extra=extra,
+    )
+
+
+def read_manifest(path: str | os.PathLike[str]) -> Manifest:
+    """Read and check a study manifest (a study folder or its ``study.csv`` / ``study.toml``).
+
+    Raises :class:`StudyError` naming the file and row for unknown or missing
+    columns, empty cells, duplicate (subject, condition, trial) rows, an empty study.
+    """
+    p = find_manifest(path)
+    root = p.parent.resolve()
+    rows: list[ManifestRow] = []
+    name = ""
+    config: Path | None = None
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as err:
+        msg = f"{p}: cannot read the manifest: {err}"
+        raise StudyError(msg) from err
+    if p.suffix.lower() == ".csv":
+        reader = csv.DictReader(text.splitlines())
+        header = [h.strip() for h in (reader.fieldnames or [])]
+        if not header:
+            msg = f"{p}: empty manifest (expected a header {','.join(REQUIRED_COLUMNS)})"
+            raise StudyError(msg)
+        unknown = sorted(set(header) - set(KNOWN_COLUMNS))
+        if unknown:
+            msg = (
+                f"{p} line 1: unknown column(s) {', '.join(unknown)}; "
+                f"known: {', '.join(KNOWN_COLUMNS)}"
+            )
+            raise StudyError(msg)
+        missing = [c for c in REQUIRED_COLUMNS if c not in header]
+        if missing:
+            msg = f"{p} line 1: missing column(s) {', '.join(missing)}"
+            raise StudyError(msg)
+        reader.fieldnames = header
+        for i, rec in enumerate(reader, start=2):
+            if None in rec:
+                msg = f"{p} line {i}: more cells than the header has columns"
+                raise StudyError(msg)
+            if all((v or "").strip() == "" for v in rec.values()):
+                continue  # blank line
+            rows.append(_row(rec, where=f"{p} line {i}", line=i, root=root))
+    else:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as err:
+            msg = f"{p}: invalid TOML: {err}"
+            raise StudyError(msg) from err
+        unknown_tables = sorted(set(data) - {"study", "trial"})
+        if unknown_tables:
+            msg = f"{p}: unknown table(s) {', '.join(unknown_tables)}; known: study, trial"
+            raise StudyError(msg)
+        study = data.get("study", {})
+        if not isinstance(study, Mapping):
+            msg = f"{p}: [study] must be a table"
+            raise StudyError(msg)
+        bad = sorted(set(study) - {"name", "config"})
+        if bad:
+            msg = f"{p}: unknown key(s) in [study]: {', '.join(bad)}; known: name, config"
+            raise StudyError(msg)
+        name = str(study.get("name", ""))
+        if study.get("config"):
+            config = (root / str(study["config"])).resolve()
+        trials = data.get("trial", [])
+        if not isinstance(trials, list):
+            msg = f"{p}: 'trial' must be an array of tables ([[trial]])"
+            raise StudyError(msg)
+        for i, rec in enumerate(trials, start=1):
+            if not isinstance(rec, Mapping):
+                msg = f"{p} [[trial]] #{i}: must be a table"
+                raise StudyError(msg)
+            rows.append(_row(rec, where=f"{p} [[trial]] #{i}", line=i, root=root))
+    if not rows:
+        msg = f"{p}: the manifest lists no trials"
+        raise StudyError(msg)
+    seen: dict[tuple[str, str, str], int] = {}
+    for r in rows:
+        k = (r.subject, r.condition, r.trial)
+        if k in seen:
+            where = "line" if p.suffix.lower() == ".csv" else "[[trial]] #"
+            msg = (
+                f"{p} {where} {r.line}: duplicate trial subject={r.subject!r} "
+                f"condition={r.condition!r} trial={r.trial!r} (first at {where} {seen[k]})"
+            )
+            raise StudyError(msg.replace("# ", "#"))
+        seen[k] = r.line
+    return Manifest(path=p, rows=tuple(rows), name=name or root.name, config=config)
+
+
+def check_design(manifest: Manifest, *, reference: str = "reference") -> list[ManifestProblem]:
+    """What is wrong with a study's content, each naming the manifest and its rows.
+
+    Missing recordings or configs (``trial`` scope: those trials are skipped);
+    subjects without ``reference`` trials, or seen in one condition only
+    (``subject`` scope: the subject cannot be analysed).
+    """
+    problems: list[ManifestProblem] = []
+    where = manifest.path
+    for r in manifest.rows:
+        if not r.path.exists():
+            problems.append(
+                ManifestProblem(
+                    f"{where} line {r.line}: recording {r.path} of trial {r.key} not found",
+                    (r.key,),
+                )
+            )
+        if r.config is not None and not r.config.is_file():
+            problems.append(
+                ManifestProblem(
+                    f"{where} line {r.line}: config {r.config} of trial {r.key} not found",
+                    (r.key,),
+                )
+            )
+    if manifest.config is not None and not manifest.config.is_file():
+        problems.append(
+            ManifestProblem(f"{where}: study config {manifest.config} not found", (), "study")
+        )
+    counts = manifest.counts()
+    for s, conds in counts.items():
+        keys = tuple(r.key for r in manifest.rows if r.subject == s)
+        lines = ", ".join(str(r.line) for r in manifest.rows if r.subject == s)
+        if reference not in conds:
+            problems.append(
+                ManifestProblem(
+                    f"{where}: subject {s!r} has no {reference} trials (lines {lines})",
+                    keys,
+                    "subject",
+                )
+            )
+        elif len(conds) == 1:
+            problems.append(
+                ManifestProblem(
+                    f"{where}: subject {s!r} appears in one condition only "
+                    f"({next(iter(conds))}, lines {lines})",
+                    keys,
+                    "subject",
+                )
+            )
+        elif conds[reference] < 2:
+            problems.append(
+                ManifestProblem(
+                    f"{where}: subject {s!r} has 1 {reference} trial; σ_ref needs at least 2 "
+                    f"(lines {lines})",
+                    keys,
+                    "subject",
+                )
+            )
+    return problems

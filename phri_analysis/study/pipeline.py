@@ -1,0 +1,465 @@
+"""A whole study: every trial read, preprocessed, scored and identified; then the statistics.
+
+:func:`analyse_trial` is the per-trial task, a module-level pure function of a
+:class:`TrialTask` (recording path + config + options), so that
+:func:`phri_analysis.execution.run_tasks` can run it in worker processes.  It
+returns a small :class:`TrialResult` (the resampled force and a summary of the
+trial's identification).  :func:`summarise` turns the results into a
+:class:`StudyAnalysis` (interaction error, tests, identification per
+condition); :func:`analyse_study` does both from a manifest.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from phri_analysis.config import TrialConfig, load_config
+from phri_analysis.errors import StudyError
+from phri_analysis.study.interaction import (
+    REFERENCE,
+    ForceFrame,
+    InteractionError,
+    TrialForce,
+    WindowMode,
+    interaction_error,
+    trial_force,
+)
+from phri_analysis.study.manifest import (
+    Manifest,
+    ManifestProblem,
+    ManifestRow,
+    check_design,
+    read_manifest,
+)
+from phri_analysis.study.stats import ContrastTest, contrast_tests
+
+__all__ = [
+    "StudyAnalysis",
+    "StudyOptions",
+    "TrialFailure",
+    "TrialResult",
+    "TrialTask",
+    "analyse_study",
+    "analyse_trial",
+    "identification_summary",
+    "summarise",
+]
+
+ProgressFn = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class StudyOptions:
+    """How a study is analysed.
+
+    frame : human force in ``world`` (default) or ``sensor`` frame
+    window : ``whole`` trial or the human's ``motion`` (onset to offset)
+    length : samples of normalised time L
+    method : identification method per trial (``None`` skips identification)
+    preprocess_mode : ``smoothed`` (zero phase, default) or ``causal``
+    """
+
+    frame: ForceFrame = "world"
+    window: WindowMode = "whole"
+    length: int = 200
+    motion_threshold: float = 0.1
+    method: str | None = "ols"
+    preprocess_mode: str = "smoothed"
+    reference: str = REFERENCE
+
+    def __post_init__(self) -> None:
+        if self.frame not in ("world", "sensor"):
+            msg = f"study option frame must be 'world' or 'sensor', got {self.frame!r}"
+            raise StudyError(msg)
+        if self.window not in ("whole", "motion"):
+            msg = f"study option window must be 'whole' or 'motion', got {self.window!r}"
+            raise StudyError(msg)
+        if not isinstance(self.length, int) or self.length < 10:
+            msg = f"study option length must be an integer >= 10, got {self.length!r}"
+            raise StudyError(msg)
+
+    @classmethod
+    def from_config(cls, config: TrialConfig | None, **overrides: Any) -> StudyOptions:
+        """Options from a config's ``[study]`` section (keys = field names), then overrides."""
+        known = {f for f in cls.__dataclass_fields__}
+        section = dict(config.section("study")) if config is not None else {}
+        unknown = sorted(set(section) - known)
+        if unknown:
+            where = (config.source if config is not None else None) or "config"
+            msg = (
+                f"{where}: unknown key(s) in [study]: {', '.join(unknown)}; "
+                f"known: {', '.join(sorted(known))}"
+            )
+            raise StudyError(msg)
+        section.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**section)
+
+
+@dataclass(frozen=True)
+class TrialTask:
+    """Everything one worker needs for one trial (picklable)."""
+
+    row: ManifestRow
+    config: TrialConfig
+    options: StudyOptions
+
+
+@dataclass(frozen=True, eq=False)
+class TrialResult:
+    """One analysed trial: its resampled force and identification summary."""
+
+    row: ManifestRow
+    force: TrialForce
+    duration_s: float
+    samples: int
+    identification: Mapping[str, Any] | None = None
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class TrialFailure:
+    """A trial that could not be analysed, with the reason."""
+
+    row: ManifestRow
+    error: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "subject": self.row.subject,
+            "condition": self.row.condition,
+            "trial": self.row.trial,
+            "path": str(self.row.path),
+            "line": self.row.line,
+            "error": self.error,
+        }
+
+
+def _finite(x: Any) -> float | None:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def identification_summary(estimate: Any) -> dict[str, Any]:
+    """The small, JSON-ready part of an Estimate the study report needs.
+
+    mass_kg, com_m (3,), theta (10,), theta_std (10,), consistent (bool),
+    excitation: {verdict, min_eig, condition_number, unidentifiable} when available.
+    """
+    d = estimate.to_dict() if hasattr(estimate, "to_dict") else dict(estimate)
+    theta = np.asarray(getattr(estimate, "theta", d.get("theta")), dtype=np.float64)
+    std = getattr(estimate, "theta_std", d.get("theta_std"))
+    out: dict[str, Any] = {
+        "method": str(getattr(estimate, "method", d.get("method", ""))),
+        "theta": [float(v) for v in theta],
+        "theta_std": None if std is None else [_finite(v) for v in np.asarray(std).ravel()],
+        "mass_kg": float(theta[0]),
+        "com_m": [float(v) for v in theta[1:4] / theta[0]] if theta[0] != 0 else None,
+    }
+    cons = d.get("consistency", getattr(estimate, "consistency", None))
+    if isinstance(cons, Mapping):
+        out["consistent"] = bool(cons.get("consistent", cons.get("ok", False)))
+    elif cons is not None and hasattr(cons, "consistent"):
+        out["consistent"] = bool(cons.consistent)
+    exc = d.get("excitation")
+    if isinstance(exc, Mapping):
+        out["excitation"] = {k: _jsonable(v) for k, v in exc.items()}
+    return out
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, Mapping):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def analyse_trial(task: TrialTask) -> TrialResult:
+    """Read, preprocess, score and (optionally) identify one trial.
+
+    The per-trial task of :func:`analyse_study`: a module-level function of
+    one picklable argument.  Errors propagate (the runner records them).
+    """
+    from phri_analysis.io import read_recording
+    from phri_analysis.preprocess import preprocess
+
+    row, opts = task.row, task.options
+    recording = read_recording(row.path, task.config)
+    signals = preprocess(recording, task.config, mode=opts.preprocess_mode)
+    return trial_result_from_signals(row, signals, opts)
+
+
+def trial_result_from_signals(
+    row: ManifestRow, signals: Any, options: StudyOptions
+) -> TrialResult:
+    """The :class:`TrialResult` of one trial's preprocessed signals (TrialSignals)."""
+    force = trial_force(
+        signals.t_s,
+        signals.f_human_w,
+        subject=row.subject,
+        condition=row.condition,
+        trial=row.trial,
+        f_human_sensor=signals.f_human_sensor,
+        p_w_h=signals.p_w_h_mocap,
+        frame=options.frame,
+        window=options.window,
+        motion_threshold=options.motion_threshold,
+        length=options.length,
+    )
+    ident: dict[str, Any] | None = None
+    notes: list[str] = []
+    if options.method is not None:
+        from phri_analysis.errors import EstimationError
+        from phri_analysis.estimation import estimate
+
+        try:
+            ident = identification_summary(estimate(signals, method=options.method))
+        except EstimationError as err:
+            notes.append(f"identification failed: {err}")
+            ident = {"method": options.method, "error": str(err)}
+    return TrialResult(
+        row=row,
+        force=force,
+        duration_s=float(signals.duration_s),
+        samples=len(signals.t_s),
+        identification=ident,
+        notes=tuple(notes),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class StudyAnalysis:
+    """The analysis of a study.
+
+    manifest : the study; options : how it was analysed
+    results : analysed trials; failures : trials that could not be analysed
+    problems : design problems found (missing files, subjects dropped, ...)
+    excluded_subjects : subjects left out of the interaction error, with the reason
+    interaction : the interaction error; tests : the contrast tests
+    identification : condition -> summary of the trials' estimates
+    """
+
+    manifest: Manifest | None
+    options: StudyOptions
+    results: tuple[TrialResult, ...]
+    failures: tuple[TrialFailure, ...]
+    problems: tuple[ManifestProblem, ...]
+    interaction: InteractionError
+    tests: tuple[ContrastTest, ...]
+    identification: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    excluded_subjects: Mapping[str, str] = field(default_factory=dict)
+
+    @property
+    def subjects(self) -> tuple[str, ...]:
+        return self.interaction.subjects
+
+    def trial_counts(self) -> dict[str, int]:
+        """condition -> analysed trials (of the subjects in the analysis)."""
+        out: dict[str, int] = {}
+        for r in self.results:
+            if r.row.subject in self.interaction.subjects:
+                out[r.row.condition] = out.get(r.row.condition, 0) + 1
+        return out
+
+    def metrics(self) -> dict[str, Any]:
+        """The ``metrics.json`` content (see the report)."""
+        ie = self.interaction
+        return {
+            "interaction_error": {
+                c: {"mean": [float(v) for v in s["mean"]], "max": [float(v) for v in s["max"]]}
+                for c, s in ie.summary.items()
+            },
+            "per_subject": ie.per_subject_summary(),
+            "tests": [t.to_dict() for t in self.tests],
+            "trials": self.trial_counts(),
+            "subjects": list(ie.subjects),
+            "excluded_subjects": dict(self.excluded_subjects),
+            "failed_trials": [f.to_dict() for f in self.failures],
+            "problems": [p.message for p in self.problems],
+            "identification": _jsonable(dict(self.identification)),
+            "options": {
+                "frame": self.options.frame,
+                "window": self.options.window,
+                "length": self.options.length,
+                "method": self.options.method,
+                "preprocess_mode": self.options.preprocess_mode,
+            },
+        }
+
+
+def _identification_by_condition(
+    results: Sequence[TrialResult],
+) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    conds = dict.fromkeys(r.row.condition for r in results)
+    for c in conds:
+        idents = [r.identification for r in results if r.row.condition == c and r.identification]
+        ok = [i for i in idents if "error" not in i]
+        masses = np.array([i["mass_kg"] for i in ok], dtype=np.float64)
+        verdicts: dict[str, int] = {}
+        min_eigs: list[float] = []
+        for i in ok:
+            exc = i.get("excitation") or {}
+            v = exc.get("verdict")
+            if v is not None:
+                verdicts[str(v)] = verdicts.get(str(v), 0) + 1
+            me = _finite(exc.get("min_eig"))
+            if me is not None:
+                min_eigs.append(me)
+        out[c] = {
+            "trials": len(idents),
+            "failed": len(idents) - len(ok),
+            "mass_kg_mean": _finite(masses.mean()) if len(masses) else None,
+            "mass_kg_sd": _finite(masses.std(ddof=1)) if len(masses) > 1 else None,
+            "verdicts": verdicts,
+            "min_eig_median": float(np.median(min_eigs)) if min_eigs else None,
+        }
+    return out
+
+
+def summarise(
+    results: Sequence[TrialResult],
+    *,
+    options: StudyOptions | None = None,
+    manifest: Manifest | None = None,
+    failures: Sequence[TrialFailure] = (),
+    problems: Sequence[ManifestProblem] = (),
+) -> StudyAnalysis:
+    """Interaction error, tests and identification summary from analysed trials.
+
+    Subjects that cannot be analysed (fewer than two reference trials left, or
+    no other condition) are excluded and named in ``excluded_subjects``; if no
+    subject is left, :class:`StudyError`.
+    """
+    opts = options or StudyOptions()
+    ref = opts.reference
+    excluded: dict[str, str] = {}
+    by_subject: dict[str, dict[str, int]] = {}
+    for r in results:
+        d = by_subject.setdefault(r.row.subject, {})
+        d[r.row.condition] = d.get(r.row.condition, 0) + 1
+    for s, conds in by_subject.items():
+        if conds.get(ref, 0) < 2:
+            excluded[s] = f"{conds.get(ref, 0)} analysable {ref} trial(s); at least 2 needed"
+        elif len(conds) < 2:
+            excluded[s] = f"only {ref} trials"
+    kept = [r for r in results if r.row.subject not in excluded]
+    if not kept:
+        where = f"{manifest.path}: " if manifest is not None else ""
+        reasons = "; ".join(f"{s}: {why}" for s, why in excluded.items()) or "no trials analysed"
+        msg = f"{where}no subject can be analysed ({reasons})"
+        raise StudyError(msg)
+    ie = interaction_error([r.force for r in kept], reference=ref)
+    tests = contrast_tests(list(ie.trial_scores))
+    return StudyAnalysis(
+        manifest=manifest,
+        options=opts,
+        results=tuple(results),
+        failures=tuple(failures),
+        problems=tuple(problems),
+        interaction=ie,
+        tests=tuple(tests),
+        identification=_identification_by_condition(kept),
+        excluded_subjects=excluded,
+    )
+
+
+def _row_config(
+    row: ManifestRow, base: TrialConfig, cache: dict[Path, TrialConfig]
+) -> TrialConfig:
+    if row.config is None:
+        return base
+    if row.config not in cache:
+        cache[row.config] = load_config(row.config)
+    return cache[row.config]
+
+
+def analyse_study(
+    study: str | os.PathLike[str] | Manifest,
+    *,
+    config: TrialConfig | None = None,
+    options: StudyOptions | None = None,
+    jobs: int = 1,
+    strict: bool = False,
+    progress: ProgressFn | None = None,
+    runner: Callable[..., Any] | None = None,
+) -> StudyAnalysis:
+    """Analyse every trial of a study and summarise.
+
+    study : a study folder, its manifest, or a :class:`Manifest`
+    config : the trial config for rows without their own (default: the study's
+        config file if the manifest names one, else the paper's setup)
+    jobs : worker processes (``run_tasks``)
+    strict : any design problem or failed trial raises :class:`StudyError`
+        (before anything is written by the caller)
+    progress : ``progress(done, total)``
+    """
+    manifest = study if isinstance(study, Manifest) else read_manifest(study)
+    problems = check_design(manifest, reference=(options or StudyOptions()).reference)
+    if strict and problems:
+        msg = f"{manifest.path}: {len(problems)} problem(s): " + "; ".join(
+            p.message for p in problems
+        )
+        raise StudyError(msg)
+    if config is None:
+        config = load_config(manifest.config) if manifest.config is not None else TrialConfig()
+    opts = options or StudyOptions.from_config(config)
+    skip = {k for p in problems if p.scope == "trial" for k in p.rows}
+    failures: list[TrialFailure] = [
+        TrialFailure(r, next(p.message for p in problems if r.key in p.rows))
+        for r in manifest.rows
+        if r.key in skip
+    ]
+    cache: dict[Path, TrialConfig] = {}
+    tasks: list[TrialTask] = []
+    for r in manifest.rows:
+        if r.key in skip:
+            continue
+        try:
+            tasks.append(TrialTask(row=r, config=_row_config(r, config, cache), options=opts))
+        except Exception as err:  # a bad per-trial config fails that trial only
+            failures.append(TrialFailure(r, f"{type(err).__name__}: {err}"))
+    if runner is None:
+        from phri_analysis.execution import run_tasks
+
+        runner = run_tasks
+    outcomes = runner(
+        analyse_trial,
+        tasks,
+        keys=[t.row.key for t in tasks],
+        jobs=jobs,
+        retries=0,
+        progress=progress,
+    )
+    results: list[TrialResult] = []
+    for task, out in zip(tasks, outcomes, strict=True):
+        if out.error is not None:
+            failures.append(TrialFailure(task.row, out.error))
+        else:
+            results.append(out.value)
+    order = {r.key: i for i, r in enumerate(manifest.rows)}
+    failures.sort(key=lambda f: order[f.row.key])
+    if strict and failures:
+        msg = f"{manifest.path}: {len(failures)} trial(s) failed: " + "; ".join(
+            f"{f.row.key} ({f.row.path.name}): {f.error}" for f in failures
+        )
+        raise StudyError(msg)
+    return summarise(
+        results, options=opts, manifest=manifest, failures=failures, problems=problems
+    )

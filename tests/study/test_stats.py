@@ -1,0 +1,113 @@
+"""Contrast tests against scipy / statsmodels used directly and closed forms."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from phri_analysis.errors import StudyError
+from phri_analysis.study.stats import contrast_tests, holm, min_wilcoxon_p
+
+
+def _rows(
+    rng: np.random.Generator,
+    effects: dict[str, tuple[float, float, float]],
+    subjects: int = 5,
+    trials: int = 6,
+):
+    rows = []
+    for s in range(subjects):
+        offset = rng.normal(0, 0.5, 3)
+        for c, eff in effects.items():
+            for t in range(trials):
+                v = 1.0 + offset + np.asarray(eff) + rng.normal(0, 0.3, 3)
+                rows.append((f"S{s}", c, f"{c}{t}", *map(float, v)))
+    return rows
+
+
+def _get(results, contrast, axis, method):
+    return next(
+        r for r in results if r.contrast == contrast and r.axis == axis and r.method == method
+    )
+
+
+def test_holm_matches_statsmodels(rng: np.random.Generator) -> None:
+    from statsmodels.stats.multitest import multipletests
+
+    for _ in range(20):
+        p = rng.uniform(0, 0.2, size=9)
+        np.testing.assert_allclose(holm(p), multipletests(p, method="holm")[1], rtol=1e-12)
+    assert np.isnan(holm([0.01, float("nan")])[1])
+    assert holm([0.01, float("nan")])[0] == pytest.approx(0.01)
+
+
+def test_paired_t_and_wilcoxon_match_scipy(rng: np.random.Generator) -> None:
+    rows = _rows(rng, {"reference": (0, 0, 0), "proposed": (0, 0, 0), "naive": (0.2, 2.0, 0.5)})
+    res = contrast_tests(rows)
+    assert {r.contrast for r in res} == {
+        "proposed vs reference",
+        "naive vs reference",
+        "proposed vs naive",
+    }
+    assert len(res) == 3 * 3 * 3
+    # independent subject means for naive vs reference, axis y
+    subj = sorted({r[0] for r in rows})
+    ma = [np.mean([r[4] for r in rows if r[0] == s and r[1] == "naive"]) for s in subj]
+    mb = [np.mean([r[4] for r in rows if r[0] == s and r[1] == "reference"]) for s in subj]
+    t = _get(res, "naive vs reference", "y", "paired_t")
+    ref = stats.ttest_rel(ma, mb)
+    assert t.p == pytest.approx(ref.pvalue, rel=1e-10)
+    d = np.subtract(ma, mb)
+    assert t.estimate == pytest.approx(d.mean())
+    assert t.effect_size == pytest.approx(d.mean() / d.std(ddof=1))
+    ci = stats.t.interval(0.95, len(d) - 1, loc=d.mean(), scale=d.std(ddof=1) / np.sqrt(len(d)))
+    np.testing.assert_allclose(t.ci95, ci)
+    w = _get(res, "naive vs reference", "y", "wilcoxon")
+    # all five subjects differ in the same direction: the exact minimum 2/32
+    assert w.p == pytest.approx(0.0625)
+    assert any("p<0.05 impossible (n=5, min p=0.0625)" in f for f in w.flags)
+    assert w.effect_size == pytest.approx(1.0)
+
+
+def test_mixed_model_finds_the_effect_and_holm_is_per_method(rng: np.random.Generator) -> None:
+    rows = _rows(rng, {"reference": (0, 0, 0), "proposed": (0, 0, 0), "naive": (0.0, 2.0, 0.5)})
+    res = contrast_tests(rows)
+    m = _get(res, "naive vs reference", "y", "mixedlm")
+    # balanced design: the fixed effect is the difference of condition means
+    a = np.mean([r[4] for r in rows if r[1] == "naive"])
+    b = np.mean([r[4] for r in rows if r[1] == "reference"])
+    assert m.estimate == pytest.approx(a - b, rel=1e-6)
+    assert m.p < 1e-6
+    assert m.ci95[0] < m.estimate < m.ci95[1]
+    assert m.ci95[0] > 1.5
+    null = _get(res, "proposed vs reference", "y", "mixedlm")
+    assert null.ci95[0] < 0 < null.ci95[1] or null.p > 0.01
+    mixed = [r for r in res if r.method == "mixedlm"]
+    np.testing.assert_allclose([r.p_holm for r in mixed], holm([r.p for r in mixed]))
+    assert m.to_dict()["ci95"] == list(m.ci95)
+
+
+def test_mixed_model_warnings_are_recorded_not_emitted() -> None:
+    # no between-subject variance at all: the MLE of the group variance is on the boundary
+    rows = []
+    for s in range(4):
+        for c, eff in (("reference", 0.0), ("naive", 1.0)):
+            for t in range(3):
+                v = 1.0 + eff + 0.1 * ((t * 7 + s * 3) % 5 - 2)
+                rows.append((f"S{s}", c, f"{c}{t}", v, v, v))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = contrast_tests(rows, methods=("mixedlm",))
+    assert len(res) == 3
+    assert all(np.isfinite(r.estimate) for r in res)
+    assert any(r.flags for r in res)
+
+
+def test_min_wilcoxon_p_and_bad_method() -> None:
+    assert min_wilcoxon_p(5) == pytest.approx(0.0625)
+    assert min_wilcoxon_p(6) == pytest.approx(0.03125)
+    with pytest.raises(StudyError, match="unknown test method"):
+        contrast_tests([], methods=("anova",))
