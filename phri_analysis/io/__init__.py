@@ -2,9 +2,134 @@
 
 * :func:`read_recording` — any supported recording -> :class:`~phri_analysis.recording.Recording`
 * :func:`write_recording` — a Recording -> ``mcap``, ``rosbag2``, ``db3``, ``bag`` or ``csv``
-* :func:`inspect_recording` — what a recording holds, without decoding everything
+* :func:`inspect_recording` — what a recording holds (topics, types, counts, rates, gaps)
+* :func:`detect_format` — which reader a path goes to, or a FormatError saying why none
 """
 
-from phri_analysis.io.writers import FORMATS, write_recording
+from __future__ import annotations
 
-__all__ = ["FORMATS", "write_recording"]
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+from phri_analysis.config import TrialConfig
+from phri_analysis.errors import FormatError, RecordingError
+from phri_analysis.io.inspect import RecordingInfo, TopicInfo, inspect_recording
+from phri_analysis.io.writers import FORMATS, write_recording
+from phri_analysis.recording import Recording
+
+__all__ = [
+    "FORMATS",
+    "READ_FORMATS",
+    "RecordingInfo",
+    "TopicInfo",
+    "detect_format",
+    "inspect_recording",
+    "read_recording",
+    "write_recording",
+]
+
+#: What :func:`detect_format` returns.
+READ_FORMATS = ("mcap", "rosbag2", "db3", "bag", "csv", "parquet")
+
+_MAGIC = {
+    b"\x89MCAP0\r\n": "mcap",
+    b"#ROSBAG V2.0": "bag",
+    b"SQLite format 3\x00": "db3",
+    b"PAR1": "parquet",
+}
+_SUFFIX = {".mcap": "mcap", ".bag": "bag", ".db3": "db3", ".parquet": "parquet"}
+
+_HELP = (
+    "expected a .mcap file, a ROS 1 .bag, a ROS 2 bag folder (metadata.yaml), a bare .db3, "
+    "a CSV trial folder (ft_robot.csv ...) or a .parquet written by phri import"
+)
+
+
+def detect_format(path: str | os.PathLike[str]) -> str:
+    """The format of ``path``: one of :data:`READ_FORMATS` (``rosbag2`` is a bag folder).
+
+    Raises RecordingError when the path does not exist and FormatError when
+    it is not recognised, saying what was found and what is expected.
+    """
+    p = Path(path)
+    if not p.exists():
+        msg = f"{p}: path does not exist"
+        raise RecordingError(msg)
+    if p.is_dir():
+        if (p / "metadata.yaml").is_file():
+            return "rosbag2"
+        if (p / "ft_robot.csv").is_file() or any(p.glob("*.csv")):
+            return "csv"
+        found = sorted(x.name for x in p.iterdir())[:8]
+        hint = ""
+        inner = [x for x in found if Path(x).suffix in (".mcap", ".db3", ".bag")]
+        if inner:
+            hint = f"; pass the file itself (e.g. {p / inner[0]})"
+        msg = (
+            f"{p}: folder not recognised: no metadata.yaml (ROS 2 bag) and no .csv files "
+            f"(CSV trial); it holds: {', '.join(found) or '(nothing)'}{hint}"
+        )
+        raise FormatError(msg)
+    try:
+        with p.open("rb") as fh:
+            head = fh.read(16)
+    except OSError as err:
+        msg = f"{p}: cannot read: {err.strerror}"
+        raise RecordingError(msg) from err
+    if not head:
+        msg = f"{p}: empty file (0 bytes); {_HELP}"
+        raise RecordingError(msg)
+    by_magic = next((fmt for magic, fmt in _MAGIC.items() if head.startswith(magic)), None)
+    by_suffix = _SUFFIX.get(p.suffix.lower())
+    if by_magic is not None:
+        return by_magic
+    if by_suffix is not None:
+        msg = (
+            f"{p}: the name says {by_suffix} but the content does not start like one "
+            f"(first bytes {head[:8]!r}); the file is corrupt or mislabelled"
+        )
+        raise FormatError(msg)
+    msg = f"{p}: format not recognised (suffix {p.suffix or '(none)'!r}); {_HELP}"
+    raise FormatError(msg)
+
+
+def read_recording(
+    path: str | os.PathLike[str],
+    config: TrialConfig | None = None,
+    *,
+    require: Sequence[str] = ("ft_robot", "ft_human", "robot_pose"),
+) -> Recording:
+    """Read any supported recording into a :class:`Recording`.
+
+    The format comes from the path (:func:`detect_format`).  ``require`` names
+    the streams that must be there (MissingStreamError lists what is there
+    otherwise); ``config.streams`` gives the topics, the config's ``[csv]``
+    section the column map of CSV folders.
+    """
+    fmt = detect_format(path)
+    if fmt == "mcap":
+        from phri_analysis.io.mcap import read_mcap
+
+        return read_mcap(path, config, require=require)
+    if fmt in ("rosbag2", "db3", "bag"):
+        from phri_analysis.io.rosbag import read_rosbag
+
+        return read_rosbag(path, config, require=require)
+    if fmt == "csv":
+        from phri_analysis.io.ftcsv import read_csv_folder
+
+        return read_csv_folder(path, config, require=require)
+    from phri_analysis.recording import read_parquet
+
+    rec = read_parquet(path)
+    missing = [r for r in require if r not in rec.streams]
+    if missing:
+        from phri_analysis.errors import MissingStreamError
+
+        msg = (
+            f"{Path(path).name}: stream {', '.join(missing)} not found; streams present: "
+            f"{', '.join(sorted(rec.streams)) or '(none)'}"
+        )
+        raise MissingStreamError(msg)
+    return rec

@@ -334,6 +334,7 @@ class McapRaw:
     counts: dict[int, int] = field(default_factory=dict)
     blocks: dict[int, list[RawBlock]] = field(default_factory=dict)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    log_times: dict[int, list[NDArray[np.int64]]] = field(default_factory=dict)
     span_ns: tuple[int, int] | None = None
 
 
@@ -427,6 +428,7 @@ class _Collector:
         if self.info(cid) is None:
             return
         self.raw.counts[cid] = self.raw.counts.get(cid, 0) + len(logs)
+        self.raw.log_times.setdefault(cid, []).append(logs)
         if len(logs):
             self.times(int(logs.min()), int(logs.max()))
         if self.wanted.get(cid):
@@ -436,6 +438,7 @@ class _Collector:
         if self.info(cid) is None:
             return
         self.raw.counts[cid] = self.raw.counts.get(cid, 0) + len(logs)
+        self.raw.log_times.setdefault(cid, []).append(logs)
         if len(logs):
             self.times(int(logs.min()), int(logs.max()))
 

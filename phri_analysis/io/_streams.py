@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from phri_analysis.config import TrialConfig
-from phri_analysis.errors import MissingStreamError, RecordingError
+from phri_analysis.errors import FormatError, MissingStreamError, RecordingError
 from phri_analysis.io._cdr import FIXED_TYPES, decode_block, normalize_type
 from phri_analysis.recording import KIND_COLUMNS, Recording, Stream, StreamKind
 
@@ -402,6 +402,10 @@ def assemble(
     st = np.concatenate(st_l) if st_l else np.zeros(0, np.int64)
     vals = np.concatenate(v_l) if v_l else np.zeros((0, k))
     warnings: list[str] = []
+    if len(logs) > 1 and np.any(np.diff(logs) < 0):
+        # parts come per connection and per payload length: restore arrival order
+        by_log = np.argsort(logs, kind="stable")
+        logs, st, vals = logs[by_log], st[by_log], vals[by_log]
     stamp_source = "header"
     zero = st == 0
     nz = int(zero.sum())
@@ -490,3 +494,183 @@ def missing_error(
         f"topics present: {present}"
     )
     raise MissingStreamError(msg)
+
+
+# ---------------------------------------------------------------- the driver
+
+
+@dataclass(frozen=True)
+class Conn:
+    """One connection (ROS) or channel (MCAP) of a recording file.
+
+    encoding : ``cdr``, ``ros1``, ``json`` or what the file says
+    msgdef_format : ``msg``, ``idl``, ``jsonschema`` or ``""`` (none embedded)
+    """
+
+    key: Any
+    topic: str
+    msgtype: str
+    encoding: str
+    msgdef: str = ""
+    msgdef_format: str = ""
+    count: int = 0
+
+
+Blocks = Callable[[Sequence[Conn]], Iterable[tuple[Conn, NDArray[np.int64], NDArray[np.uint8]]]]
+
+
+class _AttrView:
+    """Attribute access over JSON-decoded dicts (``msg.header.stamp.sec``)."""
+
+    def __init__(self, data: Mapping[str, Any]) -> None:
+        self._data = data
+
+    def __getattr__(self, key: str) -> Any:
+        try:
+            value = self._data[key]
+        except KeyError:
+            raise AttributeError(key) from None
+        return _wrap(value)
+
+
+def _wrap(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return _AttrView(value)
+    if isinstance(value, list):
+        return [_wrap(v) for v in value]
+    return value
+
+
+def make_deserializer(conn: Conn, source: str) -> Callable[[bytes], Any]:
+    """Per-message deserializer of ``conn`` (the slow path), typestore from the file."""
+    import json
+
+    if conn.encoding == "json":
+        return lambda raw: _wrap(json.loads(raw))
+    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+
+    ros1 = conn.encoding == "ros1"
+    msgtype = conn.msgtype if "/msg/" in conn.msgtype else normalize_type(conn.msgtype)
+    base = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.LATEST)
+    ts = get_typestore(Stores.EMPTY)
+    types = dict(base.fielddefs)
+    if conn.msgdef:
+        try:
+            if conn.msgdef_format == "idl":
+                sep = "=" * 80 + "\n"
+                parts = (
+                    conn.msgdef.split(sep)[1:] if conn.msgdef.startswith(sep) else [conn.msgdef]
+                )
+                for part in parts:
+                    body = part.split("\n", 1)[1] if part.startswith("IDL: ") else part
+                    types.update(get_types_from_idl(body))
+            else:
+                types.update(get_types_from_msg(conn.msgdef, msgtype))
+        except Exception as err:
+            msg = f"{source}: cannot parse the message definition of {conn.topic} ({conn.msgtype})"
+            raise RecordingError(msg) from err
+    ts.register(types)
+    if msgtype not in ts.types:
+        msg = f"{source}: no definition of message type {conn.msgtype} (topic {conn.topic})"
+        raise RecordingError(msg)
+
+    def deser(raw: bytes) -> Any:
+        try:
+            return ts.deserialize_ros1(raw, msgtype) if ros1 else ts.deserialize_cdr(raw, msgtype)
+        except Exception as err:
+            msg = f"{source}: cannot deserialize a {conn.msgtype} message on {conn.topic}: {err}"
+            raise RecordingError(msg) from err
+
+    return deser
+
+
+_ENCODINGS = ("cdr", "ros1", "json")
+
+
+def read_connections(
+    *,
+    source: str,
+    conns: Sequence[Conn],
+    blocks: Blocks,
+    config: TrialConfig,
+    require: Sequence[str],
+    metadata: Mapping[str, Any],
+) -> Recording:
+    """Decode the configured streams of a file's connections into a Recording.
+
+    A requested stream whose topic has an unreadable type or encoding is an
+    error when ``require``-d, else a warning; other topics are never decoded.
+    """
+    topics: dict[str, str] = {}
+    for c in conns:
+        topics.setdefault(c.topic, c.msgtype)
+    reqs, _absent = plan_requests(topics, config)
+    warnings: list[str] = []
+    kept: list[StreamRequest] = []
+    for r in reqs:
+        cs = [c for c in conns if c.topic == r.topic]
+        bad = [c for c in cs if kind_of_type(c.msgtype) is None or c.encoding not in _ENCODINGS]
+        if bad:
+            c = bad[0]
+            why = (
+                f"encoding {c.encoding!r} is not supported (expected cdr, ros1 or json)"
+                if c.encoding not in _ENCODINGS
+                else f"type {c.msgtype} cannot be read as a stream"
+            )
+            text = f"{source}: topic {r.topic} (stream {r.name}): {why}"
+            if r.name in require:
+                raise (RecordingError if c.encoding in _ENCODINGS else FormatError)(text)
+            warnings.append(text + "; skipped")
+            continue
+        kept.append(r)
+    acc = Accumulator(kept, source)
+    wanted = [c for c in conns if acc.wants(c.topic)]
+    for c in wanted:
+        acc.set_type(c.topic, c.msgtype)
+    desers: dict[Any, Callable[[bytes], Any]] = {}
+    for c, log, rows in blocks(wanted):
+        if c.key not in desers:
+            desers[c.key] = _lazy(c, source)
+        if c.encoding == "json":
+            d = desers[c.key]
+            for i in range(len(log)):
+                acc.add_message(c.topic, c.msgtype, int(log[i]), d(rows[i].tobytes()))
+        else:
+            acc.add_block(
+                c.topic, c.msgtype, log, rows, ros1=c.encoding == "ros1", deserialize=desers[c.key]
+            )
+    meta = dict(metadata)
+    meta["warnings"] = [*meta.get("warnings", []), *warnings]
+    meta["topics"] = {t: normalize_type(m) for t, m in sorted(topics.items())}
+    rec = acc.finish(config, meta)
+    missing_error(source, require, rec, config, topics)
+    return rec
+
+
+def _lazy(conn: Conn, source: str) -> Callable[[bytes], Any]:
+    state: dict[str, Callable[[bytes], Any]] = {}
+
+    def call(raw: bytes) -> Any:
+        if "f" not in state:
+            state["f"] = make_deserializer(conn, source)
+        return state["f"](raw)
+
+    return call
+
+
+def group_by_length(
+    logs: NDArray[np.int64], datas: Sequence[bytes]
+) -> Iterable[tuple[NDArray[np.int64], NDArray[np.uint8]]]:
+    """Payload bytes of varying length -> (log, rows) blocks of one length each."""
+    if not datas:
+        return
+    lens = np.fromiter(map(len, datas), dtype=np.int64, count=len(datas))
+    uniq = np.unique(lens)
+    if len(uniq) == 1:
+        rows = np.frombuffer(b"".join(datas), np.uint8).reshape(len(datas), int(uniq[0]))
+        yield logs, rows
+        return
+    for length in uniq:
+        idx = np.flatnonzero(lens == length)
+        blob = b"".join([datas[int(i)] for i in idx])
+        yield logs[idx], np.frombuffer(blob, np.uint8).reshape(len(idx), int(length))

@@ -1,0 +1,289 @@
+"""What a recording holds: topics, types, counts, rates, time span, gaps, stamp source.
+
+:func:`inspect_recording` lists every topic of a ROS / MCAP file (also those
+phri cannot decode, with the reason) from log times, and decodes the
+configured streams to report their header stamps.  It never raises for a
+topic it cannot read: that becomes a warning.  It raises for a file that
+cannot be opened at all (not found, empty, truncated, unknown format).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from phri_analysis.config import TrialConfig, paper_setup
+from phri_analysis.errors import RecordingError
+from phri_analysis.recording import Recording
+
+__all__ = ["GAP_FACTOR", "RecordingInfo", "StreamInfo", "TopicInfo", "inspect_recording"]
+
+#: A step longer than this many median steps counts as a gap.
+GAP_FACTOR = 3.0
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """One topic (all its connections) of a ROS / MCAP file, from log times."""
+
+    topic: str
+    msgtype: str
+    encoding: str
+    count: int
+    connections: int
+    rate_hz: float
+    start_ns: int | None
+    end_ns: int | None
+    gaps: int
+    max_gap_s: float
+    stream: str | None = None
+    readable: bool = True
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class StreamInfo:
+    """One decoded stream of the Recording (header stamps)."""
+
+    name: str
+    kind: str
+    source: str
+    count: int
+    rate_hz: float
+    start_ns: int | None
+    end_ns: int | None
+    gaps: int
+    max_gap_s: float
+    stamp_source: str
+    nan_rows: int
+    clock: str
+
+
+@dataclass(frozen=True)
+class RecordingInfo:
+    """Summary of one recording (``phri info``)."""
+
+    path: str
+    format: str
+    topics: tuple[TopicInfo, ...]
+    streams: tuple[StreamInfo, ...]
+    span_ns: tuple[int, int] | None
+    warnings: tuple[str, ...] = ()
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def duration_s(self) -> float:
+        """Length of the time span (s); 0 when empty."""
+        return 0.0 if self.span_ns is None else (self.span_ns[1] - self.span_ns[0]) * 1e-9
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable dict (``phri info --json``)."""
+        return {
+            "path": self.path,
+            "format": self.format,
+            "span_ns": list(self.span_ns) if self.span_ns else None,
+            "duration_s": self.duration_s,
+            "topics": [_clean(asdict(t)) for t in self.topics],
+            "streams": [_clean(asdict(s)) for s in self.streams],
+            "warnings": list(self.warnings),
+            "metadata": dict(self.metadata),
+        }
+
+
+def _clean(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in d.items()}
+
+
+def _timing(t: NDArray[np.int64]) -> tuple[float, int | None, int | None, int, float]:
+    """rate (Hz), first, last, number of gaps, longest step (s)."""
+    if len(t) == 0:
+        return float("nan"), None, None, 0, 0.0
+    t = np.sort(t)
+    if len(t) < 2:
+        return float("nan"), int(t[0]), int(t[-1]), 0, 0.0
+    dt = np.diff(t)
+    med = float(np.median(dt))
+    rate = 1e9 / med if med > 0 else float("nan")
+    gaps = int(np.count_nonzero(dt > GAP_FACTOR * med)) if med > 0 else 0
+    return rate, int(t[0]), int(t[-1]), gaps, float(dt.max()) * 1e-9
+
+
+def _topics_from_logs(
+    entries: list[tuple[str, str, str, NDArray[np.int64], str]],
+    streams_by_topic: Mapping[str, str],
+    readable: Mapping[str, tuple[bool, str]],
+) -> tuple[TopicInfo, ...]:
+    grouped: dict[str, list[tuple[str, str, NDArray[np.int64]]]] = {}
+    for topic, msgtype, enc, logs, _key in entries:
+        grouped.setdefault(topic, []).append((msgtype, enc, logs))
+    out = []
+    for topic in sorted(grouped):
+        items = grouped[topic]
+        logs = np.concatenate([x[2] for x in items]) if items else np.zeros(0, np.int64)
+        rate, t0, t1, gaps, max_gap = _timing(logs)
+        types = sorted({x[0] for x in items})
+        ok, note = readable.get(topic, (True, ""))
+        out.append(
+            TopicInfo(
+                topic=topic,
+                msgtype=", ".join(types),
+                encoding=", ".join(sorted({x[1] for x in items})),
+                count=len(logs),
+                connections=len(items),
+                rate_hz=rate,
+                start_ns=t0,
+                end_ns=t1,
+                gaps=gaps,
+                max_gap_s=max_gap,
+                stream=streams_by_topic.get(topic),
+                readable=ok,
+                note=note,
+            )
+        )
+    return tuple(out)
+
+
+def _stream_infos(rec: Recording) -> tuple[StreamInfo, ...]:
+    out = []
+    for name in sorted(rec.streams):
+        s = rec.streams[name]
+        rate, t0, t1, gaps, max_gap = _timing(s.stamp_ns)
+        nan_rows = int(np.count_nonzero(np.isnan(s.values).any(axis=1))) if len(s) else 0
+        out.append(
+            StreamInfo(
+                name=name,
+                kind=s.kind,
+                source=s.source,
+                count=len(s),
+                rate_hz=rate,
+                start_ns=t0,
+                end_ns=t1,
+                gaps=gaps,
+                max_gap_s=max_gap,
+                stamp_source=s.stamp_source,
+                nan_rows=nan_rows,
+                clock=s.clock,
+            )
+        )
+    return tuple(out)
+
+
+def _readability(conns: list[Any]) -> dict[str, tuple[bool, str]]:
+    from phri_analysis.io._streams import kind_of_type
+
+    out: dict[str, tuple[bool, str]] = {}
+    for c in conns:
+        if c.encoding not in ("cdr", "ros1", "json"):
+            out[c.topic] = (False, f"unknown serialization format {c.encoding!r}")
+        elif kind_of_type(c.msgtype) is None:
+            out.setdefault(c.topic, (False, "not a stream type (listed only)"))
+        else:
+            out.setdefault(c.topic, (True, ""))
+    return out
+
+
+def _file_topics(p: Path, fmt: str) -> tuple[list[Any], list[tuple[Any, ...]], dict[str, Any]]:
+    """(conns, [(topic, type, encoding, log times, key)], extra metadata) of a ROS/MCAP file."""
+    from phri_analysis.io.mcap import mcap_conns, trial_metadata
+
+    if fmt == "mcap":
+        from phri_analysis.io._mcapfile import read_mcap_raw
+
+        raw = read_mcap_raw(p, want=lambda ch: False)
+        conns = mcap_conns(raw)
+        entries = [
+            (
+                c.topic,
+                c.msgtype,
+                c.encoding,
+                np.concatenate(raw.log_times[c.key])
+                if raw.log_times.get(c.key)
+                else np.zeros(0, np.int64),
+                c.key,
+            )
+            for c in conns
+        ]
+        return conns, entries, {"mcap_profile": raw.profile, **trial_metadata(raw)}
+    from phri_analysis.io.rosbag import open_ros1, open_ros2
+
+    if fmt == "bag":
+        b1 = open_ros1(p)
+        try:
+            entries = [(c.topic, c.msgtype, c.encoding, b1.log_times(c), c.key) for c in b1.conns]
+            return b1.conns, entries, {}
+        finally:
+            b1.close()
+    b2 = open_ros2(p)
+    try:
+        logs: dict[Any, list[int]] = {c.key: [] for c in b2.conns}
+        for conn, t, _raw in b2.reader.messages():
+            logs[conn.id].append(t)
+        entries = [
+            (c.topic, c.msgtype, c.encoding, np.array(logs[c.key], dtype=np.int64), c.key)
+            for c in b2.conns
+        ]
+        return b2.conns, entries, {"storage": b2.storage_id, **b2.custom}
+    finally:
+        b2.close()
+
+
+def inspect_recording(
+    path: str | os.PathLike[str], config: TrialConfig | None = None
+) -> RecordingInfo:
+    """Summarise ``path``: every topic (from log times) and the decoded streams."""
+    from phri_analysis.io import detect_format, read_recording
+    from phri_analysis.io._streams import plan_requests
+
+    cfg = config or paper_setup()
+    p = Path(path)
+    fmt = detect_format(p)
+    warnings: list[str] = []
+    topics: tuple[TopicInfo, ...] = ()
+    extra: dict[str, Any] = {}
+    if fmt in ("mcap", "rosbag2", "db3", "bag"):
+        conns, entries, extra = _file_topics(p, fmt)
+        types = {c.topic: c.msgtype for c in conns}
+        reqs, _ = plan_requests(types, cfg)
+        by_topic: dict[str, str] = {}
+        for r in reqs:
+            by_topic[r.topic] = f"{by_topic[r.topic]}, {r.name}" if r.topic in by_topic else r.name
+        topics = _topics_from_logs(entries, by_topic, _readability(conns))
+        if fmt == "rosbag2":
+            fmt = "rosbag2" if extra.get("storage") == "mcap" else "db3"
+    rec: Recording | None = None
+    try:
+        rec = read_recording(p, cfg, require=())
+    except RecordingError as err:
+        warnings.append(f"streams not decoded: {err}")
+    streams = _stream_infos(rec) if rec is not None else ()
+    if rec is not None:
+        warnings.extend(rec.warnings)
+        extra = {
+            **extra,
+            **{k: rec.metadata[k] for k in ("subject", "condition", "trial") if k in rec.metadata},
+        }
+    spans = [(t.start_ns, t.end_ns) for t in topics if t.start_ns is not None]
+    spans += [(s.start_ns, s.end_ns) for s in streams if s.start_ns is not None]
+    span = (
+        (min(a for a, _ in spans if a is not None), max(b for _, b in spans if b is not None))
+        if spans
+        else None
+    )
+    for t in topics:
+        if not t.readable and t.note.startswith("unknown serialization"):
+            warnings.append(f"{p.name}: topic {t.topic}: {t.note}")
+    return RecordingInfo(
+        path=str(p),
+        format=fmt,
+        topics=topics,
+        streams=streams,
+        span_ns=span,
+        warnings=tuple(warnings),
+        metadata={k: v for k, v in extra.items() if k != "storage"},
+    )
