@@ -53,13 +53,15 @@ tool), values with ``repr`` (exact float64), mocap bodies through
 to 1e-6 mm, ``Rot`` to 1e-15) and a sidecar ``phri.json`` holding the stamp of
 QTM time 0 (so the offset between the mocap and CSV clocks survives), each
 stream's frame, clock and stamp source, and the recording's metadata.
-Mocap quaternions come back sign-continuous with the first ``w >= 0`` (QTM
-stores matrices, so q and -q cannot be told apart).
+QTM stores matrices, so q and -q cannot be told apart: mocap quaternions are
+read sign-continuous with the first ``w >= 0``, and a folder with the sidecar
+gets the sign of the first written quaternion back.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -69,6 +71,9 @@ from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.compute as pc
 from numpy.typing import NDArray
 
 from phri_analysis.config import TrialConfig
@@ -374,6 +379,79 @@ def _line_list(lines: Sequence[int], limit: int = 5) -> str:
     return shown + (f" and {len(lines) - limit} more" if len(lines) > limit else "")
 
 
+def _times_to_ns(texts: pd.Series[Any], digits: int) -> NDArray[np.int64] | None:
+    """Vectorised exact decimal -> ns when every cell is ``[-]digits.digits`` with one
+    decimal count (what phri and most loggers write); None otherwise."""
+    arr = pa.array(texts.astype(str).to_numpy(dtype=object), type=pa.string())
+    if (
+        len(arr) == 0
+        or not pc.all(pc.match_substring_regex(arr, r"^-?\d{1,12}\.\d{1,9}$")).as_py()
+    ):
+        return None
+    neg = np.asarray(pc.starts_with(arr, "-").to_numpy(zero_copy_only=False), dtype=bool)
+    parts = pc.split_pattern(pc.utf8_ltrim(arr, "-"), ".", max_splits=1)
+    whole_t = pc.list_element(parts, 0)
+    frac_t = pc.list_element(parts, 1)
+    lengths = np.asarray(pc.utf8_length(frac_t).to_numpy(zero_copy_only=False))
+    dec = int(lengths[0])
+    if dec > digits or not bool(np.all(lengths == dec)):
+        return None
+    whole = np.asarray(pc.cast(whole_t, pa.int64()).to_numpy(zero_copy_only=False), np.int64)
+    frac = np.asarray(pc.cast(frac_t, pa.int64()).to_numpy(zero_copy_only=False), np.int64)
+    ns = whole * int(10**digits) + frac * int(10 ** (digits - dec))
+    return np.asarray(np.where(neg, -ns, ns), dtype=np.int64)
+
+
+def _fast_table(
+    text: str,
+    spec: CsvStreamSpec,
+    *,
+    start: int,
+    width: int,
+    col_idx: Sequence[int],
+    t_idx: int | None,
+) -> tuple[Array, NDArray[np.int64]] | None:
+    """pandas' C parser (exact float parsing in pandas >= 3) for clean files.
+
+    None sends the caller to the strict line-by-line path, which names lines
+    in its errors and warnings.
+    """
+    dtypes: dict[int, Any] = dict.fromkeys(col_idx, np.float64)
+    if t_idx is not None:
+        dtypes[t_idx] = str
+    try:
+        df = pd.read_csv(
+            io.StringIO(text),
+            sep=spec.delimiter,
+            header=None,
+            skiprows=start,
+            dtype=dtypes,
+            skip_blank_lines=False,
+            engine="c",
+        )
+    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
+        return None
+    if df.shape[1] != width:
+        return None
+    values = df[list(col_idx)].to_numpy(dtype=np.float64)
+    if np.isnan(values).any():
+        return None
+    if t_idx is None:
+        return values, np.zeros(len(values), dtype=np.int64)
+    if df[t_idx].isna().any():
+        return None
+    stamps = _times_to_ns(df[t_idx], spec.time_digits)
+    if stamps is None:
+        try:
+            stamps = np.array(
+                [seconds_text_to_ns(c, digits=spec.time_digits) for c in df[t_idx]],
+                dtype=np.int64,
+            )
+        except ValueError:
+            return None
+    return values, stamps
+
+
 def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[Stream, list[str]]:
     """Read one CSV file as the stream ``spec`` describes.
 
@@ -406,13 +484,13 @@ def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[
     while lines and not lines[-1].strip():
         lines.pop()
         ends_with_newline = True
-    rows = list(csv.reader(lines, delimiter=spec.delimiter))
     first = 0
     while not lines[first].strip():
         first += 1
+    first_row = next(csv.reader([lines[first]], delimiter=spec.delimiter))
     width: int
     if spec.header:
-        names = [c.strip() for c in rows[first]]
+        names = [c.strip() for c in first_row]
         width = len(names)
         lookup = {n: i for i, n in enumerate(names)}
         folded = {n.lower(): i for i, n in enumerate(names)}
@@ -432,7 +510,7 @@ def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[
 
         start = first + 1
     else:
-        width = len(rows[first])
+        width = len(first_row)
 
         def _index(col: str | int) -> int:
             if not isinstance(col, int) or not 0 <= col < width:
@@ -444,51 +522,57 @@ def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[
     col_idx = [_index(c) for c in spec.columns]
     t_idx = None if spec.time_column is None else _index(spec.time_column)
 
-    body = rows[start:]
-    line_nos = list(range(start + 1, start + 1 + len(body)))
-    for j, r in enumerate(body):
-        if len(r) != width:
-            if j == len(body) - 1 and not ends_with_newline:
-                warnings.append(
-                    f"{p}:{line_nos[j]}: truncated last line ({len(r)} of {width} cells) dropped"
-                )
+    canon = KIND_COLUMNS[spec.kind]
+    fast = _fast_table(text, spec, start=start, width=width, col_idx=col_idx, t_idx=t_idx)
+    if fast is not None and fast[0].shape[0] == len(lines) - start:
+        values, stamp_ns = fast
+        n = len(values)
+        line_nos = list(range(start + 1, start + 1 + n))
+        missing = np.zeros(n, dtype=bool)
+    else:
+        body = list(csv.reader(lines[start:], delimiter=spec.delimiter))
+        line_nos = list(range(start + 1, start + 1 + len(body)))
+        for j, r in enumerate(body):
+            if len(r) != width:
+                if j == len(body) - 1 and not ends_with_newline:
+                    warnings.append(
+                        f"{p}:{line_nos[j]}: truncated last line "
+                        f"({len(r)} of {width} cells) dropped"
+                    )
+                    body.pop()
+                    line_nos.pop()
+                    break
+                msg = f"{p}:{line_nos[j]}: {len(r)} cells, expected {width}"
+                raise RecordingError(msg)
+        colnames = [str(c) for c in spec.columns]
+        sel = [[r[c] for c in col_idx] for r in body]
+        try:
+            values = cells_to_float(sel, path=p, line_numbers=line_nos, column_names=colnames)
+        except RecordingError:
+            if body and not ends_with_newline:
+                warnings.append(f"{p}:{line_nos[-1]}: truncated last line dropped")
                 body.pop()
                 line_nos.pop()
-                break
-            msg = f"{p}:{line_nos[j]}: {len(r)} cells, expected {width}"
-            raise RecordingError(msg)
-    canon = KIND_COLUMNS[spec.kind]
-    colnames = [str(c) for c in spec.columns]
-    sel = [[r[c] for c in col_idx] for r in body]
-    try:
-        values = cells_to_float(sel, path=p, line_numbers=line_nos, column_names=colnames)
-    except RecordingError:
-        if body and not ends_with_newline:
-            warnings.append(f"{p}:{line_nos[-1]}: truncated last line dropped")
-            body.pop()
-            line_nos.pop()
-            sel.pop()
-            values = cells_to_float(sel, path=p, line_numbers=line_nos, column_names=colnames)
-        else:
-            raise
-    n = len(body)
-    missing = np.any(np.isnan(values), axis=1)
-    stamp_ns = np.zeros(n, dtype=np.int64)
-    stamp_source: StampSource
-    if t_idx is not None:
-        stamp_source = "file"
-        for j, r in enumerate(body):
-            cell = r[t_idx]
-            try:
-                stamp_ns[j] = seconds_text_to_ns(cell, digits=spec.time_digits)
-            except ValueError:
-                if cell.strip().lower() in ("", "nan", "null", "na", "n/a"):
-                    missing[j] = True
-                    continue
-                msg = f"{p}:{line_nos[j]}: column {spec.time_column!r}: not a time: {cell!r}"
-                raise RecordingError(msg) from None
-    else:
-        stamp_source = "rate"
+                sel.pop()
+                values = cells_to_float(sel, path=p, line_numbers=line_nos, column_names=colnames)
+            else:
+                raise
+        n = len(body)
+        missing = np.any(np.isnan(values), axis=1)
+        stamp_ns = np.zeros(n, dtype=np.int64)
+        if t_idx is not None:
+            for j, r in enumerate(body):
+                cell = r[t_idx]
+                try:
+                    stamp_ns[j] = seconds_text_to_ns(cell, digits=spec.time_digits)
+                except ValueError:
+                    if cell.strip().lower() in ("", "nan", "null", "na", "n/a"):
+                        missing[j] = True
+                        continue
+                    msg = f"{p}:{line_nos[j]}: column {spec.time_column!r}: not a time: {cell!r}"
+                    raise RecordingError(msg) from None
+    stamp_source: StampSource = "file" if t_idx is not None else "rate"
+    if t_idx is None:
         rate = float(spec.rate_hz or 0.0)
         stamp_ns = np.rint(np.arange(n) * (1e9 / rate)).astype(np.int64)
     if spec.kind == "pose":
@@ -666,6 +750,17 @@ def read_csv_folder(
         metadata.update(sidecar.get("metadata", {}))
         for name, m in sidecar.get("streams", {}).items():
             if name in streams:
+                q_first = m.get("q_first_xyzw")
+                st = streams[name]
+                if (
+                    q_first is not None
+                    and len(st)
+                    and st.kind == "pose"
+                    and float(np.dot(st.values[0, 3:7], np.asarray(q_first, float))) < 0
+                ):
+                    vals = st.values.copy()
+                    vals[:, 3:7] *= -1.0
+                    streams[name] = st.with_values(values=vals)
                 streams[name] = streams[name].with_values(
                     frame=m.get("frame", streams[name].frame),
                     clock=m.get("clock", streams[name].clock),
@@ -734,6 +829,9 @@ def write_csv_folder(
         if name.startswith("mocap/") and s.kind == "pose" and len(name) > 6:
             bodies[name[6:]] = s
             meta["file"] = "mocap.tsv"
+            if len(s):
+                # QTM stores matrices: keep the quaternion sign of the series
+                meta["q_first_xyzw"] = s.values[0, 3:7].tolist()
         elif name.startswith("markers/") and s.kind == "markers" and len(name) > 8:
             markers[name[8:]] = s
             meta["file"] = "markers.tsv"

@@ -47,7 +47,7 @@ def _recording(rng: np.random.Generator) -> Recording:
     keep = np.setdiff1d(np.arange(m), [5, 6, 7, 21, 39])
     q_h = Rotation.from_rotvec(np.outer(np.linspace(0, 2.5, m), [0.3, -0.2, 0.9])).as_quat()
     human = np.hstack([rng.uniform(-1, 1, (m, 3)), q_h])[keep]
-    obj = np.hstack([rng.uniform(-1, 1, (m, 3)), q_h[::-1]])
+    obj = np.hstack([rng.uniform(-1, 1, (m, 3)), -q_h[::-1]])  # starts with w < 0
     return Recording(
         {
             "ft_robot": wrench("s_r"),
@@ -83,6 +83,8 @@ def test_round_trip_same_samples_exact_stamps(tmp_path: Path, rng: np.random.Gen
         np.testing.assert_array_equal(b.stamp_ns, a.stamp_ns)  # offset to csv clock kept
         np.testing.assert_allclose(b.values[:, :3], a.values[:, :3], atol=1e-9)  # 1e-6 mm
         np.testing.assert_allclose(_same_rotation(b.values[:, 3:], a.values[:, 3:]), 1, atol=1e-12)
+        np.testing.assert_allclose(b.values[:, 3:], a.values[:, 3:], atol=1e-12)  # sign kept
+        assert b.equals(a, atol=1e-9)
         assert b.clock == "mocap"
         assert b.frame == "w"
     assert back.metadata["trial"] == 7
@@ -411,3 +413,20 @@ def test_mocap_in_metres_where_qtm_declares_mm(tmp_path: Path, rng: np.random.Ge
     assert len(w) == 1
     assert "body human" in w[0]
     assert "look like metres" in w[0]
+
+
+@pytest.mark.parametrize(
+    ("times", "ns"),
+    [
+        (["-0.002", "-0.001", "0.000", "0.001"], [-2_000_000, -1_000_000, 0, 1_000_000]),
+        (["0", "0.5", "1.25", "1e1"], [0, 500_000_000, 1_250_000_000, 10_000_000_000]),
+        (
+            ["1700000000.000000001", "1700000000.000000002"],
+            [1_700_000_000_000_000_001, 1_700_000_000_000_000_002],
+        ),
+    ],
+)
+def test_time_text_is_converted_exactly(tmp_path: Path, times: list[str], ns: list[int]) -> None:
+    rows = "".join(f"{t},1,2,3,4,5,6\n" for t in times)
+    _write(tmp_path, "ft_robot.csv", WRENCH_HEADER + rows)
+    np.testing.assert_array_equal(read_csv_folder(tmp_path)["ft_robot"].stamp_ns, ns)
