@@ -1,16 +1,27 @@
 """The paper's experiment as a simulation: object, robot, human, sensors -> recordings.
 
 Physics from first principles (Newton–Euler in the world frame, exact
-integration under a zero-order-hold command with a first-order lag); sensor
-streams as INTERFACES.md names them; ground truth beside every recording.
+integration of a lagging robot under ramped setpoints); sensor streams as
+INTERFACES.md names them; ground truth beside every recording.
+
+* :func:`simulate_identification` — the identification run (V-B)
+* :func:`simulate_study_trial` — one trial of the user study (V-C)
+* :func:`simulate_study` — a whole study written to disk with ``study.csv``
 """
 
 from phri_analysis.simulate.bodies import paper_plate, random_body
 from phri_analysis.simulate.models import RobotModel, SubjectModel, default_subjects
+from phri_analysis.simulate.study import (
+    CONDITIONS,
+    simulate_study,
+    simulate_study_trial,
+    study_plan,
+)
 from phri_analysis.simulate.trial import SimulatedTrial, simulate_identification
 from phri_analysis.simulate.truth import SensorNoise, Truth, read_truth, write_truth
 
 __all__ = [
+    "CONDITIONS",
     "RobotModel",
     "SensorNoise",
     "SimulatedTrial",
@@ -21,5 +32,8 @@ __all__ = [
     "random_body",
     "read_truth",
     "simulate_identification",
+    "simulate_study",
+    "simulate_study_trial",
+    "study_plan",
     "write_truth",
 ]

@@ -34,8 +34,8 @@ class SubjectModel:
     """
 
     name: str = "S1"
-    stiffness_n_m: tuple[float, float, float] = (350.0, 350.0, 400.0)
-    damping_n_s_m: tuple[float, float, float] = (35.0, 35.0, 40.0)
+    stiffness_n_m: tuple[float, float, float] = (350.0, 350.0, 140.0)
+    damping_n_s_m: tuple[float, float, float] = (35.0, 35.0, 14.0)
     rot_stiffness_nm_rad: float = 2.0
     rot_damping_nms_rad: float = 0.2
     weight_share: float = 0.4
@@ -43,10 +43,10 @@ class SubjectModel:
     move_duration_s: float = 4.5
     onset_s: float = 1.0
     distance_m: float = 0.5
-    force_noise_n: float = 0.3
+    force_noise_n: float = 0.5
     noise_bandwidth_hz: float = 2.0
-    duration_jitter: float = 0.05
-    onset_jitter_s: float = 0.1
+    duration_jitter: float = 0.08
+    onset_jitter_s: float = 0.15
 
     def __post_init__(self) -> None:
         for name in ("stiffness_n_m", "damping_n_s_m"):
@@ -67,23 +67,25 @@ class SubjectModel:
 
     @classmethod
     def random(cls, rng: np.random.Generator, name: str) -> SubjectModel:
-        """A plausible subject: arm stiffness 250-500 N/m, movement 3.5-5.5 s."""
-        k = rng.uniform(250.0, 500.0)
+        """A plausible subject: horizontal arm stiffness 250-450 N/m (vertical about
+        0.4 of it: the arm gives way to vertical loads), movement 3.5-5.5 s."""
+        k = rng.uniform(250.0, 450.0)
+        kz = k * rng.uniform(0.3, 0.5)
         zeta = rng.uniform(0.9, 1.3)
         return cls(
             name=name,
-            stiffness_n_m=(k, k * rng.uniform(0.9, 1.1), k * rng.uniform(1.0, 1.3)),
-            damping_n_s_m=(0.1 * zeta * k, 0.1 * zeta * k, 0.1 * zeta * k * 1.1),
+            stiffness_n_m=(k, k * rng.uniform(0.9, 1.1), kz),
+            damping_n_s_m=(0.1 * zeta * k, 0.1 * zeta * k, 0.1 * zeta * kz),
             rot_stiffness_nm_rad=float(rng.uniform(1.0, 3.0)),
             rot_damping_nms_rad=float(rng.uniform(0.1, 0.3)),
             weight_share=float(rng.uniform(0.3, 0.5)),
             pull_n=float(rng.uniform(2.0, 5.0)),
             move_duration_s=float(rng.uniform(3.5, 5.5)),
             onset_s=float(rng.uniform(0.6, 1.4)),
-            force_noise_n=float(rng.uniform(0.2, 0.5)),
+            force_noise_n=float(rng.uniform(0.4, 0.8)),
             noise_bandwidth_hz=float(rng.uniform(1.5, 3.0)),
-            duration_jitter=float(rng.uniform(0.03, 0.08)),
-            onset_jitter_s=float(rng.uniform(0.05, 0.15)),
+            duration_jitter=float(rng.uniform(0.06, 0.12)),
+            onset_jitter_s=float(rng.uniform(0.1, 0.25)),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -116,7 +118,7 @@ class RobotModel:
     """
 
     lag_s: float = 0.04
-    admittance_m_s_per_n: float = 0.008
+    admittance_m_s_per_n: float = 0.01
     kf_accel_psd: float = 2e-3
     kf_meas_sigma_m: float | None = None
     hold_gain_1_s: float = 5.0

@@ -1,0 +1,444 @@
+"""The user study of V-C: the human leads a 0.5 m move along -y, the robot follows.
+
+Per trial the robot estimates the human's velocity ``v̂_h`` from 100 Hz mocap
+with a constant-velocity Kalman filter (so it lags) and commands, in world axes:
+
+* ``reference``: tracking (15), ``v_r = v̂_h``, ``ω_r = 0``;
+* ``proposed``: (30) case (i), ``v_r = v̂_h - ω_id × p_r_h``, ``ω_r = ω_id`` —
+  the object rotates about the human's grasp point;
+* ``naive``: tracking plus ``ẋ_id``, ``v_r = v̂_h``, ``ω_r = ω_id`` — it rotates
+  about the robot's grasp point and drags the hand along y (ω_z) and z (ω_y).
+
+The robot is compliant: its translational setpoint also gets
+``C (f_h - f_ff)``, the human's force relative to its static hold, so the human
+leads.  It follows its setpoints through the first-order lag of
+:mod:`phri_analysis.simulate.physics`.  The human is the impedance model (6)
+of :class:`~phri_analysis.simulate.models.SubjectModel` tracking a
+minimum-jerk path.  The loop is sequential (mocap feedback at 100 Hz, control
+at 1 kHz) and kept to scalar and 3-vector arithmetic.
+"""
+
+from __future__ import annotations
+
+import csv
+import io as _io
+import os
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from phri_analysis.config import TrialConfig, paper_setup
+from phri_analysis.dynamics import InertialParameters
+from phri_analysis.errors import ConfigError
+from phri_analysis.fsutil import check_output, write_text_atomic
+from phri_analysis.motion import (
+    STUDY_ID_AMPLITUDE,
+    STUDY_ID_FREQUENCY_HZ,
+    identification_twist,
+    minimum_jerk,
+    null_space_command,
+    translation_case,
+)
+from phri_analysis.simulate.models import RobotModel, SubjectModel, default_subjects, tremor
+from phri_analysis.simulate.physics import integrate_rotation
+from phri_analysis.simulate.sensors import draw_mocap_noise
+from phri_analysis.simulate.trial import (
+    DEFAULT_P0_W_R,
+    SimulatedTrial,
+    assemble,
+    feed_forward_w,
+    human_wrench_w,
+    make_setup,
+)
+from phri_analysis.simulate.truth import SensorNoise, write_truth
+
+__all__ = ["CONDITIONS", "simulate_study", "simulate_study_trial", "study_plan"]
+
+Array = NDArray[np.float64]
+
+#: The study's conditions (V-C).
+CONDITIONS: tuple[str, ...] = ("reference", "proposed", "naive")
+
+
+def simulate_study_trial(
+    *,
+    rng: np.random.Generator,
+    condition: str,
+    subject: SubjectModel,
+    trial: int = 1,
+    duration_s: float = 10.0,
+    body: InertialParameters | None = None,
+    config: TrialConfig | None = None,
+    noise: SensorNoise | None = None,
+    robot: RobotModel | None = None,
+    sensor_offsets: bool | Mapping[str, ArrayLike] | None = None,
+    clock_offset_s: float = 0.0,
+    motion: str = "square",
+    amplitude: ArrayLike = STUDY_ID_AMPLITUDE,
+    frequency_hz: ArrayLike = STUDY_ID_FREQUENCY_HZ,
+    seed: int | None = None,
+) -> SimulatedTrial:
+    """One study trial (V-C) of ``subject`` under ``condition``.
+
+    condition : ``reference``, ``proposed`` or ``naive``; trial : its number
+    (recorded); duration_s : recording length (the paper's trials take 10 s);
+    amplitude, frequency_hz : the excitation (the study's A, F by default).
+    Other options as :func:`~phri_analysis.simulate.simulate_identification`.
+    """
+    if condition not in CONDITIONS:
+        msg = f"condition: expected one of {', '.join(CONDITIONS)}, got {condition!r}"
+        raise ConfigError(msg)
+    robot = robot or RobotModel()
+    noise = noise if noise is not None else SensorNoise()
+    setup = make_setup(
+        rng=rng,
+        duration_s=duration_s,
+        body=body,
+        config=config,
+        noise=noise,
+        sensor_offsets=sensor_offsets,
+        robot=robot,
+    )
+    n, lag = setup.n, setup.lag
+    t = np.arange(n) / setup.rate_hz
+    if condition == "reference":
+        w_id = np.zeros((n, 3))
+    else:
+        w_id = identification_twist(
+            t, amplitude=amplitude, frequency_hz=frequency_hz, motion=motion
+        )[:, 3:]
+    rot = integrate_rotation(w_id, np.eye(3), lag)
+    lever = np.einsum("nij,j->ni", rot.R_w_r, setup.p_r_h)
+    w_x_lever = np.cross(rot.omega_w, lever)
+    if condition == "proposed":
+        # (30) is linear in ẋ_h^R; its identification part at ẋ_h^R = 0 is the
+        # rotation about the hand, and its tracking part for case (i) is [v̂; 0].
+        split = translation_case(lever)
+        extra = null_space_command(split.G_bar_T, split.N, np.zeros((n, 3)), w_id)[:, :3]
+    else:
+        extra = np.zeros((n, 3))
+
+    # trial-to-trial variation of the subject's timing
+    move_s = subject.move_duration_s * float(np.exp(subject.duration_jitter * rng.normal()))
+    onset_s = max(0.2, subject.onset_s + subject.onset_jitter_s * float(rng.normal()))
+    p0 = np.asarray(DEFAULT_P0_W_R, dtype=np.float64)
+    x_h0 = p0 + lever[0]
+    goal = x_h0 + np.array([0.0, -subject.distance_m, 0.0])
+    desired = minimum_jerk(t, start=x_h0, goal=goal, t0_s=onset_s, duration_s=move_s)
+    f_noise = tremor(
+        rng,
+        n,
+        rate_hz=setup.rate_hz,
+        sigma=subject.force_noise_n,
+        bandwidth_hz=subject.noise_bandwidth_hz,
+    )
+    every = setup.mocap_every
+    mocap_noise = draw_mocap_noise(rng, len(range(0, n, every)), noise)
+
+    p, v, c, f_imp = _follow_loop(
+        n=n,
+        lag_coeffs=(lag.alpha, lag.b0, lag.b1, lag.beta, lag.px, lag.qx),
+        p0=p0,
+        lever=lever,
+        w_x_lever=w_x_lever,
+        x_d=desired.p,
+        v_d=desired.v,
+        f_noise=f_noise,
+        extra=extra,
+        K=np.asarray(subject.stiffness_n_m),
+        D=np.asarray(subject.damping_n_s_m),
+        admittance=robot.admittance_m_s_per_n,
+        every=every,
+        mocap_pos_noise=mocap_noise.position_m,
+        mocap_keep=mocap_noise.keep,
+        kf_q=robot.kf_accel_psd,
+        kf_r=max(robot.kf_meas_sigma_m or noise.mocap_position_sigma_m, 1e-4) ** 2,
+        dt_mocap=every / setup.rate_hz,
+    )
+    c_prev = np.vstack([np.zeros((1, 3)), c[:-1]])
+    a = (c_prev - v) / lag.tau
+    R_w_h = np.einsum("nij,jk->nik", rot.R_w_r, setup.R_r_h)
+    f_ff = feed_forward_w(setup.body, subject, lever[0])
+    # same impedance law as in the loop (the loop's f_imp is its translational part)
+    f_h, tau_h = human_wrench_w(
+        subject,
+        x_h=p + lever,
+        v_h=v + w_x_lever,
+        x_d=desired.p,
+        v_d=desired.v,
+        f_ff=f_ff,
+        f_noise=f_noise,
+        R_w_h=R_w_h,
+        R_w_h_d=R_w_h[0],
+        omega_w=rot.omega_w,
+    )
+    meta = {
+        "scenario": "study",
+        "condition": condition,
+        "subject": subject.name,
+        "trial": int(trial),
+    }
+    extra_info = {
+        "motion": motion if condition != "reference" else "none",
+        "amplitude_rad_s": np.asarray(amplitude, dtype=float).tolist(),
+        "frequency_hz": np.asarray(frequency_hz, dtype=float).tolist(),
+        "robot": robot.to_dict(),
+        "subject_model": subject.to_dict(),
+        "move_duration_s": move_s,
+        "onset_s": onset_s,
+        "duration_s": float(duration_s),
+        "interaction_force_rms_n": np.sqrt(np.mean(f_imp**2, axis=0)).tolist(),
+    }
+    cmd = np.concatenate([c, w_id], axis=1)
+    return assemble(
+        setup,
+        rng=rng,
+        rot=rot,
+        p_w_r=p,
+        v_w_r=v,
+        a_w_r=a,
+        twist_cmd_w=cmd,
+        f_human_w=f_h,
+        tau_human_w=tau_h,
+        mocap_noise=mocap_noise,
+        clock_offset_s=clock_offset_s,
+        seed=seed,
+        metadata=meta,
+        extra=extra_info,
+    )
+
+
+def _follow_loop(
+    *,
+    n: int,
+    lag_coeffs: tuple[float, float, float, float, float, float],
+    p0: Array,
+    lever: Array,
+    w_x_lever: Array,
+    x_d: Array,
+    v_d: Array,
+    f_noise: Array,
+    extra: Array,
+    K: Array,
+    D: Array,
+    admittance: float,
+    every: int,
+    mocap_pos_noise: Array,
+    mocap_keep: NDArray[np.bool_],
+    kf_q: float,
+    kf_r: float,
+    dt_mocap: float,
+) -> tuple[Array, Array, Array, Array]:
+    """The closed loop human -> mocap -> Kalman filter -> robot -> object, per tick.
+
+    Translation only (rotation is commanded open loop).  The 3 axes are
+    independent, so each step is a handful of 3-vector operations; the filter's
+    covariance is shared by the axes (same noise, same dropouts) and kept as
+    three floats.  Returns p, v, the setpoints c and the impedance force, (n, 3).
+    """
+    alpha, b0, b1, beta, px, qx = lag_coeffs
+    P_out = np.empty((n, 3))
+    V_out = np.empty((n, 3))
+    C_out = np.empty((n, 3))
+    F_out = np.empty((n, 3))
+    # human impedance: f = K (x_d - p - lever) + D (v_d - v - ω×lever) + noise
+    #                   = base - K p - D v   with base precomputed
+    base = K * (x_d - lever) + D * (v_d - w_x_lever) + f_noise
+    pk = p0.copy()
+    vk = np.zeros(3)
+    cp = np.zeros(3)
+    # constant-velocity Kalman filter per axis, shared covariance
+    dt = dt_mocap
+    q11, q12, q22 = kf_q * dt**3 / 3.0, kf_q * dt**2 / 2.0, kf_q * dt
+    xe = p0 + lever[0] + mocap_pos_noise[0]
+    ve = np.zeros(3)
+    s11, s12, s22 = kf_r, 0.0, 0.01
+    for i in range(n):
+        f = base[i] - K * pk - D * vk
+        if i % every == 0 and i > 0:
+            j = i // every
+            # predict
+            xe = xe + dt * ve
+            s11, s12, s22 = (
+                s11 + 2 * dt * s12 + dt * dt * s22 + q11,
+                s12 + dt * s22 + q12,
+                s22 + q22,
+            )
+            if mocap_keep[j]:
+                z = pk + lever[i] + mocap_pos_noise[j]
+                inv = 1.0 / (s11 + kf_r)
+                k1, k2 = s11 * inv, s12 * inv
+                innov = z - xe
+                xe = xe + k1 * innov
+                ve = ve + k2 * innov
+                s11, s12, s22 = (1 - k1) * s11, (1 - k1) * s12, s22 - k2 * s12
+        ck = ve + admittance * f + extra[i]
+        P_out[i] = pk
+        V_out[i] = vk
+        C_out[i] = ck
+        F_out[i] = f
+        pk = pk + beta * vk + px * cp + qx * ck
+        vk = alpha * vk + b0 * cp + b1 * ck
+        cp = ck
+    return P_out, V_out, C_out, F_out - f_noise
+
+
+def study_plan(
+    rng: np.random.Generator, *, subjects: int, trials: int, conditions: Sequence[str] = CONDITIONS
+) -> list[tuple[int, str, int]]:
+    """Randomised order per subject: ``(subject_index, condition, trial)`` rows."""
+    rows: list[tuple[int, str, int]] = []
+    for s in range(subjects):
+        cells = [(c, k + 1) for c in conditions for k in range(trials)]
+        for idx in rng.permutation(len(cells)):
+            cond, k = cells[int(idx)]
+            rows.append((s, cond, k))
+    return rows
+
+
+def _trial_job(args: tuple[Any, ...]) -> str:
+    """Simulate and write one trial (module-level, so process pools can pickle it)."""
+    (out_dir, rel, seed_seq, cond, subject, trial, duration_s, fmt, config, noise, robot, kin) = (
+        args
+    )
+    rng = np.random.default_rng(seed_seq)
+    sim = simulate_study_trial(
+        rng=rng,
+        condition=cond,
+        subject=subject,
+        trial=trial,
+        duration_s=duration_s,
+        config=config,
+        noise=noise,
+        robot=robot,
+        seed=int(seed_seq.entropy) if isinstance(seed_seq.entropy, int) else None,
+    )
+    trial_dir = Path(out_dir) / rel
+    trial_dir.mkdir(parents=True, exist_ok=True)
+    write_recording = _writer()
+    write_recording(
+        sim.recording, trial_dir / _recording_name(fmt), fmt=fmt, config=config, force=True
+    )
+    write_truth(trial_dir / "truth.json", sim.truth, kinematics=kin, force=True)
+    write_text_atomic(trial_dir / "config.toml", (config or paper_setup()).to_toml(), force=True)
+    return str(rel)
+
+
+def _recording_name(fmt: str) -> str:
+    return {
+        "mcap": "recording.mcap",
+        "rosbag2": "recording",
+        "db3": "recording",
+        "bag": "recording.bag",
+        "csv": "recording",
+    }.get(fmt, f"recording.{fmt}")
+
+
+def _writer() -> Callable[..., Any]:
+    # imported lazily: the io package is another stage's, and the pure simulation
+    # must not depend on it
+    from phri_analysis.io import write_recording
+
+    return write_recording
+
+
+def simulate_study(
+    out_dir: str | os.PathLike[str],
+    *,
+    rng: np.random.Generator | None = None,
+    seed: int | None = None,
+    subjects: int | Sequence[SubjectModel] = 5,
+    trials: int = 20,
+    fmt: str = "mcap",
+    duration_s: float = 10.0,
+    config: TrialConfig | None = None,
+    noise: SensorNoise | None = None,
+    robot: RobotModel | None = None,
+    truth_kinematics: bool = False,
+    jobs: int = 1,
+    force: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> Path:
+    """Simulate a whole study into ``out_dir``; return the path of its ``study.csv``.
+
+    Layout: ``<out_dir>/<subject>/<condition>_<trial:02d>/`` holding the
+    recording (``recording.mcap``, a ``recording`` folder for rosbag2/csv, ...),
+    ``truth.json`` (parameters, subject, seed; the time series only with
+    ``truth_kinematics``) and ``config.toml``; ``study.csv`` at the root with
+    ``subject,condition,trial,path`` (path relative to the manifest), rows in
+    each subject's randomised trial order.
+    rng or seed : the randomness (one of them; seed defaults to 0);
+    subjects : a count (random subjects S1..Sn) or the subject models;
+    jobs : worker processes (``concurrent.futures``); progress(done, total) is
+    called after each trial.  The folder is built beside ``out_dir`` and moved
+    into place at the end; an existing ``out_dir`` needs ``force``.
+    """
+    if rng is not None and seed is not None:
+        msg = "simulate_study: give rng or seed, not both"
+        raise ConfigError(msg)
+    if trials < 1:
+        msg = f"trials: need at least 1, got {trials}"
+        raise ConfigError(msg)
+    gen = rng if rng is not None else np.random.default_rng(0 if seed is None else seed)
+    from phri_analysis.io import FORMATS
+
+    if fmt not in FORMATS:
+        msg = f"fmt: expected one of {', '.join(FORMATS)}, got {fmt!r}"
+        raise ConfigError(msg)
+    models = default_subjects(subjects, gen) if isinstance(subjects, int) else tuple(subjects)
+    plan = study_plan(gen, subjects=len(models), trials=trials)
+    seeds = np.random.SeedSequence(int(gen.integers(0, 2**63 - 1))).spawn(len(plan))
+    out = check_output(out_dir, force=force)
+    from phri_analysis.fsutil import atomic_dir
+
+    with atomic_dir(out, force=force) as tmp:
+        jobs_args = []
+        rows = []
+        for (s_idx, cond, k), ss in zip(plan, seeds, strict=True):
+            subj = models[s_idx]
+            rel = f"{subj.name}/{cond}_{k:02d}"
+            rows.append((subj.name, cond, k, f"{rel}/{_recording_name(fmt)}"))
+            jobs_args.append(
+                (
+                    str(tmp),
+                    rel,
+                    ss,
+                    cond,
+                    subj,
+                    k,
+                    duration_s,
+                    fmt,
+                    config,
+                    noise,
+                    robot,
+                    truth_kinematics,
+                )
+            )
+        total = len(jobs_args)
+        if jobs <= 1:
+            for done, a in enumerate(jobs_args, start=1):
+                _trial_job(a)
+                if progress is not None:
+                    progress(done, total)
+        else:
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            with ProcessPoolExecutor(max_workers=jobs) as pool:
+                futures = [pool.submit(_trial_job, a) for a in jobs_args]
+                for done, fut in enumerate(as_completed(futures), start=1):
+                    fut.result()
+                    if progress is not None:
+                        progress(done, total)
+        buf = _io.StringIO()
+        writer = csv.writer(buf, lineterminator="\n")
+        writer.writerow(["subject", "condition", "trial", "path"])
+        writer.writerows(rows)
+        (tmp / "study.csv").write_text(buf.getvalue(), encoding="utf-8")
+        subj_rows = "\n".join(
+            f"{m.name}: " + ", ".join(f"{k}={v}" for k, v in m.to_dict().items()) for m in models
+        )
+        (tmp / "subjects.txt").write_text(subj_rows + "\n", encoding="utf-8")
+    return out / "study.csv"
