@@ -54,19 +54,23 @@ def estimate_pose_offset(
     range_s: float,
     sigma: ArrayLike = (0.15, 0.15, 0.15, 0.008, 0.008, 0.008),
     step_s: float | None = None,
+    margin_s: float = 0.0,
 ) -> OffsetEstimate:
     """Offset (s) of the kinematics that minimises the weighted residual of ``y = Φθ + b``.
 
     t_s : (N,) uniform grid; y : (N, 6) filtered wrench in r; a, g, omega,
     omega_dot : (N, 3) filtered kinematics computed with offset zero;
-    range_s : search ``[-range_s, range_s]``; sigma : (6,) channel weights.
+    range_s : search ``[-range_s, range_s]``; sigma : (6,) channel weights;
+    step_s : coarse grid step (default ``range_s / 25``, at least one sample);
+    margin_s : samples this close to either end are left out (filter transients).
     """
     t = np.asarray(t_s, dtype=np.float64)
     yy = np.asarray(y, dtype=np.float64)
     kin = np.hstack([np.asarray(x, dtype=np.float64) for x in (a, g, omega, omega_dot)])
     dt = float(t[1] - t[0])
-    step = dt if step_s is None else float(step_s)
-    inner = (t >= t[0] + range_s + dt) & (t <= t[-1] - range_s - dt)
+    step = max(dt, range_s / 25.0) if step_s is None else float(step_s)
+    edge = range_s + dt + margin_s
+    inner = (t >= t[0] + edge) & (t <= t[-1] - edge)
     if inner.sum() < 50:
         msg = (
             f"clock alignment: the trial ({t[-1] - t[0]:.3f} s) is too short for a search "
@@ -76,16 +80,18 @@ def estimate_pose_offset(
     spline = CubicSpline(t, kin, axis=0)
     w = 1.0 / np.asarray(sigma, dtype=np.float64)
     idx_full = np.flatnonzero(inner)
-    decim = max(1, round(1.0 / (250.0 * dt)))
+    # the signals are low-passed (≈10 Hz): 100 Hz samples suffice for the coarse curve
+    decim = max(1, round(1.0 / (100.0 * dt)))
     idx_coarse = idx_full[::decim]
 
     def rss(tau: float, idx: NDArray[np.intp]) -> float:
         k = spline(t[idx] + tau)
         Phi = regressor(k[:, 0:3], k[:, 3:6], k[:, 6:9], k[:, 9:12])
-        A = np.concatenate([Phi, np.broadcast_to(np.eye(6), (len(idx), 6, 6))], axis=2)
-        A = (A * w[None, :, None]).reshape(-1, 16)
-        b = (yy[idx] * w).reshape(-1)
-        # normal equations (16 x 16) are far cheaper than an SVD of the stack; the
+        # the constant bias b of [Φ, I₆] is eliminated by centring over time
+        A = ((Phi - Phi.mean(axis=0)) * w[None, :, None]).reshape(-1, 10)
+        yc = yy[idx]
+        b = ((yc - yc.mean(axis=0)) * w).reshape(-1)
+        # normal equations (10 x 10) are far cheaper than an SVD of the stack; the
         # residual is then formed explicitly, no cancellation
         M = A.T @ A
         scale = np.sqrt(np.maximum(np.diag(M), 1e-300))

@@ -20,7 +20,7 @@ Steps of :func:`preprocess`:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -32,7 +32,7 @@ from phri_analysis.config import TrialConfig, paper_setup
 from phri_analysis.errors import PreprocessError
 from phri_analysis.frames import R_from_q_xyzw, continuous_q_xyzw, transform_wrench
 from phri_analysis.preprocess.align import estimate_pose_offset
-from phri_analysis.preprocess.filtering import SignalFilter, make_signal_filter
+from phri_analysis.preprocess.filtering import make_signal_filter
 from phri_analysis.preprocess.resample import (
     TimedStream,
     common_window,
@@ -323,16 +323,17 @@ def preprocess(
     loaded = _load(recording, settings, ("ft_robot", "ft_human", "robot_pose"))
     notes = list(loaded.notes)
     offset, source = _resolve_offset("clock_offset_s", clock_offset_s, cfg.clock.pose_minus_ft_s)
-    filt: SignalFilter | None = None
     if offset is None and align and settings.align:
         raw0 = _raw(loaded, cfg, settings, 0.0)
-        filt = make_signal_filter(
-            settings,
+        # the offset is a property of the clocks, not of the mode: estimate it with
+        # the zero-phase smoother, whichever mode the output uses
+        filt0 = make_signal_filter(
+            replace(settings, mode="smoothed"),
             cfg.sensors,
             dt_s=float(raw0.grid[1] - raw0.grid[0]),
             n_samples=len(raw0.grid),
         )
-        sm = filt(raw0.channels[:, :24])
+        sm = filt0(raw0.channels[:, :24])
         y0 = sm[:, 12:18] + sm[:, 18:24]
         sens = cfg.sensors
         sigma = [s if s > 0 else 1.0 for s in (sens.force_sigma_n, sens.torque_sigma_nm)]
@@ -346,6 +347,7 @@ def preprocess(
             sm[:, 9:12],
             range_s=settings.align_range_s,
             sigma=sigma,
+            margin_s=3.0 / filt0.model.cutoff_hz(),
         )
         if est.identifiable and est.offset_s is not None:
             offset, source = est.offset_s, "estimated"
@@ -356,8 +358,7 @@ def preprocess(
         offset = 0.0
     raw = _raw(loaded, cfg, settings, offset)
     dt = float(raw.grid[1] - raw.grid[0])
-    if filt is None or filt.model.dt_s != dt or filt.schedule.n_transient > len(raw.grid):
-        filt = make_signal_filter(settings, cfg.sensors, dt_s=dt, n_samples=len(raw.grid))
+    filt = make_signal_filter(settings, cfg.sensors, dt_s=dt, n_samples=len(raw.grid))
     out = filt(raw.channels)
     notes += raw.notes
     fr = _frames(cfg)
