@@ -1,1 +1,66 @@
-"""phri_analysis.estimation"""
+"""phri_analysis.estimation: RLS (21), batch OLS/WLS/TLS/consistent, offsets, excitation (22)."""
+
+from phri_analysis.estimation._common import OFFSET_NAMES, column_scale, identifiability
+from phri_analysis.estimation.batch import (
+    BatchFit,
+    fit_batch,
+    fit_consistent,
+    fit_ols,
+    fit_tls,
+    fit_wls,
+    log_cholesky_from_theta,
+    theta_from_log_cholesky,
+)
+from phri_analysis.estimation.estimate import ALL_METHODS, Estimate, estimate, resolve_require
+from phri_analysis.estimation.estimators import (
+    ConsistentEstimator,
+    OLSEstimator,
+    RLSEstimator,
+    TLSEstimator,
+    WLSEstimator,
+)
+from phri_analysis.estimation.excitation import (
+    ExcitationReport,
+    ExcitationSummary,
+    excitation_analysis,
+    excitation_from_regressor,
+    excitation_summary,
+)
+from phri_analysis.estimation.rls import (
+    PAPER_SCHEDULE,
+    ForgettingSchedule,
+    RLSTrajectory,
+    rls_replay,
+)
+
+__all__ = [
+    "ALL_METHODS",
+    "OFFSET_NAMES",
+    "PAPER_SCHEDULE",
+    "BatchFit",
+    "ConsistentEstimator",
+    "Estimate",
+    "ExcitationReport",
+    "ExcitationSummary",
+    "ForgettingSchedule",
+    "OLSEstimator",
+    "RLSEstimator",
+    "RLSTrajectory",
+    "TLSEstimator",
+    "WLSEstimator",
+    "column_scale",
+    "estimate",
+    "excitation_analysis",
+    "excitation_from_regressor",
+    "excitation_summary",
+    "fit_batch",
+    "fit_consistent",
+    "fit_ols",
+    "fit_tls",
+    "fit_wls",
+    "identifiability",
+    "log_cholesky_from_theta",
+    "resolve_require",
+    "rls_replay",
+    "theta_from_log_cholesky",
+]

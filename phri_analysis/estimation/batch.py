@@ -1,0 +1,624 @@
+"""Batch estimators over the stacked regressor: OLS, WLS, TLS and physically consistent.
+
+All work on arrays: ``Phi`` (N, 6, 10) from (18) and the measured total wrench
+``y`` (N, 6) of (16).  With ``offsets=True`` the model is ``y = [Φ, I₆][θ; b]``
+(MATH.md, sensor offsets) and the returned ``theta`` has 16 entries.
+
+The solution is computed in scaled coordinates (see ``_common``) from the normal
+equations with one step of iterative refinement, restricted to the identifiable
+subspace: directions the data do not determine are set to zero (minimum norm)
+and the parameters they involve get an infinite standard error.
+
+Standard errors: the sandwich ``H⁻¹ S H⁻¹`` with ``H = Φᵀ W Φ`` and ``S`` an
+overlapping-batch-means (Bartlett / Newey–West type) estimate of the covariance
+of the score ``Σ Φ_kᵀ W e_k``, with a batch length of a few residual correlation
+times; for white residuals it reduces to ``σ² (ΦᵀWΦ)⁻¹`` (MATH.md, Batch).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize
+from numpy.typing import ArrayLike, NDArray
+
+from phri_analysis.dynamics import pseudo_inertia, theta_from_pseudo_inertia
+from phri_analysis.errors import EstimationError
+from phri_analysis.estimation._common import (
+    DEFAULT_RTOL,
+    OFFSET_NAMES,
+    Identifiability,
+    as_problem,
+    column_scale,
+    extend_offsets,
+    identifiability,
+    parameter_names,
+)
+
+__all__ = [
+    "BatchFit",
+    "correlation_window",
+    "fit_batch",
+    "fit_consistent",
+    "fit_ols",
+    "fit_tls",
+    "fit_wls",
+    "log_cholesky_from_theta",
+    "sandwich_covariance",
+    "theta_from_log_cholesky",
+]
+
+Array = NDArray[np.float64]
+METHODS = ("ols", "wls", "tls", "consistent")
+
+
+@dataclass(frozen=True)
+class BatchFit:
+    """Result of a batch estimator (arrays in SI units).
+
+    method : ``ols``, ``wls``, ``tls`` or ``consistent``
+    theta : shape (p,), p = 10, or 16 with offsets (``[θ; b]``, b in r, N and N m)
+    cov : shape (p, p), covariance within the identifiable subspace
+    theta_std : shape (p,), standard errors; ``inf`` for unidentifiable parameters
+    weights : shape (6,), per-channel weights used (1/N², 1/(N m)²)
+    residual_rms : shape (6,), RMS of ``y - Φθ`` per channel (N, N m)
+    n_samples : N;  window : batch length (samples) of the correlated-residual correction
+    ident : :class:`Identifiability` of the scaled information matrix
+    warnings : human-readable remarks (unidentifiable directions, offsets)
+    """
+
+    method: str
+    theta: Array = field(repr=False)
+    cov: Array = field(repr=False)
+    theta_std: Array = field(repr=False)
+    weights: Array = field(repr=False)
+    residual_rms: Array = field(repr=False)
+    n_samples: int
+    window: int
+    ident: Identifiability = field(repr=False)
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return parameter_names(self.theta.shape[0])
+
+    @property
+    def has_offsets(self) -> bool:
+        return bool(self.theta.shape[0] == 16)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _check_size(n: int, p: int) -> None:
+    if n < p:
+        msg = f"estimation needs at least as many samples as parameters ({p}), got {n} samples"
+        raise EstimationError(msg)
+
+
+def _weights(weights: ArrayLike | None) -> Array:
+    if weights is None:
+        return np.ones(6)
+    w = np.asarray(weights, dtype=np.float64).reshape(-1)
+    if w.shape != (6,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
+        msg = f"weights: expected 6 positive finite numbers (per wrench channel), got {w}"
+        raise EstimationError(msg)
+    return w
+
+
+def correlation_window(e: ArrayLike, *, factor: float = 3.0, max_fraction: float = 0.05) -> int:
+    """Batch length (samples) for correlated residuals ``e`` (N, k).
+
+    Integrated autocorrelation time per channel (truncated where the sample
+    autocorrelation first drops below 0.05), largest over channels, times
+    ``factor``; 1 for white residuals.
+    """
+    E = np.asarray(e, dtype=np.float64)
+    if E.ndim == 1:
+        E = E[:, None]
+    n = E.shape[0]
+    if n < 8:
+        return 1
+    E = E - E.mean(axis=0)
+    nfft = 1 << int(np.ceil(np.log2(2 * n)))
+    F = np.fft.rfft(E, n=nfft, axis=0)
+    acf = np.fft.irfft(F * np.conj(F), n=nfft, axis=0)[:n]
+    var = acf[0]
+    ok = var > 0
+    if not np.any(ok):
+        return 1
+    rho = acf[:, ok] / var[ok]
+    max_lag = max(1, int(max_fraction * n))
+    tau = 1.0
+    for j in range(rho.shape[1]):
+        r = rho[1 : max_lag + 1, j]
+        below = np.flatnonzero(r < 0.05)
+        m = int(below[0]) if below.size else r.shape[0]
+        tau = max(tau, 1.0 + 2.0 * float(np.sum(r[:m])))
+    return int(min(max_lag, max(1, np.ceil(factor * tau)))) if tau > 1.5 else 1
+
+
+def sandwich_covariance(
+    Phi: ArrayLike,
+    e: ArrayLike,
+    weights: ArrayLike,
+    H_inv: ArrayLike,
+    *,
+    window: int | None = None,
+    sample_weight: ArrayLike | None = None,
+    n_params: int | None = None,
+) -> tuple[Array, int]:
+    """``H⁻¹ S H⁻¹`` with ``S`` the overlapping-batch-means covariance of the scores.
+
+    Phi : (N, 6, p); e : (N, 6) residuals; weights : (6,) channel weights;
+    H_inv : (p, p); sample_weight : (N,) extra per-sample weights (RLS forgetting).
+    Returns the covariance (p, p) and the batch length used.
+    """
+    P = np.asarray(Phi, dtype=np.float64)
+    E = np.asarray(e, dtype=np.float64)
+    w = np.asarray(weights, dtype=np.float64)
+    Hi = np.asarray(H_inv, dtype=np.float64)
+    n, _, p = P.shape
+    we = E * w
+    if sample_weight is not None:
+        we = we * np.asarray(sample_weight, dtype=np.float64)[:, None]
+    if window is None:
+        window = correlation_window(E * np.sqrt(w))
+    L = int(max(1, min(window, n)))
+    g = np.einsum("nji,nj->ni", P, we)  # scores Φ_kᵀ W e_k
+    if L == 1:
+        S = g.T @ g
+    else:
+        G = np.vstack([np.zeros((1, p)), np.cumsum(g, axis=0)])
+        B = G[L:] - G[:-L]
+        S = (n / L) / B.shape[0] * (B.T @ B)
+    k = n_params if n_params is not None else p
+    dof = max(6 * n - k, 1)
+    S *= 6 * n / dof  # small-sample correction
+    cov = Hi @ S @ Hi
+    return 0.5 * (cov + cov.T), L
+
+
+@dataclass(frozen=True)
+class _Scaled:
+    """The problem in scaled coordinates (θ_s = θ / c)."""
+
+    Phi_s: Array  # (N, 6, p)
+    y: Array  # (N, 6)
+    c: Array  # (p,)
+    w: Array  # (6,)
+    H: Array  # (p, p) weighted, scaled information Σ Φ_sᵀ W Φ_s
+    V1: Array  # (p, r) identifiable subspace, orthonormal
+    ident: Identifiability
+
+
+def _prepare(
+    Phi: ArrayLike, y: ArrayLike, weights: ArrayLike | None, offsets: bool, rtol: float
+) -> _Scaled:
+    P, Y = as_problem(Phi, y)
+    if offsets:
+        P = extend_offsets(P)
+    n, _, p = P.shape
+    _check_size(n, p)
+    w = _weights(weights)
+    c = column_scale(p)
+    Ps = P * c
+    A = Ps.reshape(6 * n, p)
+    G = A.T @ A
+    Aw = (Ps * np.sqrt(w)[None, :, None]).reshape(6 * n, p)
+    H = Aw.T @ Aw
+    ident = identifiability(G / n, rtol=rtol)
+    lam, V = np.linalg.eigh(0.5 * (G + G.T))
+    keep = lam >= rtol * lam[-1] if lam[-1] > 0 else np.zeros(p, dtype=bool)
+    if not np.any(keep):
+        msg = "the regressor is zero: no parameter can be estimated (is the recording empty?)"
+        raise EstimationError(msg)
+    return _Scaled(Ps, Y, c, w, 0.5 * (H + H.T), V[:, keep], ident)
+
+
+def _restricted_inverse(pr: _Scaled) -> Array:
+    Hr = pr.V1.T @ pr.H @ pr.V1
+    try:
+        Hr_inv = np.linalg.inv(Hr)
+    except np.linalg.LinAlgError as err:
+        msg = "the weighted normal equations are singular"
+        raise EstimationError(msg) from err
+    return np.asarray(pr.V1 @ Hr_inv @ pr.V1.T)
+
+
+def _residual(pr: _Scaled, theta_s: Array) -> Array:
+    return np.asarray(pr.y - np.einsum("nij,j->ni", pr.Phi_s, theta_s))
+
+
+def _rhs(pr: _Scaled, e: Array) -> Array:
+    return np.asarray(np.einsum("nji,nj->i", pr.Phi_s, e * pr.w))
+
+
+def _ls_solve(pr: _Scaled, Hi: Array) -> Array:
+    theta_s = Hi @ _rhs(pr, pr.y)
+    for _ in range(2):  # iterative refinement of the semi-normal equations
+        theta_s = theta_s + Hi @ _rhs(pr, _residual(pr, theta_s))
+    return np.asarray(theta_s)
+
+
+def _warnings(ident: Identifiability, offsets: bool) -> tuple[str, ...]:
+    out: list[str] = []
+    if ident.unidentifiable:
+        out.append(
+            "the recording does not excite "
+            + ", ".join(ident.unidentifiable)
+            + " (set to the minimum-norm value, standard error infinite)"
+        )
+    if offsets:
+        off = [n for n in ident.unidentifiable if n in OFFSET_NAMES]
+        inertial = [n for n in ident.unidentifiable if n in ("m", "c_x", "c_y", "c_z")]
+        if off or (inertial and ident.rank_deficient):
+            out.append(
+                "sensor offsets cannot be separated from mass and centre of mass: the "
+                "gravity direction in r does not change enough during the recording "
+                f"({', '.join(off + inertial)} confounded)"
+            )
+    return tuple(out)
+
+
+def _finish(
+    method: str,
+    pr: _Scaled,
+    theta_s: Array,
+    cov_s: Array,
+    window: int,
+    extra_warnings: tuple[str, ...] = (),
+) -> BatchFit:
+    c = pr.c
+    theta = theta_s * c
+    cov = cov_s * np.outer(c, c)
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    names = parameter_names(theta.shape[0])
+    # a parameter with a noticeable share in an unexcited direction has no finite error
+    involved = [n in pr.ident.unidentifiable for n in names] | (pr.ident.null_fraction > 0.01)
+    std = np.where(involved, np.inf, std)
+    e = _residual(pr, theta_s)
+    rms = np.sqrt(np.mean(e**2, axis=0))
+    warns = _warnings(pr.ident, theta.shape[0] == 16) + extra_warnings
+    return BatchFit(
+        method, theta, cov, std, pr.w.copy(), rms, pr.y.shape[0], window, pr.ident, warns
+    )
+
+
+def _linear(
+    method: str, pr: _Scaled, *, window: int | None, theta_s: Array | None = None
+) -> BatchFit:
+    Hi = _restricted_inverse(pr)
+    if theta_s is None:
+        theta_s = _ls_solve(pr, Hi)
+    e = _residual(pr, theta_s)
+    cov_s, L = sandwich_covariance(pr.Phi_s, e, pr.w, Hi, window=window, n_params=pr.V1.shape[1])
+    return _finish(method, pr, theta_s, cov_s, L)
+
+
+# --------------------------------------------------------------------------- estimators
+
+
+def fit_ols(
+    Phi: ArrayLike,
+    y: ArrayLike,
+    *,
+    offsets: bool = False,
+    rtol: float = DEFAULT_RTOL,
+    window: int | None = None,
+) -> BatchFit:
+    """Ordinary least squares ``min Σ |y_k - Φ_k θ|²``.
+
+    Phi : (N, 6, 10) regressor (18); y : (N, 6) total wrench in r (N, N m).
+    window : batch length for the correlated-residual correction (None: automatic).
+    """
+    pr = _prepare(Phi, y, None, offsets, rtol)
+    return _linear("ols", pr, window=window)
+
+
+def _residual_weights(fit: BatchFit, y: Array) -> Array:
+    var = fit.residual_rms**2
+    scale = float(np.mean(np.asarray(y, dtype=np.float64) ** 2)) + 1e-300
+    if float(np.max(var)) <= 1e-24 * scale:  # an exact fit: nothing to weigh by
+        return np.ones(6)
+    floor = 1e-6 * float(np.max(var))
+    return np.asarray(1.0 / np.maximum(var, floor))
+
+
+def fit_wls(
+    Phi: ArrayLike,
+    y: ArrayLike,
+    *,
+    weights: ArrayLike | None = None,
+    offsets: bool = False,
+    rtol: float = DEFAULT_RTOL,
+    window: int | None = None,
+    iterations: int = 2,
+) -> BatchFit:
+    """Weighted least squares with per-channel inverse noise variances.
+
+    weights : (6,) ``1/σ²`` per channel (force N⁻², torque (N m)⁻²), e.g. from the
+    sensor configuration; None estimates them from the residuals (iteratively
+    reweighted, ``iterations`` passes), so newtons and newton-metres are comparable.
+    """
+    if weights is not None:
+        pr = _prepare(Phi, y, weights, offsets, rtol)
+        return _linear("wls", pr, window=window)
+    fit = fit_ols(Phi, y, offsets=offsets, rtol=rtol, window=window)
+    for _ in range(max(1, iterations)):
+        pr = _prepare(Phi, y, _residual_weights(fit, np.asarray(y)), offsets, rtol)
+        fit = _linear("wls", pr, window=window)
+    if fit.method != "wls":
+        fit = BatchFit("wls", *(getattr(fit, f) for f in _FIELDS[1:]))
+    return fit
+
+
+_FIELDS = (
+    "method",
+    "theta",
+    "cov",
+    "theta_std",
+    "weights",
+    "residual_rms",
+    "n_samples",
+    "window",
+    "ident",
+    "warnings",
+)
+
+
+def fit_tls(
+    Phi: ArrayLike,
+    y: ArrayLike,
+    *,
+    weights: ArrayLike | None = None,
+    offsets: bool = False,
+    rtol: float = DEFAULT_RTOL,
+    window: int | None = None,
+) -> BatchFit:
+    """Total least squares (errors in Φ too; Kubus, Kröger, Wahl 2008).
+
+    Rows are weighted as in WLS (residual-based weights when None), the columns
+    of ``[Φ W^½, y W^½]`` equilibrated to unit norm; the solution is the right
+    singular vector of the smallest singular value.  The standard errors are the
+    least-squares sandwich evaluated at the TLS solution (first-order).
+    """
+    if weights is None:
+        ols = fit_ols(Phi, y, offsets=offsets, rtol=rtol, window=window)
+        weights = _residual_weights(ols, np.asarray(y))
+    pr = _prepare(Phi, y, weights, offsets, rtol)
+    n = pr.y.shape[0]
+    sw = np.sqrt(pr.w)
+    A = (pr.Phi_s * sw[None, :, None]).reshape(6 * n, -1) @ pr.V1
+    b = (pr.y * sw).reshape(6 * n)
+    Ab = np.column_stack([A, b])
+    C = Ab.T @ Ab
+    d = np.sqrt(np.maximum(np.diag(C), 1e-300))
+    Cn = C / np.outer(d, d)
+    _, V = np.linalg.eigh(Cn)
+    v = V[:, 0] / d
+    if abs(v[-1]) < 1e-12 * np.max(np.abs(v)):
+        msg = "total least squares: the smallest singular vector has no wrench component"
+        raise EstimationError(msg)
+    beta = -v[:-1] / v[-1]
+    theta_s = pr.V1 @ beta
+    return _linear("tls", pr, window=window, theta_s=theta_s)
+
+
+# --------------------------------------------------------------------------- log-Cholesky
+
+
+def _upper_factor(xi: Array) -> Array:
+    """U of ``P = U Uᵀ`` from the 10 log-Cholesky reals (Rucker & Wensing 2022)."""
+    alpha, d1, d2, d3, s12, s23, s13, t1, t2, t3 = xi
+    U = np.array(
+        [
+            [np.exp(d1), s12, s13, t1],
+            [0.0, np.exp(d2), s23, t2],
+            [0.0, 0.0, np.exp(d3), t3],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+    return np.asarray(np.exp(alpha) * U)
+
+
+def _dU(xi: Array) -> list[Array]:
+    U = _upper_factor(xi)
+    ea = np.exp(xi[0])
+    out = [U]
+    for i, k in enumerate((0, 1, 2)):
+        D = np.zeros((4, 4))
+        D[k, k] = ea * np.exp(xi[1 + i])
+        out.append(D)
+    for ij in ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3)):
+        D = np.zeros((4, 4))
+        D[ij] = ea
+        out.append(D)
+    return out
+
+
+def theta_from_log_cholesky(xi: ArrayLike) -> Array:
+    """θ (10,) from ``ξ = [α, d₁, d₂, d₃, s₁₂, s₂₃, s₁₃, t₁, t₂, t₃]``; always realisable."""
+    x = np.asarray(xi, dtype=np.float64).reshape(10)
+    U = _upper_factor(x)
+    return theta_from_pseudo_inertia(U @ U.T)
+
+
+def _theta_jacobian(xi: Array) -> Array:
+    U = _upper_factor(xi)
+    cols = []
+    for D in _dU(xi):
+        dP = D @ U.T + U @ D.T
+        cols.append(theta_from_pseudo_inertia(dP))  # linear in P
+    return np.column_stack(cols)
+
+
+def log_cholesky_from_theta(theta: ArrayLike, *, floor: float = 1e-8) -> Array:
+    """ξ (10,) of the pseudo-inertia of θ projected to positive definite.
+
+    Eigenvalues below ``floor`` times the largest are raised to it (the
+    projection of an inconsistent estimate onto the realisable set).
+    """
+    P = pseudo_inertia(theta)
+    lam, V = np.linalg.eigh(P)
+    top = max(float(np.max(np.abs(lam))), 1e-12)
+    lam = np.maximum(lam, floor * top)
+    P = (V * lam) @ V.T
+    J = np.eye(4)[::-1]
+    L = np.linalg.cholesky(J @ P @ J)
+    U = J @ L @ J  # upper triangular with P = U Uᵀ
+    ea = U[3, 3]
+    Un = U / ea
+    return np.array(
+        [
+            np.log(ea),
+            np.log(Un[0, 0]),
+            np.log(Un[1, 1]),
+            np.log(Un[2, 2]),
+            Un[0, 1],
+            Un[1, 2],
+            Un[0, 2],
+            Un[0, 3],
+            Un[1, 3],
+            Un[2, 3],
+        ]
+    )
+
+
+def _reference_body(theta: Array, radius_m: float = 0.05) -> Array:
+    """θ of a point mass at the CoM of ``theta`` plus a sphere of ``radius_m``."""
+    m = float(theta[0])
+    if not np.isfinite(m) or m <= 0.0:
+        msg = (
+            f"physically consistent fit: the mass estimate {m:.4g} kg is not positive, so "
+            "no realisable body can be completed in the unexcited directions"
+        )
+        raise EstimationError(msg)
+    com = theta[1:4] / m
+    sphere = 0.4 * m * radius_m**2 * np.eye(3)
+    S = np.array([[0.0, -com[2], com[1]], [com[2], 0.0, -com[0]], [-com[1], com[0], 0.0]])
+    J = sphere - m * S @ S
+    return np.concatenate([[m], m * com, J[[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]])
+
+
+def fit_consistent(
+    Phi: ArrayLike,
+    y: ArrayLike,
+    *,
+    weights: ArrayLike | None = None,
+    offsets: bool = False,
+    rtol: float = DEFAULT_RTOL,
+    window: int | None = None,
+    regularization: float = 1e-6,
+) -> BatchFit:
+    """Physically consistent weighted least squares (log-Cholesky, Rucker & Wensing 2022).
+
+    Minimises the WLS cost over the 10 log-Cholesky reals of the pseudo-inertia,
+    so every iterate is realisable, starting from the projected WLS solution
+    (``scipy.optimize.least_squares``).  Unexcited directions are held near the
+    projected start by a small ridge (``regularization`` relative to the
+    information).  Covariance: the sandwich through the Jacobian ``∂θ/∂ξ`` at
+    the solution, mapped back to θ.
+    """
+    lin = fit_wls(Phi, y, weights=weights, offsets=offsets, rtol=rtol, window=window)
+    pr = _prepare(Phi, y, lin.weights, offsets, rtol)
+    p = pr.c.shape[0]
+    c = pr.c
+    theta_lin_s = lin.theta / c
+    # ||W^½(Φθ - y)||² = (θ - θ̂)ᵀ H (θ - θ̂) + const, so 16 residuals replace 6N.
+    lam, V = np.linalg.eigh(pr.H)
+    lam = np.maximum(lam, 0.0)
+    R = np.sqrt(lam)[:, None] * V.T
+    null = pr.ident.null_vectors
+    ridge = np.sqrt(regularization * max(float(lam[-1]), 1e-300))
+
+    th_lin = lin.theta.copy()
+    if null.shape[1]:
+        # Fill the unexcited directions from a plausible realisable body (the
+        # point mass at the estimated CoM plus a small sphere) instead of zero.
+        ref = np.concatenate([_reference_body(th_lin[:10]), th_lin[10:]])
+        th_lin_s = th_lin / c
+        th_lin = (th_lin_s + null @ (null.T @ (ref / c - th_lin_s))) * c
+    xi0 = log_cholesky_from_theta(th_lin[:10])
+    x0 = np.concatenate([xi0, th_lin[10:]]) if offsets else xi0
+    start_s = np.concatenate([theta_from_log_cholesky(xi0), th_lin[10:]]) / c
+
+    def theta_s_of(x: Array) -> Array:
+        th = theta_from_log_cholesky(x[:10])
+        full = np.concatenate([th, x[10:]]) if offsets else th
+        return np.asarray(full / c)
+
+    def jac_theta_s(x: Array) -> Array:
+        Jt = _theta_jacobian(x[:10])
+        if offsets:
+            Jt = np.block([[Jt, np.zeros((10, 6))], [np.zeros((6, 10)), np.eye(6)]])
+        return np.asarray(Jt / c[:, None])
+
+    def fun(x: Array) -> Array:
+        ts = theta_s_of(x)
+        r = R @ (ts - theta_lin_s)
+        if null.shape[1]:
+            r = np.concatenate([r, ridge * (null.T @ (ts - start_s))])
+        return np.asarray(r)
+
+    def jac(x: Array) -> Array:
+        Js = jac_theta_s(x)
+        Jr = R @ Js
+        if null.shape[1]:
+            Jr = np.vstack([Jr, ridge * (null.T @ Js)])
+        return np.asarray(Jr)
+
+    try:
+        sol = scipy.optimize.least_squares(
+            fun, x0, jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000
+        )
+    except (ValueError, np.linalg.LinAlgError) as err:
+        msg = f"physically consistent fit failed: {err}"
+        raise EstimationError(msg) from err
+    x = sol.x
+    # Keep a margin from the boundary of the realisable set, where round-off
+    # would otherwise break the triangle inequality (a change of ~1e-9 relative).
+    x[:10] = log_cholesky_from_theta(theta_from_log_cholesky(x[:10]), floor=1e-9)
+    theta_s = theta_s_of(x)
+    Js = jac_theta_s(x)  # (p, p) ∂θ_s/∂x
+    # Covariance of x from the sandwich with the same scores, then θ_s = f(x).
+    Hx = Js.T @ pr.H @ Js
+    if null.shape[1]:
+        Hx = Hx + ridge**2 * (Js.T @ null) @ (null.T @ Js)
+    # On the boundary of the realisable set (a factor e^d -> 0) a direction of x
+    # stops mattering; the pseudo-inverse leaves it out of the covariance.
+    Hx_inv = np.linalg.pinv(0.5 * (Hx + Hx.T), rcond=1e-13, hermitian=True)
+    e = _residual(pr, theta_s)
+    L = window if window is not None else lin.window
+    # scores in x: Jsᵀ Φ_sᵀ W e; reuse the sandwich on the projected regressor
+    Phi_x = pr.Phi_s @ Js
+    cov_x, L = sandwich_covariance(Phi_x, e, pr.w, Hx_inv, window=L, n_params=p)
+    cov_s = Js @ cov_x @ Js.T
+    notes: tuple[str, ...] = ()
+    if not sol.success:
+        notes = (f"physically consistent fit: the optimiser stopped early ({sol.message})",)
+    return _finish("consistent", pr, theta_s, cov_s, L, notes)
+
+
+def fit_batch(
+    Phi: ArrayLike,
+    y: ArrayLike,
+    *,
+    method: str = "wls",
+    weights: ArrayLike | None = None,
+    offsets: bool = False,
+    rtol: float = DEFAULT_RTOL,
+    window: int | None = None,
+) -> BatchFit:
+    """Dispatch to :func:`fit_ols`, :func:`fit_wls`, :func:`fit_tls`, :func:`fit_consistent`."""
+    if method == "ols":
+        return fit_ols(Phi, y, offsets=offsets, rtol=rtol, window=window)
+    if method == "wls":
+        return fit_wls(Phi, y, weights=weights, offsets=offsets, rtol=rtol, window=window)
+    if method == "tls":
+        return fit_tls(Phi, y, weights=weights, offsets=offsets, rtol=rtol, window=window)
+    if method == "consistent":
+        return fit_consistent(Phi, y, weights=weights, offsets=offsets, rtol=rtol, window=window)
+    msg = f"unknown batch method {method!r}; expected one of {', '.join(METHODS)}"
+    raise EstimationError(msg)

@@ -1,0 +1,407 @@
+"""The :class:`Estimate` of one trial and :func:`estimate`, the one-call entry point.
+
+Default method: ``wls``.  The paper's RLS (δ = 0.95 for 15 s, i.e. a memory of
+about 20 samples at 1 kHz) follows the last few milliseconds and its final value
+depends on where the recording stops; the weighted batch solution uses every
+sample, has honest standard errors and meets the accuracy targets of the
+benchmark (benchmarks/bench_estimation.py).  ``consistent`` is the choice when
+the estimate must be realisable (e.g. for a controller); ``rls`` reproduces the
+paper's online run and keeps its trajectory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from phri_analysis.config import TrialConfig
+from phri_analysis.dynamics import (
+    PARAMETER_NAMES,
+    ConsistencyReport,
+    InertialParameters,
+    check_consistency,
+    inertia_from_vector,
+    inertial_from_theta,
+)
+from phri_analysis.errors import ConfigError, EstimationError, ExcitationError
+from phri_analysis.estimation._common import DEFAULT_RTOL, OFFSET_NAMES
+from phri_analysis.estimation.batch import METHODS, BatchFit, fit_batch, sandwich_covariance
+from phri_analysis.estimation.excitation import ExcitationSummary, excitation_summary
+from phri_analysis.estimation.rls import ForgettingSchedule, RLSTrajectory, rls_replay
+from phri_analysis.preprocess.signals import TrialSignals
+
+__all__ = ["ALL_METHODS", "PARAMETER_GROUPS", "Estimate", "estimate", "resolve_require"]
+
+Array = NDArray[np.float64]
+
+ALL_METHODS: tuple[str, ...] = ("rls", *METHODS)
+
+#: Names a user may ask for with ``require``.
+PARAMETER_GROUPS: Mapping[str, tuple[str, ...]] = {
+    "mass": ("m",),
+    "com": ("c_x", "c_y", "c_z"),
+    "inertia": ("J_xx", "J_xy", "J_xz", "J_yy", "J_yz", "J_zz"),
+    "all": PARAMETER_NAMES,
+    "offsets": OFFSET_NAMES,
+}
+
+_ESTIMATION_KEYS = frozenset(
+    {"method", "rtol", "window", "weights", "forgetting", "forgetting_breaks_s", "p0", "p_max"}
+)
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def _listify(a: Array) -> Any:
+    return [_listify(v) for v in a] if a.ndim else _finite_or_none(float(a))
+
+
+def _derived(theta: Array) -> Array:
+    """[c (3), J_c' (6)] from θ (10,)."""
+    m = theta[0]
+    h = theta[1:4]
+    J = inertia_from_vector(theta[4:])
+    S = np.array([[0.0, -h[2], h[1]], [h[2], 0.0, -h[0]], [-h[1], h[0], 0.0]])
+    Jc = J + S @ S / m
+    return np.concatenate([h / m, Jc[[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]])
+
+
+def _derived_std(theta: Array, cov: Array, std: Array) -> Array:
+    """Delta-method standard errors of c (3) and J_c' (6); inf where unidentifiable enters."""
+    step = 1e-6 * np.maximum(np.abs(theta), 1e-3 * max(abs(float(theta[0])), 1e-9))
+    Jac = np.empty((9, 10))
+    for j in range(10):
+        d = np.zeros(10)
+        d[j] = step[j]
+        Jac[:, j] = (_derived(theta + d) - _derived(theta - d)) / (2 * step[j])
+    var = np.einsum("ij,jk,ik->i", Jac, cov, Jac)
+    out = np.sqrt(np.maximum(var, 0.0))
+    bad = ~np.isfinite(std)
+    touched = (np.abs(Jac[:, bad]) > 1e-12 * (np.abs(Jac).max() + 1e-300)).any(axis=1)
+    out[touched] = np.inf
+    return np.asarray(out, dtype=np.float64)
+
+
+@dataclass(frozen=True, eq=False)
+class Estimate:
+    """The identified dynamics of one trial (SI units, frames as in MATH.md).
+
+    method : ``rls``, ``ols``, ``wls``, ``tls`` or ``consistent``
+    theta : (10,) θ of (3);  cov : (10, 10) its covariance (identifiable subspace)
+    theta_std : (10,) standard errors, ``inf`` for unidentifiable parameters
+    params : mass, CoM ``p_r_o`` and inertia about r;  consistency : pseudo-inertia check
+    offsets, offsets_std : (6,) sensor offsets in r (N, N m) or None
+    residual_rms : (6,) RMS of ``y - Φθ`` (N, N m);  samples, duration_s : data used
+    clock_offset_s : pose-minus-wrench offset preprocessing applied, or None
+    excitation : :class:`ExcitationSummary` of the recording
+    trajectory : the RLS trajectory (``rls`` only)
+    warnings : what the user should know (unexcited directions, offsets, ...)
+    window : batch length (samples) of the correlated-residual correction
+    """
+
+    method: str
+    theta: Array = field(repr=False)
+    cov: Array = field(repr=False)
+    theta_std: Array = field(repr=False)
+    params: InertialParameters = field(repr=False)
+    consistency: ConsistencyReport = field(repr=False)
+    offsets: Array | None = field(repr=False)
+    offsets_std: Array | None = field(repr=False)
+    residual_rms: Array = field(repr=False)
+    samples: int
+    duration_s: float
+    clock_offset_s: float | None
+    excitation: ExcitationSummary = field(repr=False)
+    trajectory: RLSTrajectory | None = field(default=None, repr=False)
+    warnings: tuple[str, ...] = ()
+    window: int = 1
+
+    @property
+    def mass_kg(self) -> float:
+        return float(self.theta[0])
+
+    @property
+    def mass_std_kg(self) -> float:
+        return float(self.theta_std[0])
+
+    @property
+    def com_m(self) -> Array:
+        return np.asarray(self.params.com_m)
+
+    @property
+    def com_std_m(self) -> Array:
+        return np.asarray(_derived_std(self.theta, self.cov, self.theta_std)[:3])
+
+    @property
+    def inertia_kg_m2(self) -> Array:
+        return np.asarray(self.params.inertia_kg_m2)
+
+    @property
+    def inertia_std_kg_m2(self) -> Array:
+        return inertia_from_vector(self.theta_std[4:])
+
+    @property
+    def inertia_com_kg_m2(self) -> Array:
+        return np.asarray(self.params.inertia_com_kg_m2)
+
+    @property
+    def inertia_com_std_kg_m2(self) -> Array:
+        return inertia_from_vector(_derived_std(self.theta, self.cov, self.theta_std)[3:])
+
+    @property
+    def unidentifiable(self) -> tuple[str, ...]:
+        return self.excitation.unidentifiable
+
+    @property
+    def physically_consistent(self) -> bool:
+        return bool(self.consistency.consistent)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping (non-finite numbers become ``null``)."""
+        return {
+            "method": self.method,
+            "parameter_names": list(PARAMETER_NAMES),
+            "theta": _listify(self.theta),
+            "theta_std": _listify(self.theta_std),
+            "cov": _listify(self.cov),
+            "mass_kg": self.mass_kg,
+            "mass_std_kg": _finite_or_none(self.mass_std_kg),
+            "com_m": _listify(self.com_m),
+            "com_std_m": _listify(self.com_std_m),
+            "inertia_kg_m2": _listify(self.inertia_kg_m2),
+            "inertia_std_kg_m2": _listify(self.inertia_std_kg_m2),
+            "inertia_com_kg_m2": _listify(self.inertia_com_kg_m2),
+            "inertia_com_std_kg_m2": _listify(self.inertia_com_std_kg_m2),
+            "principal_moments_kg_m2": _listify(self.consistency.principal_moments_kg_m2),
+            "physically_consistent": self.physically_consistent,
+            "consistency_failures": list(self.consistency.failures),
+            "offsets": None if self.offsets is None else _listify(self.offsets),
+            "offsets_std": None if self.offsets_std is None else _listify(self.offsets_std),
+            "clock_offset_s": self.clock_offset_s,
+            "excitation": self.excitation.to_dict(),
+            "unidentifiable": list(self.unidentifiable),
+            "residual_rms": _listify(self.residual_rms),
+            "samples": int(self.samples),
+            "duration_s": float(self.duration_s),
+            "correlation_window_samples": int(self.window),
+            "warnings": list(self.warnings),
+        }
+
+
+def resolve_require(require: Collection[str] | str | None) -> tuple[str, ...]:
+    """Parameter names from names or groups (``mass``, ``com``, ``inertia``, ``all``)."""
+    if require is None:
+        return ()
+    items = [require] if isinstance(require, str) else list(require)
+    out: list[str] = []
+    for item in items:
+        for part in (p.strip() for p in item.split(",")):
+            if not part:
+                continue
+            if part in PARAMETER_GROUPS:
+                out.extend(PARAMETER_GROUPS[part])
+            elif part in PARAMETER_NAMES or part in OFFSET_NAMES:
+                out.append(part)
+            else:
+                known = ", ".join([*PARAMETER_GROUPS, *PARAMETER_NAMES])
+                msg = f"require: unknown parameter or group {part!r}; known: {known}"
+                raise EstimationError(msg)
+    return tuple(dict.fromkeys(out))
+
+
+def _options(config: TrialConfig | None) -> dict[str, Any]:
+    if config is None:
+        return {}
+    sec = dict(config.section("estimation"))
+    unknown = sorted(set(sec) - _ESTIMATION_KEYS)
+    if unknown:
+        where = config.source or "config"
+        msg = (
+            f"{where}: unknown key(s) in [estimation]: {', '.join(unknown)}; "
+            f"known: {', '.join(sorted(_ESTIMATION_KEYS))}"
+        )
+        raise ConfigError(msg)
+    return sec
+
+
+def _sensor_weights(config: TrialConfig) -> Array:
+    """1/σ² of the summed wrench in r (16) from the sensor noise of the config."""
+    s = config.sensors
+    lever = float(np.linalg.norm(config.frames.array("p_r_h_m")))
+    var_f = 2.0 * s.force_sigma_n**2
+    var_t = 2.0 * s.torque_sigma_nm**2 + lever**2 * s.force_sigma_n**2
+    return np.array([1.0 / var_f] * 3 + [1.0 / var_t] * 3)
+
+
+def _source(signals: TrialSignals) -> str:
+    src = signals.metadata.get("source_path") if signals.metadata else None
+    return f"{src}: " if src else ""
+
+
+def _rls_fit(
+    Phi: Array, y: Array, t_s: Array, opts: Mapping[str, Any], rtol: float
+) -> tuple[Array, Array, Array, RLSTrajectory, int]:
+    factors = opts.get("forgetting", (0.95, 0.999))
+    breaks = opts.get("forgetting_breaks_s", (15.0,) if len(tuple(factors)) == 2 else ())
+    try:
+        schedule = ForgettingSchedule(tuple(factors), tuple(breaks))
+    except TypeError as err:
+        msg = f"[estimation] forgetting: expected lists of numbers, got {factors!r}, {breaks!r}"
+        raise ConfigError(msg) from err
+    traj = rls_replay(
+        Phi,
+        y,
+        t_s,
+        schedule=schedule,
+        P0=float(opts.get("p0", 100.0)),
+        p_max=opts.get("p_max"),
+    )
+    theta = traj.theta_final
+    P_N = traj.P_final if traj.P_final is not None else np.diag(traj.P_diag[-1])
+    # weight of sample i in the final estimate: Π_{j>i} δ_j
+    logd = np.log(traj.delta)
+    w = np.exp(np.concatenate([np.cumsum(logd[::-1])[::-1][1:], [0.0]]))
+    e = y - np.einsum("nij,j->ni", Phi, theta)
+    cov, L = sandwich_covariance(Phi, e, np.ones(6), P_N, sample_weight=w)
+    rms = np.sqrt(np.mean(e**2, axis=0))
+    return theta, cov, rms, traj, L
+
+
+def estimate(
+    signals: TrialSignals,
+    *,
+    method: str | None = None,
+    offsets: bool = False,
+    config: TrialConfig | None = None,
+    require: Collection[str] | str | None = None,
+    rtol: float | None = None,
+) -> Estimate:
+    """Identify the ten inertial parameters of a trial.
+
+    signals : preprocessed :class:`TrialSignals` (Φ from its kinematics, y its wrench);
+    method : ``wls`` (default; or ``[estimation] method`` of the config), ``ols``,
+    ``tls``, ``consistent`` or ``rls`` (the paper's run); offsets : also estimate a
+    constant wrench offset in r (batch methods); config : for sensor weights and
+    the ``[estimation]`` section (rtol, window, weights = "residual" | "sensors",
+    forgetting, forgetting_breaks_s, p0, p_max); require : parameters or groups
+    (``mass``, ``com``, ``inertia``, ``all``) the recording must identify, else
+    :class:`ExcitationError`.
+
+    Raises EstimationError for fewer samples than parameters or a singular problem.
+    """
+    opts = _options(config)
+    meth = method if method is not None else str(opts.get("method", "wls"))
+    if meth not in ALL_METHODS:
+        msg = f"unknown estimation method {meth!r}; expected one of {', '.join(ALL_METHODS)}"
+        raise EstimationError(msg)
+    tol = float(rtol if rtol is not None else opts.get("rtol", DEFAULT_RTOL))
+    window = opts.get("window")
+    wanted = resolve_require(require)
+    n = len(signals)
+    n_params = 16 if offsets else 10
+    if n < n_params:
+        msg = (
+            f"{_source(signals)}estimation needs at least as many samples as parameters "
+            f"({n_params}), got {n} samples"
+        )
+        raise EstimationError(msg)
+    if offsets and meth == "rls":
+        msg = "sensor offsets are estimated by the batch methods only, not by rls"
+        raise EstimationError(msg)
+    Phi = signals.regressor()
+    y = np.asarray(signals.y, dtype=np.float64)
+    dt = signals.dt_s
+    exc = excitation_summary(Phi, dt, offsets=offsets, rtol=tol)
+    missing = [p for p in wanted if p in exc.unidentifiable]
+    if missing:
+        msg = (
+            f"{_source(signals)}the recording cannot identify {', '.join(missing)}, which "
+            f"{'was' if len(missing) == 1 else 'were'} required (excitation: {exc.verdict}; "
+            f"smallest eigenvalue {exc.min_eigenvalue:.3g}, condition number "
+            f"{exc.condition_number:.3g}); the object must rotate about non-collinear axes "
+            "to identify c_z and the inertia (MATH.md, persistence of excitation)"
+        )
+        raise ExcitationError(msg)
+    traj: RLSTrajectory | None = None
+    warnings: list[str] = []
+    if meth == "rls":
+        theta, cov, rms, traj, L = _rls_fit(Phi, y, signals.t_s, opts, tol)
+        std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        std = np.where([nm in exc.unidentifiable for nm in PARAMETER_NAMES], np.inf, std)
+        if exc.unidentifiable:
+            warnings.append(
+                "the recording does not excite "
+                + ", ".join(exc.unidentifiable)
+                + " (the RLS keeps its prior there, standard error infinite)"
+            )
+        off = off_std = None
+    else:
+        weights = None
+        if opts.get("weights", "residual") == "sensors":
+            weights = _sensor_weights(config if config is not None else TrialConfig())
+        elif opts.get("weights", "residual") != "residual":
+            msg = (
+                f"[estimation] weights: expected 'residual' or 'sensors', got {opts['weights']!r}"
+            )
+            raise ConfigError(msg)
+        fit: BatchFit = fit_batch(
+            Phi, y, method=meth, weights=weights, offsets=offsets, rtol=tol, window=window
+        )
+        theta, cov, std, rms, L = (
+            fit.theta[:10],
+            fit.cov[:10, :10],
+            fit.theta_std[:10],
+            (fit.residual_rms),
+            fit.window,
+        )
+        off = fit.theta[10:] if offsets else None
+        off_std = fit.theta_std[10:] if offsets else None
+        warnings.extend(fit.warnings)
+        if offsets and any("offsets cannot be separated" in w for w in fit.warnings):
+            warnings.extend(_gravity_warning(signals))
+    if not np.all(np.isfinite(theta)):
+        msg = f"{_source(signals)}{meth}: the estimate is not finite (singular problem)"
+        raise EstimationError(msg)
+    if theta[0] == 0.0:
+        msg = f"{_source(signals)}{meth}: the mass estimate is exactly zero"
+        raise EstimationError(msg)
+    params = inertial_from_theta(theta)
+    cons = check_consistency(theta)
+    if theta[0] <= 0:
+        warnings.append(f"the mass estimate {theta[0]:.4g} kg is not positive")
+    return Estimate(
+        method=meth,
+        theta=np.asarray(theta, dtype=np.float64),
+        cov=np.asarray(cov, dtype=np.float64),
+        theta_std=np.asarray(std, dtype=np.float64),
+        params=params,
+        consistency=cons,
+        offsets=off,
+        offsets_std=off_std,
+        residual_rms=np.asarray(rms, dtype=np.float64),
+        samples=n,
+        duration_s=float(signals.duration_s),
+        clock_offset_s=signals.log.clock_offset_s,
+        excitation=exc,
+        trajectory=traj,
+        warnings=tuple(dict.fromkeys(warnings)),
+        window=int(L),
+    )
+
+
+def _gravity_warning(signals: TrialSignals) -> list[str]:
+    g = np.asarray(signals.g, dtype=np.float64)
+    norms = np.linalg.norm(g, axis=1)
+    if not np.all(norms > 0):
+        return []
+    u = g / norms[:, None]
+    mean = u.mean(axis=0)
+    mean /= np.linalg.norm(mean)
+    spread = float(np.degrees(np.max(np.arccos(np.clip(u @ mean, -1.0, 1.0)))))
+    return [f"the gravity direction in r varies by at most {spread:.1f}° during the recording"]

@@ -1,0 +1,220 @@
+"""Persistence of excitation (22): what a recording can and cannot identify.
+
+The PE integral ``∫_t^{t+T} Φ_sᵀ Φ_s dτ`` (a sum of ``Φ_kᵀ Φ_k Δt``) is computed
+for the scaled regressor ``Φ_s = Φ diag(c)`` (``_common.column_scale``: every
+scaled parameter is a wrench), on a sliding window and over the whole recording.
+Its smallest eigenvalue and condition number say how well excited the
+recording is; the eigenvectors of the eigenvalues below ``rtol`` times the
+largest span the directions the recording cannot identify, and the parameters
+with a large share in them are named (``c_z``, ``J_xx``, ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from phri_analysis.errors import EstimationError
+from phri_analysis.estimation._common import (
+    DEFAULT_RTOL,
+    Identifiability,
+    column_scale,
+    extend_offsets,
+    identifiability,
+    parameter_names,
+)
+from phri_analysis.preprocess.signals import TrialSignals
+
+__all__ = [
+    "ExcitationReport",
+    "ExcitationSummary",
+    "excitation_analysis",
+    "excitation_from_regressor",
+    "excitation_summary",
+]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ExcitationSummary:
+    """Excitation of a whole recording.
+
+    min_eigenvalue : smallest eigenvalue of the scaled PE integral (22), (N or N m)² s
+    condition_number : largest over smallest eigenvalue (inf when singular)
+    unidentifiable : names of the parameters the recording cannot identify
+    eigenvalues : (p,) ascending;  null_fraction : (p,) each parameter's share
+    in the unidentifiable directions;  duration_s : length of the recording (s)
+    """
+
+    min_eigenvalue: float
+    condition_number: float
+    unidentifiable: tuple[str, ...]
+    eigenvalues: Array = field(repr=False)
+    null_fraction: Array = field(repr=False)
+    duration_s: float = 0.0
+    rtol: float = DEFAULT_RTOL
+
+    @property
+    def verdict(self) -> str:
+        """``all parameters identifiable`` or the names that are not."""
+        if not self.unidentifiable:
+            return "all parameters identifiable"
+        return "not identifiable: " + ", ".join(self.unidentifiable)
+
+    @property
+    def identifiable(self) -> tuple[str, ...]:
+        names = parameter_names(self.eigenvalues.shape[0])
+        return tuple(n for n in names if n not in self.unidentifiable)
+
+    def to_dict(self) -> dict[str, Any]:
+        cond = self.condition_number
+        return {
+            "min_eigenvalue": float(self.min_eigenvalue),
+            "condition_number": float(cond) if np.isfinite(cond) else None,
+            "unidentifiable": list(self.unidentifiable),
+            "identifiable": list(self.identifiable),
+            "verdict": self.verdict,
+            "rtol": self.rtol,
+        }
+
+
+@dataclass(frozen=True)
+class ExcitationReport:
+    """Sliding-window persistence of excitation.
+
+    t_s : (M,) end time of each window (s);  window_s : window length T (s)
+    min_eigenvalue, condition_number : (M,) of each window's scaled PE integral
+    n_unidentifiable : (M,) number of unidentifiable directions per window
+    summary : :class:`ExcitationSummary` over the whole recording
+    time_to_full_s : end time of the first window in which all parameters are
+    identifiable, or None
+    """
+
+    t_s: Array = field(repr=False)
+    window_s: float
+    min_eigenvalue: Array = field(repr=False)
+    condition_number: Array = field(repr=False)
+    n_unidentifiable: NDArray[np.int64] = field(repr=False)
+    summary: ExcitationSummary
+    time_to_full_s: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        cond = np.where(np.isfinite(self.condition_number), self.condition_number, np.nan)
+        return {
+            "window_s": self.window_s,
+            "summary": self.summary.to_dict(),
+            "time_to_full_s": self.time_to_full_s,
+            "windows": {
+                "t_s": self.t_s.tolist(),
+                "min_eigenvalue": self.min_eigenvalue.tolist(),
+                "condition_number": [None if not np.isfinite(v) else float(v) for v in cond],
+                "n_unidentifiable": self.n_unidentifiable.tolist(),
+            },
+        }
+
+
+def _summary(info: Array, duration_s: float, rtol: float) -> ExcitationSummary:
+    ident: Identifiability = identifiability(info, rtol=rtol)
+    return ExcitationSummary(
+        ident.min_eigenvalue,
+        ident.condition_number,
+        ident.unidentifiable,
+        ident.eigenvalues,
+        ident.null_fraction,
+        duration_s,
+        rtol,
+    )
+
+
+def excitation_summary(
+    Phi: ArrayLike, dt_s: float, *, offsets: bool = False, rtol: float = DEFAULT_RTOL
+) -> ExcitationSummary:
+    """Whole-recording :class:`ExcitationSummary` of a regressor (N, 6, 10)."""
+    P = np.asarray(Phi, dtype=np.float64)
+    if P.ndim != 3 or P.shape[1:] != (6, 10):
+        msg = f"regressor Phi: expected shape (N, 6, 10), got {P.shape}"
+        raise EstimationError(msg)
+    if offsets:
+        P = extend_offsets(P)
+    Ps = P * column_scale(P.shape[2])
+    A = Ps.reshape(-1, P.shape[2])
+    return _summary(A.T @ A * dt_s, P.shape[0] * dt_s, rtol)
+
+
+def excitation_from_regressor(
+    Phi: ArrayLike,
+    t_s: ArrayLike,
+    *,
+    window_s: float = 2.0,
+    step_s: float | None = None,
+    rtol: float = DEFAULT_RTOL,
+) -> ExcitationReport:
+    """Sliding-window PE integral (22) of a regressor.
+
+    Phi : (N, 6, 10); t_s : (N,) uniform sample times (s); window_s : T (s);
+    step_s : spacing of the windows (default T/10, at least one sample).
+    """
+    P = np.asarray(Phi, dtype=np.float64)
+    t = np.asarray(t_s, dtype=np.float64).reshape(-1)
+    if P.ndim != 3 or P.shape[1:] != (6, 10) or t.shape != (P.shape[0],):
+        msg = f"excitation: expected Phi (N, 6, 10) and t_s (N,), got {P.shape} and {t.shape}"
+        raise EstimationError(msg)
+    n = P.shape[0]
+    if n < 2:
+        msg = f"excitation: need at least 2 samples, got {n}"
+        raise EstimationError(msg)
+    dt = float((t[-1] - t[0]) / (n - 1))
+    if not dt > 0:
+        msg = "excitation: sample times must increase"
+        raise EstimationError(msg)
+    if not window_s > 0:
+        msg = f"excitation: window must be positive, got {window_s} s"
+        raise EstimationError(msg)
+    Ps = P * column_scale(10)
+    X = np.matmul(Ps.transpose(0, 2, 1), Ps) * dt  # (N, 10, 10)
+    hop = max(1, round((step_s if step_s is not None else window_s / 10.0) / dt))
+    win_blocks = max(1, round(window_s / dt / hop))
+    nb = n // hop
+    blocks = X[: nb * hop].reshape(nb, hop, 10, 10).sum(axis=1)
+    summary = _summary(X.sum(axis=0), n * dt, rtol)
+    if nb < win_blocks:  # the recording is shorter than one window
+        ends = np.array([t[-1]])
+        wins = X.sum(axis=0)[None]
+    else:
+        c = np.concatenate([np.zeros((1, 10, 10)), np.cumsum(blocks, axis=0)])
+        wins = c[win_blocks:] - c[:-win_blocks]
+        ends = t[np.arange(win_blocks, nb + 1) * hop - 1]
+    lam = np.linalg.eigvalsh(0.5 * (wins + wins.transpose(0, 2, 1)))
+    lam = np.maximum(lam, 0.0)
+    top = lam[:, -1]
+    small = lam < rtol * top[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cond = np.where(lam[:, 0] > 0, top / lam[:, 0], np.inf)
+    n_un = np.sum(small, axis=1).astype(np.int64)
+    full = np.flatnonzero(n_un == 0)
+    return ExcitationReport(
+        ends,
+        float(win_blocks * hop * dt),
+        lam[:, 0],
+        cond,
+        n_un,
+        summary,
+        float(ends[full[0]]) if full.size else None,
+    )
+
+
+def excitation_analysis(
+    signals: TrialSignals,
+    *,
+    window_s: float = 2.0,
+    step_s: float | None = None,
+    rtol: float = DEFAULT_RTOL,
+) -> ExcitationReport:
+    """:func:`excitation_from_regressor` of a trial's :class:`TrialSignals`."""
+    return excitation_from_regressor(
+        signals.regressor(), signals.t_s, window_s=window_s, step_s=step_s, rtol=rtol
+    )

@@ -1,0 +1,180 @@
+"""estimate(): the Estimate of a trial from TrialSignals, its JSON and its errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from phri_analysis.config import TrialConfig
+from phri_analysis.dynamics import InertialParameters, regressor
+from phri_analysis.errors import ConfigError, EstimationError, ExcitationError
+from phri_analysis.estimation import Estimate, estimate, resolve_require
+from phri_analysis.preprocess.signals import ProcessingLog, TrialSignals
+from tests.estimation.synth import body_theta, kinematics
+
+ISSUE_KEYS = {
+    "method",
+    "theta",
+    "theta_std",
+    "mass_kg",
+    "com_m",
+    "inertia_kg_m2",
+    "inertia_com_kg_m2",
+    "physically_consistent",
+    "offsets",
+    "clock_offset_s",
+    "excitation",
+    "residual_rms",
+    "samples",
+    "duration_s",
+}
+
+
+def make_signals(
+    rng: np.random.Generator,
+    n: int = 3000,
+    *,
+    case: str = "full",
+    theta: np.ndarray | None = None,
+    sigma: tuple[float, float] = (0.1, 0.01),
+    offsets: np.ndarray | None = None,
+) -> tuple[TrialSignals, np.ndarray]:
+    kin = kinematics(rng, n, case=case)
+    th = body_theta(rng) if theta is None else theta
+    y = regressor(kin["a"], kin["g"], kin["omega"], kin["omega_dot"]) @ th
+    y = y + rng.standard_normal((n, 6)) * np.array([sigma[0]] * 3 + [sigma[1]] * 3)
+    if offsets is not None:
+        y = y + offsets
+    z3, z6 = np.zeros((n, 3)), np.zeros((n, 6))
+    q = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+    sig = TrialSignals(
+        t_s=kin["t_s"],
+        y=y,
+        a=kin["a"],
+        g=kin["g"],
+        omega=kin["omega"],
+        omega_dot=kin["omega_dot"],
+        u_robot_r=z6,
+        u_human_r=z6,
+        f_human_w=z3,
+        f_human_sensor=z3,
+        p_w_r=z3,
+        q_w_r_xyzw=q,
+        metadata={"source_path": "synthetic.mcap"},
+        log=ProcessingLog(mode="smoothed", clock_offset_s=0.007, clock_offset_source="estimated"),
+    )
+    return sig, th
+
+
+@pytest.mark.parametrize("method", ["ols", "wls", "tls", "consistent", "rls"])
+def test_estimate_every_method(rng: np.random.Generator, method: str) -> None:
+    sig, theta = make_signals(rng)
+    est = estimate(sig, method=method)
+    assert isinstance(est, Estimate)
+    assert est.method == method
+    assert est.samples == 3000
+    assert est.clock_offset_s == 0.007
+    d = est.to_dict()
+    assert set(d) >= ISSUE_KEYS
+    json.dumps(d, allow_nan=False)  # strictly valid JSON
+    assert len(d["theta"]) == 10
+    assert len(d["theta_std"]) == 10
+    assert len(d["residual_rms"]) == 6
+    assert np.array(d["inertia_kg_m2"]).shape == (3, 3)
+    assert set(d["excitation"]) >= {"min_eigenvalue", "condition_number", "unidentifiable"}
+    assert d["offsets"] is None
+    tol = 0.2 if method == "rls" else 0.02  # δ = 0.95 memory is ~20 samples
+    assert abs(est.mass_kg - theta[0]) / theta[0] < tol
+    if method == "rls":
+        assert est.trajectory is not None
+        assert est.trajectory.theta.shape == (3000, 10)
+    else:
+        z = (est.theta - theta) / est.theta_std
+        assert np.all(np.abs(z) < 5), z
+
+
+def test_default_is_wls_and_derived_quantities(rng: np.random.Generator) -> None:
+    sig, theta = make_signals(rng, sigma=(0.0, 0.0))
+    est = estimate(sig)
+    assert est.method == "wls"
+    truth = InertialParameters(theta[0], theta[1:4] / theta[0], est.params.inertia_kg_m2)
+    np.testing.assert_allclose(est.com_m, truth.com_m, rtol=1e-6)
+    np.testing.assert_allclose(est.inertia_com_kg_m2, truth.inertia_com_kg_m2, atol=1e-9)
+    assert est.physically_consistent
+    assert est.com_std_m.shape == (3,)
+    assert est.inertia_com_std_kg_m2.shape == (3, 3)
+
+
+def test_derived_standard_errors_by_monte_carlo(rng: np.random.Generator) -> None:
+    """Delta-method std of the CoM against the spread over repeated noisy recordings."""
+    theta = body_theta(rng)
+    coms, stds = [], []
+    for seed in range(25):
+        sig, _ = make_signals(np.random.default_rng(seed), 1000, theta=theta, sigma=(0.5, 0.05))
+        est = estimate(sig, method="ols")
+        coms.append(est.com_m)
+        stds.append(est.com_std_m)
+    ratio = np.std(coms, axis=0) / np.mean(stds, axis=0)
+    assert np.all((ratio > 0.5) & (ratio < 1.6)), ratio
+
+
+def test_static_hold_reports_the_identifiable_subset(rng: np.random.Generator) -> None:
+    sig, theta = make_signals(rng, case="static")
+    est = estimate(sig)
+    assert set(est.unidentifiable) == {"c_z", "J_xx", "J_xy", "J_xz", "J_yy", "J_yz", "J_zz"}
+    assert abs(est.mass_kg - theta[0]) < 5 * est.mass_std_kg
+    assert np.all(np.isfinite(est.com_std_m[:2]))
+    assert np.isinf(est.com_std_m[2])
+    d = est.to_dict()
+    assert d["theta_std"][3] is None
+    assert d["theta_std"][0] is not None
+    assert any("does not excite" in w for w in est.warnings)
+    with pytest.raises(ExcitationError, match=r"synthetic.mcap: .*cannot identify J_xx"):
+        estimate(sig, require="inertia")
+    with pytest.raises(ExcitationError, match="c_z"):
+        estimate(sig, require=["mass", "com"])
+    assert estimate(sig, require="mass,c_x,c_y").mass_kg == est.mass_kg
+
+
+def test_offsets_through_estimate(rng: np.random.Generator) -> None:
+    b = np.array([1.0, -2.0, 0.5, 0.05, 0.1, -0.02])
+    sig, theta = make_signals(rng, offsets=b, sigma=(0.0, 0.0))
+    est = estimate(sig, offsets=True)
+    assert est.offsets is not None
+    assert est.offsets_std is not None
+    np.testing.assert_allclose(est.offsets, b, atol=1e-6)
+    np.testing.assert_allclose(est.theta, theta, rtol=1e-6, atol=1e-8)
+    assert len(est.to_dict()["offsets"]) == 6
+    still, _ = make_signals(rng, case="static", offsets=b)
+    warned = estimate(still, offsets=True)
+    assert any("gravity direction in r varies by at most" in w for w in warned.warnings)
+    with pytest.raises(EstimationError, match="batch methods only"):
+        estimate(sig, method="rls", offsets=True)
+
+
+def test_config_section(rng: np.random.Generator) -> None:
+    sig, _ = make_signals(rng)
+    cfg = TrialConfig().with_section("estimation", {"method": "ols", "weights": "sensors"})
+    assert estimate(sig, config=cfg).method == "ols"
+    bad = TrialConfig().with_section("estimation", {"bogus": 1})
+    with pytest.raises(ConfigError, match=r"unknown key.*bogus"):
+        estimate(sig, config=bad)
+    rls_cfg = TrialConfig().with_section(
+        "estimation", {"forgetting": [0.99, 0.999], "forgetting_breaks_s": [1.0], "p_max": 1e4}
+    )
+    est = estimate(sig, method="rls", config=rls_cfg)
+    assert est.trajectory is not None
+    assert est.trajectory.delta[0] == 0.99
+    assert est.trajectory.delta[-1] == 0.999
+
+
+def test_errors(rng: np.random.Generator) -> None:
+    sig, _ = make_signals(rng, 200)
+    with pytest.raises(EstimationError, match="at least as many samples as parameters"):
+        estimate(sig.slice(0, 5))
+    with pytest.raises(EstimationError, match="unknown estimation method 'magic'"):
+        estimate(sig, method="magic")
+    with pytest.raises(EstimationError, match="unknown parameter or group 'colour'"):
+        resolve_require("colour")
