@@ -1,9 +1,159 @@
-"""CLI commands: simulate_cmd (filled in by its stage)."""
+"""CLI: ``phri simulate trial OUT`` and ``phri simulate study OUT_DIR``."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
+
+from cli._common import handle_errors
+
+FORMAT_HELP = "Output format: mcap, rosbag2, db3, bag or csv."
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to ``app``."""
+    """Add the ``simulate`` command group to ``app``."""
+    sim = typer.Typer(
+        name="simulate",
+        help="Simulate the paper's experiment into recording files.",
+        no_args_is_help=True,
+    )
+
+    @sim.command("trial")
+    @handle_errors
+    def trial(
+        out: Path = typer.Argument(..., help="Recording to write (file or folder by format)."),
+        scenario: str = typer.Option(
+            "identification", "--scenario", help="identification (V-B) or study (V-C)."
+        ),
+        condition: str = typer.Option(
+            "proposed", "--condition", help="Study condition: reference, proposed or naive."
+        ),
+        seed: int = typer.Option(0, "--seed", help="Random seed."),
+        duration: float | None = typer.Option(
+            None, "--duration", help="Seconds (default 30 identification, 10 study)."
+        ),
+        fmt: str = typer.Option("mcap", "--format", help=FORMAT_HELP),
+        offsets: bool = typer.Option(False, "--offsets", help="Add random F/T offsets."),
+        clock_offset_ms: float = typer.Option(
+            0.0, "--clock-offset-ms", help="Pose stamps minus wrench stamps (ms)."
+        ),
+        motion: str = typer.Option("square", "--motion", help="square or smooth excitation."),
+        config: Path | None = typer.Option(None, "--config", help="Trial config (TOML)."),
+        force: bool = typer.Option(False, "--force", help="Replace existing outputs."),
+    ) -> None:
+        """Simulate one trial; its truth.json is written beside OUT."""
+        import numpy as np
+
+        from phri_analysis.config import load_config
+        from phri_analysis.errors import ConfigError
+        from phri_analysis.fsutil import check_output
+        from phri_analysis.io import write_recording
+        from phri_analysis.simulate import (
+            SubjectModel,
+            simulate_identification,
+            simulate_study_trial,
+            write_truth,
+        )
+
+        truth_path = out.parent / "truth.json"
+        check_output(out, force=force)
+        check_output(truth_path, force=force)
+        cfg = load_config(config)
+        rng = np.random.default_rng(seed)
+        if scenario == "identification":
+            sim_trial = simulate_identification(
+                rng=rng,
+                duration_s=30.0 if duration is None else duration,
+                config=cfg,
+                sensor_offsets=offsets,
+                clock_offset_s=clock_offset_ms * 1e-3,
+                motion=motion,
+                seed=seed,
+            )
+        elif scenario == "study":
+            subject = SubjectModel.random(np.random.default_rng(seed), "S1")
+            sim_trial = simulate_study_trial(
+                rng=rng,
+                condition=condition,
+                subject=subject,
+                duration_s=10.0 if duration is None else duration,
+                config=cfg,
+                sensor_offsets=offsets,
+                clock_offset_s=clock_offset_ms * 1e-3,
+                motion=motion,
+                seed=seed,
+            )
+        else:
+            msg = f"--scenario: expected identification or study, got {scenario!r}"
+            raise ConfigError(msg)
+        path = write_recording(sim_trial.recording, out, fmt=fmt, config=cfg, force=force)
+        write_truth(truth_path, sim_trial.truth, force=force)
+        rec = sim_trial.recording
+        span = rec.time_span_ns()
+        typer.echo(
+            f"wrote {path} ({fmt}, {len(rec.streams)} streams, {(span[1] - span[0]) * 1e-9:.2f} s)"
+        )
+        typer.echo(f"wrote {truth_path}")
+
+    @sim.command("study")
+    @handle_errors
+    def study(
+        out_dir: Path = typer.Argument(..., help="Folder to create (study.csv at its root)."),
+        subjects: int = typer.Option(5, "--subjects", help="Number of subjects."),
+        trials: int = typer.Option(20, "--trials", help="Trials per subject and condition."),
+        seed: int = typer.Option(0, "--seed", help="Random seed."),
+        fmt: str = typer.Option("mcap", "--format", help=FORMAT_HELP),
+        duration: float = typer.Option(10.0, "--duration", help="Seconds per trial."),
+        jobs: int = typer.Option(1, "--jobs", help="Worker processes."),
+        truth_kinematics: bool = typer.Option(
+            False, "--truth-kinematics", help="Store the truth time series in each truth.json."
+        ),
+        config: Path | None = typer.Option(None, "--config", help="Trial config (TOML)."),
+        force: bool = typer.Option(False, "--force", help="Replace an existing folder."),
+    ) -> None:
+        """Simulate a whole study (subjects x conditions x trials, randomised order)."""
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+        from phri_analysis.config import load_config
+        from phri_analysis.fsutil import check_output
+        from phri_analysis.simulate import simulate_study
+
+        check_output(out_dir, force=force)
+        cfg = load_config(config) if config is not None else None
+        total = subjects * trials * 3
+        with Progress(
+            "[progress.description]{task.description}",
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=_stderr_console(),
+            transient=False,
+        ) as bar:
+            task = bar.add_task("simulating trials", total=total)
+
+            def progress(done: int, n: int) -> None:
+                bar.update(task, completed=done, total=n)
+
+            manifest = simulate_study(
+                out_dir,
+                seed=seed,
+                subjects=subjects,
+                trials=trials,
+                fmt=fmt,
+                duration_s=duration,
+                config=cfg,
+                truth_kinematics=truth_kinematics,
+                jobs=jobs,
+                force=force,
+                progress=progress,
+            )
+        typer.echo(f"wrote {manifest} ({total} trials)")
+
+    app.add_typer(sim, name="simulate")
+
+
+def _stderr_console():  # type: ignore[no-untyped-def]
+    from rich.console import Console
+
+    return Console(stderr=True)
