@@ -1,9 +1,93 @@
-"""CLI commands: io_cmd (filled in by its stage)."""
+"""CLI: ``phri info RECORDING [--json]`` and ``phri import RECORDING OUT.parquet``."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import typer
+
+from cli._common import emit_json, handle_errors
+
+
+def _ns(t: int | None) -> str:
+    return "-" if t is None else f"{t * 1e-9:.3f}"
+
+
+def _rate(r: float | None) -> str:
+    return "-" if r is None or r != r else f"{r:.1f}"
+
+
+def _print_info(d: dict[str, Any]) -> None:
+    typer.echo(f"{d['path']}  format {d['format']}  duration {d['duration_s']:.3f} s")
+    if d["span_ns"]:
+        typer.echo(f"time span: {_ns(d['span_ns'][0])} .. {_ns(d['span_ns'][1])} s")
+    for k in ("subject", "condition", "trial"):
+        if k in d["metadata"]:
+            typer.echo(f"{k}: {d['metadata'][k]}")
+    if d["topics"]:
+        typer.echo("topics:")
+        typer.echo(
+            f"  {'topic':32s} {'type':40s} {'count':>8s} {'rate Hz':>9s} {'gaps':>5s}  stream"
+        )
+        for t in d["topics"]:
+            note = t["stream"] or ("" if t["readable"] else f"({t['note']})")
+            typer.echo(
+                f"  {t['topic']:32s} {t['msgtype']:40s} {t['count']:8d} "
+                f"{_rate(t['rate_hz']):>9s} {t['gaps']:5d}  {note}"
+            )
+    typer.echo("streams:")
+    if not d["streams"]:
+        typer.echo("  (none decoded)")
+    for s in d["streams"]:
+        typer.echo(
+            f"  {s['name']:16s} {s['kind']:7s} {s['count']:8d} samples  "
+            f"{_rate(s['rate_hz']):>8s} Hz  {_ns(s['start_ns'])} .. {_ns(s['end_ns'])} s  "
+            f"gaps {s['gaps']} (max {s['max_gap_s']:.4f} s)  stamps {s['stamp_source']}"
+            + (f"  NaN rows {s['nan_rows']}" if s["nan_rows"] else "")
+        )
+    for w in d["warnings"]:
+        typer.echo(f"warning: {w}")
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to ``app``."""
+    """Add ``info`` and ``import`` to ``app``."""
+
+    @app.command("info")
+    @handle_errors
+    def info(
+        recording: Path = typer.Argument(..., help="Recording file or folder."),
+        config: Path | None = typer.Option(None, "--config", help="Trial config (TOML)."),
+        as_json: bool = typer.Option(False, "--json", help="Machine-readable JSON on stdout."),
+    ) -> None:
+        """Streams, types, counts, rates, time span, gaps and stamp source of a recording."""
+        from phri_analysis.config import load_config
+        from phri_analysis.io import inspect_recording
+
+        result = inspect_recording(recording, load_config(config)).to_dict()
+        if as_json:
+            emit_json(result, "-")
+        else:
+            _print_info(result)
+
+    @app.command("import")
+    @handle_errors
+    def import_(
+        recording: Path = typer.Argument(..., help="Recording file or folder."),
+        out: Path = typer.Argument(..., help="Output .parquet file."),
+        config: Path | None = typer.Option(None, "--config", help="Trial config (TOML)."),
+        force: bool = typer.Option(False, "--force", help="Replace an existing output."),
+    ) -> None:
+        """Import a recording (any supported format) into one Parquet file."""
+        from phri_analysis.config import load_config
+        from phri_analysis.fsutil import check_output
+        from phri_analysis.io import read_recording
+        from phri_analysis.recording import write_parquet
+
+        check_output(out, force=force)  # fail before the (possibly long) import
+        rec = read_recording(recording, load_config(config))
+        write_parquet(rec, out, force=force)
+        n = sum(len(s) for s in rec.streams.values())
+        typer.echo(f"wrote {out}: {len(rec.streams)} streams, {n} samples")
+        for w in rec.warnings:
+            typer.echo(f"warning: {w}", err=True)

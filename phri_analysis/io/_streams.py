@@ -257,14 +257,15 @@ class Accumulator:
                     f"which phri cannot read as a stream; readable types: {readable}"
                 )
                 raise RecordingError(msg)
-            if r.name in self.kinds and self.types.get(r.name) != normalize_type(msgtype):
+            t = "tf2_msgs/msg/TFMessage" if is_tf(msgtype) else normalize_type(msgtype)
+            if r.name in self.kinds and self.types.get(r.name) != t:
                 msg = (
-                    f"{self.source}: topic {topic} has connections of different types "
-                    f"({self.types[r.name]}, {normalize_type(msgtype)})"
+                    f"{self.source}: stream {r.name} (topic {topic}) has connections of "
+                    f"different types ({self.types[r.name]}, {t})"
                 )
                 raise RecordingError(msg)
             self.kinds[r.name] = kind
-            self.types[r.name] = normalize_type(msgtype)
+            self.types[r.name] = t
 
     def wants(self, topic: str) -> bool:
         """Whether any request reads ``topic``."""
@@ -351,6 +352,8 @@ class Accumulator:
             if r.name in streams or r.name not in self.kinds:
                 continue
             p = self.parts[r.name]
+            if r.child_frame is not None and not any(len(x) for x in p.stamp):
+                continue  # no transform with this child frame: the stream is absent
             kind = self.kinds[r.name]
             src = f"{self.source}:{r.topic}" + (f"[{r.child_frame}]" if r.child_frame else "")
             stream, w = assemble(
@@ -480,7 +483,7 @@ def missing_error(
 ) -> None:
     """Raise MissingStreamError naming the missing topics and those present."""
     names = stream_topics(config)
-    missing = [r for r in require if r not in recording.streams]
+    missing = [r for r in require if r not in recording.streams or not len(recording[r])]
     if not missing:
         return
     tf = dict(config.streams.tf_child_frames)

@@ -221,13 +221,18 @@ def _file_topics(p: Path, fmt: str) -> tuple[list[Any], list[tuple[Any, ...]], d
             b1.close()
     b2 = open_ros2(p)
     try:
-        logs: dict[Any, list[int]] = {c.key: [] for c in b2.conns}
-        for conn, t, _raw in b2.reader.messages():
-            logs[conn.id].append(t)
-        entries = [
-            (c.topic, c.msgtype, c.encoding, np.array(logs[c.key], dtype=np.int64), c.key)
-            for c in b2.conns
-        ]
+        by_topic = b2.log_times()
+        n_conn: dict[str, int] = {}
+        for c in b2.conns:
+            n_conn[c.topic] = n_conn.get(c.topic, 0) + 1
+        entries = []
+        for c in b2.conns:
+            logs = by_topic.get(c.topic, np.zeros(0, np.int64))
+            # several connections of one topic: count the topic's messages once
+            first = not any(e[0] == c.topic for e in entries)
+            entries.append(
+                (c.topic, c.msgtype, c.encoding, logs if first else np.zeros(0, np.int64), c.key)
+            )
         return b2.conns, entries, {"storage": b2.storage_id, **b2.custom}
     finally:
         b2.close()

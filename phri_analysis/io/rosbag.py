@@ -234,6 +234,33 @@ class _Ros2:
             msg = f"{self.path}: cannot read messages: {type(err).__name__}: {err}"
             raise RecordingError(msg) from err
 
+    def log_times(self) -> dict[str, NDArray[np.int64]]:
+        """Log times per topic, from the storage directly (not rosbags' iterator)."""
+        parts: dict[str, list[NDArray[np.int64]]] = defaultdict(list)
+        if self.message_compressed:
+            names = {c.id: c.topic for c in self.reader.connections}
+            acc: dict[str, list[int]] = defaultdict(list)
+            for x, t, _raw in self.reader.messages():
+                acc[names[x.id]].append(t)
+            return {k: np.array(v, dtype=np.int64) for k, v in acc.items()}
+        for f in self.files:
+            if self.storage_id == "sqlite3":
+                db = sqlite3.connect(f"file:{f}?immutable=1", uri=True)
+                try:
+                    q = (
+                        "SELECT topics.name, group_concat(messages.timestamp) FROM messages "
+                        "JOIN topics ON topics.id = messages.topic_id GROUP BY topics.name"
+                    )
+                    for name, txt in db.execute(q).fetchall():
+                        parts[name].append(np.array(txt.split(","), dtype=np.int64))
+                finally:
+                    db.close()
+            else:
+                raw = read_mcap_raw(f, want=lambda ch: False)
+                for cid, logs in raw.log_times.items():
+                    parts[raw.channels[cid].topic].extend(logs)
+        return {k: np.concatenate(v) for k, v in parts.items()}
+
     def _sqlite(self, conns: Sequence[Conn]) -> Iterator[Block]:
         by_topic = {c.topic: c for c in conns}
         for f in self.files:
@@ -243,16 +270,26 @@ class _Ros2:
                 for topic, c in by_topic.items():
                     if topic not in ids:
                         continue
-                    rows = db.execute(
-                        "SELECT timestamp, data FROM messages WHERE topic_id = ? "
-                        "ORDER BY timestamp",
+                    # two scans in rowid order: stamps as one text (parsed by numpy),
+                    # payloads as a flat list; cheaper than (int, bytes) row tuples
+                    (stamps_txt,) = db.execute(
+                        "SELECT group_concat(timestamp) FROM (SELECT timestamp FROM messages "
+                        "WHERE topic_id = ? ORDER BY id)",
                         (ids[topic],),
-                    ).fetchall()
-                    if not rows:
+                    ).fetchone()
+                    if not stamps_txt:
                         continue
-                    logs = np.fromiter((r[0] for r in rows), dtype=np.int64, count=len(rows))
-                    datas = [r[1] for r in rows]
-                    del rows
+                    logs = np.array(stamps_txt.split(","), dtype=np.int64)
+                    datas = [
+                        d
+                        for (d,) in db.execute(
+                            "SELECT data FROM messages WHERE topic_id = ? ORDER BY id",
+                            (ids[topic],),
+                        )
+                    ]
+                    if len(datas) != len(logs):
+                        msg = f"{f}: messages of {topic} changed while reading"
+                        raise RecordingError(msg)
                     for lg, block in group_by_length(logs, datas):
                         yield c, lg, block
             finally:
