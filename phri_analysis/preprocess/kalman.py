@@ -220,24 +220,45 @@ def _as_channels(z: ArrayLike) -> tuple[Array, bool]:
 
 
 def _modal_recursion(
-    A: Array, drive: Array, s_init: Array, *, tol_cond: float = 1e8
+    A: Array,
+    drive: Array | tuple[Array, Array],
+    s_init: Array,
+    *,
+    tol_cond: float = 1e8,
 ) -> Array | None:
     """Run ``x[k] = A x[k-1] + drive[k]`` from ``x[-1] = s_init`` with IIR filters.
 
-    A : (n, n); drive : (M, n, C); s_init : (n, C).  Returns (M, n, C) or None
-    when ``A`` is too close to defective for an accurate eigen-decomposition.
+    A : (n, n); drive : (M, n, C), or ``(b, u)`` with b (n,), u (M, C) for
+    ``drive[k] = b u[k]``; s_init : (n, C).  Returns (M, n, C) or None when
+    ``A`` is too close to defective for an accurate eigen-decomposition.
     """
     lam, V = np.linalg.eig(A)
     if np.linalg.cond(V) > tol_cond:
         return None
     Vi = np.linalg.inv(V)
-    d = np.einsum("ij,mjc->mic", Vi, drive)
     s0 = Vi @ s_init
-    out = np.empty(d.shape, dtype=np.complex128)
-    for j in range(len(lam)):
+    n = len(lam)
+    if isinstance(drive, tuple):
+        b, u = drive
+        vb = Vi @ b
+        M, C = u.shape
+    else:
+        M, _, C = drive.shape
+        parts = [np.ascontiguousarray(drive[:, i, :]) for i in range(n)]
+    x = np.zeros((M, n, C))
+    for j in range(n):
+        if isinstance(drive, tuple):
+            d_j = vb[j] * u
+        else:
+            # a few axpys on (M, C) blocks: far cheaper than einsum for n = 3, 4
+            d_j = Vi[j, 0] * parts[0]
+            for i in range(1, n):
+                d_j = d_j + Vi[j, i] * parts[i]
         zi = (lam[j] * s0[j])[None, :]
-        out[:, j, :], _ = scipy.signal.lfilter([1.0], [1.0, -lam[j]], d[:, j, :], axis=0, zi=zi)
-    return np.asarray(np.einsum("ij,mjc->mic", V, out).real)
+        mode, _ = scipy.signal.lfilter([1.0], [1.0, -lam[j]], d_j, axis=0, zi=zi)
+        for i in range(n):
+            x[:, i, :] += (V[i, j] * mode).real
+    return x
 
 
 def kalman_filter(
@@ -276,8 +297,7 @@ def _filter(z: Array, model: LtiModel, x0: ArrayLike | None, sch: GainSchedule) 
     if n_t < N:
         K = sch.K_ss
         A = (np.eye(n) - np.outer(K, h)) @ F
-        drive = K[None, :, None] * z[n_t:, None, :]
-        rest = _modal_recursion(A, drive, x)
+        rest = _modal_recursion(A, (K, z[n_t:]), x)
         if rest is None:  # pragma: no cover - near-defective closed loop
             for k in range(n_t, N):
                 x = A @ x + np.outer(K, z[k])
