@@ -211,10 +211,14 @@ def proposed_command(p_r_h: ArrayLike, v_h: ArrayLike, omega_id: ArrayLike) -> A
 
     p_r_h : (..., 3) world, m; v_h : (..., 3) the human's velocity, m/s;
     omega_id : (..., 3) identification angular velocity, rad/s.  Returns (..., 6).
-    Closed form of (30) for case (i): ``v_r = v_h - ω_id × p_r_h``, ``ω_r = ω_id``.
+    This is the closed form of (30) for case (i) — ``v_r = v_h - ω_id × p_r_h``,
+    ``ω_r = ω_id`` — equal to :func:`null_space_command` with
+    :func:`translation_case` (tested), without the per-sample pseudo-inverses.
     """
-    split = translation_case(p_r_h)
-    return null_space_command(split.G_bar_T, split.N, v_h, omega_id)
+    p = as_vectors(p_r_h, name="p_r_h")
+    w = as_vectors(omega_id, name="omega_id")
+    v = as_vectors(v_h, name="v_h") - np.cross(w, p)
+    return np.concatenate([v, np.broadcast_to(w, v.shape)], axis=-1)
 
 
 def naive_command(p_r_h: ArrayLike, xdot_h: ArrayLike, xdot_id: ArrayLike) -> Array:

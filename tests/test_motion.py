@@ -39,8 +39,12 @@ def test_proposed_command_keeps_human_velocity_and_realises_id(rng: np.random.Ge
     hand = _hand_twist(x_r, p_r_h)
     np.testing.assert_allclose(hand[:, :3], v_h, rtol=0, atol=1e-12)
     np.testing.assert_allclose(x_r[:, 3:], w_id, rtol=0, atol=1e-12)  # N ẋ_r = x̄_id
-    # closed form of case (i)
-    np.testing.assert_allclose(x_r[:, :3], v_h - np.cross(w_id, p_r_h), atol=1e-12)
+    # the closed form equals the general (30) with the case (i) split
+    split = motion.translation_case(p_r_h)
+    x_30 = motion.null_space_command(split.G_bar_T, split.N, v_h, w_id)
+    np.testing.assert_allclose(x_30, x_r, atol=1e-12)
+    hand_30 = _hand_twist(x_30, p_r_h)
+    np.testing.assert_allclose(hand_30[:, :3], v_h, rtol=0, atol=1e-12)
 
 
 def test_naive_command_drags_the_hand(rng: np.random.Generator) -> None:

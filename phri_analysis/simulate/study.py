@@ -39,8 +39,7 @@ from phri_analysis.motion import (
     STUDY_ID_FREQUENCY_HZ,
     identification_twist,
     minimum_jerk,
-    null_space_command,
-    translation_case,
+    proposed_command,
 )
 from phri_analysis.simulate.models import RobotModel, SubjectModel, default_subjects, tremor
 from phri_analysis.simulate.physics import integrate_rotation
@@ -116,8 +115,7 @@ def simulate_study_trial(
     if condition == "proposed":
         # (30) is linear in ẋ_h^R; its identification part at ẋ_h^R = 0 is the
         # rotation about the hand, and its tracking part for case (i) is [v̂; 0].
-        split = translation_case(lever)
-        extra = null_space_command(split.G_bar_T, split.N, np.zeros((n, 3)), w_id)[:, :3]
+        extra = proposed_command(lever, np.zeros((n, 3)), w_id)[:, :3]
     else:
         extra = np.zeros((n, 3))
 
@@ -240,50 +238,98 @@ def _follow_loop(
     three floats.  Returns p, v, the setpoints c and the impedance force, (n, 3).
     """
     alpha, b0, b1, beta, px, qx = lag_coeffs
-    P_out = np.empty((n, 3))
-    V_out = np.empty((n, 3))
-    C_out = np.empty((n, 3))
-    F_out = np.empty((n, 3))
     # human impedance: f = K (x_d - p - lever) + D (v_d - v - ω×lever) + noise
-    #                   = base - K p - D v   with base precomputed
+    #                    = base - K p - D v, with base known before the loop
     base = K * (x_d - lever) + D * (v_d - w_x_lever) + f_noise
-    pk = p0.copy()
-    vk = np.zeros(3)
-    cp = np.zeros(3)
-    # constant-velocity Kalman filter per axis, shared covariance
+    # The filter's covariance, hence its gains, depends on the dropouts only, not
+    # on the data: compute the gain sequence first (k = 0 where a frame is missing).
+    m = len(mocap_keep)
     dt = dt_mocap
     q11, q12, q22 = kf_q * dt**3 / 3.0, kf_q * dt**2 / 2.0, kf_q * dt
-    xe = p0 + lever[0] + mocap_pos_noise[0]
-    ve = np.zeros(3)
     s11, s12, s22 = kf_r, 0.0, 0.01
+    k1s = [0.0] * m
+    k2s = [0.0] * m
+    for j in range(1, m):
+        s11 = s11 + 2 * dt * s12 + dt * dt * s22 + q11
+        s12 = s12 + dt * s22 + q12
+        s22 = s22 + q22
+        if mocap_keep[j]:
+            inv = 1.0 / (s11 + kf_r)
+            k1, k2 = s11 * inv, s12 * inv
+            k1s[j], k2s[j] = k1, k2
+            s11, s12, s22 = (1 - k1) * s11, (1 - k1) * s12, s22 - k2 * s12
+    out = np.empty((4, n, 3))
+    for ax in range(3):
+        # the axes are independent: one scalar loop each (floats are far cheaper
+        # than 3-vector numpy calls at this size)
+        out[:, :, ax] = _axis_loop(
+            n=n,
+            every=every,
+            base=base[:, ax].tolist(),
+            lever=lever[:, ax].tolist(),
+            extra=extra[:, ax].tolist(),
+            meas_noise=mocap_pos_noise[:, ax].tolist(),
+            k1s=k1s,
+            k2s=k2s,
+            p0=float(p0[ax]),
+            xe0=float(p0[ax] + lever[0, ax] + mocap_pos_noise[0, ax]),
+            K=float(K[ax]),
+            D=float(D[ax]),
+            C=admittance,
+            dt=dt,
+            coeffs=(alpha, b0, b1, beta, px, qx),
+        )
+    return out[0], out[1], out[2], out[3] - f_noise
+
+
+def _axis_loop(
+    *,
+    n: int,
+    every: int,
+    base: list[float],
+    lever: list[float],
+    extra: list[float],
+    meas_noise: list[float],
+    k1s: list[float],
+    k2s: list[float],
+    p0: float,
+    xe0: float,
+    K: float,
+    D: float,
+    C: float,
+    dt: float,
+    coeffs: tuple[float, float, float, float, float, float],
+) -> list[list[float]]:
+    """One axis of :func:`_follow_loop`: returns [p, v, c, f] lists of length n."""
+    alpha, b0, b1, beta, px, qx = coeffs
+    P: list[float] = [0.0] * n
+    V: list[float] = [0.0] * n
+    Cs: list[float] = [0.0] * n
+    F: list[float] = [0.0] * n
+    pk, vk, cp = p0, 0.0, 0.0
+    xe, ve = xe0, 0.0
+    j = 0
+    nxt = every
     for i in range(n):
         f = base[i] - K * pk - D * vk
-        if i % every == 0 and i > 0:
-            j = i // every
-            # predict
-            xe = xe + dt * ve
-            s11, s12, s22 = (
-                s11 + 2 * dt * s12 + dt * dt * s22 + q11,
-                s12 + dt * s22 + q12,
-                s22 + q22,
-            )
-            if mocap_keep[j]:
-                z = pk + lever[i] + mocap_pos_noise[j]
-                inv = 1.0 / (s11 + kf_r)
-                k1, k2 = s11 * inv, s12 * inv
-                innov = z - xe
-                xe = xe + k1 * innov
-                ve = ve + k2 * innov
-                s11, s12, s22 = (1 - k1) * s11, (1 - k1) * s12, s22 - k2 * s12
-        ck = ve + admittance * f + extra[i]
-        P_out[i] = pk
-        V_out[i] = vk
-        C_out[i] = ck
-        F_out[i] = f
+        if i == nxt:
+            nxt += every
+            j += 1
+            xe += dt * ve  # predict
+            k1 = k1s[j]
+            if k1 != 0.0:  # update (a dropout has zero gain)
+                innov = pk + lever[i] + meas_noise[j] - xe
+                xe += k1 * innov
+                ve += k2s[j] * innov
+        ck = ve + C * f + extra[i]
+        P[i] = pk
+        V[i] = vk
+        Cs[i] = ck
+        F[i] = f
         pk = pk + beta * vk + px * cp + qx * ck
         vk = alpha * vk + b0 * cp + b1 * ck
         cp = ck
-    return P_out, V_out, C_out, F_out - f_noise
+    return [P, V, Cs, F]
 
 
 def study_plan(
