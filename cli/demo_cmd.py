@@ -1,9 +1,154 @@
-"""CLI commands: demo_cmd (filled in by its stage)."""
+"""``phri demo``: the whole mission on the simulated experiment, into one report.
+
+Simulates the paper's identification run (V-B) and a user study (V-C), writes
+them as MCAP recordings under ``<out>/data``, reads them back through the same
+importers, preprocessing and estimators a lab's files go through, analyses the
+study and writes ``<out>/index.html`` (+ ``metrics.json``, ``figures/``).
+"""
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
+from typing import Any
+
 import typer
+
+from cli._common import handle_errors
+
+__all__ = ["identification_run", "register", "run_demo"]
+
+QUICK = {"subjects": 5, "trials": 4}
+FULL = {"subjects": 5, "trials": 20}
+_PLOT_POINTS = 3000
+
+
+def identification_run(data: Path, *, seed: int, duration_s: float = 30.0) -> Any:
+    """Simulate, write, read back and identify the V-B run; an IdentificationRun."""
+    import numpy as np
+
+    from phri_analysis.config import paper_setup
+    from phri_analysis.estimation import estimate, excitation_analysis
+    from phri_analysis.io import read_recording, write_recording
+    from phri_analysis.preprocess import preprocess
+    from phri_analysis.report.html import IdentificationRun
+    from phri_analysis.simulate import simulate_identification, write_truth
+    from phri_analysis.study.pipeline import identification_summary
+
+    cfg = paper_setup()
+    sim = simulate_identification(
+        rng=np.random.default_rng(seed), duration_s=duration_s, seed=seed
+    )
+    folder = data / "identification"
+    path = write_recording(sim.recording, folder / "recording.mcap", fmt="mcap", config=cfg)
+    write_truth(folder / "truth.json", sim.truth)
+    signals = preprocess(read_recording(path, cfg), cfg)
+    rls = estimate(signals, method="rls", config=cfg)
+    estimates = {"rls (final)": identification_summary(rls)}
+    for method in ("wls", "consistent"):
+        estimates[method] = identification_summary(estimate(signals, method=method, config=cfg))
+    traj = rls.trajectory
+    step = max(1, len(traj.t_s) // _PLOT_POINTS)
+    exc = excitation_analysis(signals, window_s=2.0)
+    notes = (
+        f"{len(signals)} samples over {signals.duration_s:.1f} s; clock offset used "
+        f"{(signals.log.clock_offset_s or 0.0) * 1e3:.2f} ms ({signals.log.clock_offset_source}); "
+        f"whole-run excitation: {exc.summary.verdict}.",
+    )
+    return IdentificationRun(
+        t_s=np.asarray(traj.t_s[::step]),
+        theta=np.asarray(traj.theta[::step]),
+        truth=np.asarray(sim.truth.theta),
+        estimates=estimates,
+        excitation_t_s=np.asarray(exc.t_s),
+        min_eig=np.asarray(exc.min_eigenvalue),
+        condition_number=np.asarray(exc.condition_number),
+        source=str(path.relative_to(data.parent)),
+        notes=notes,
+    )
+
+
+def run_demo(
+    out: Path, *, full: bool, force: bool, seed: int, jobs: int = 2
+) -> tuple[Path, Any, dict[str, float]]:
+    """Everything of ``phri demo``; returns (index.html, analysis, timings in s)."""
+    from cli.study_cmd import progress_bar
+    from phri_analysis.config import paper_setup
+    from phri_analysis.fsutil import atomic_dir, check_output
+    from phri_analysis.report.html import build_report, write_report_files
+    from phri_analysis.report.provenance import collect_provenance
+    from phri_analysis.simulate.study import simulate_study
+    from phri_analysis.study.pipeline import analyse_study
+
+    check_output(out, force=force)
+    size = FULL if full else QUICK
+    timings: dict[str, float] = {}
+    cfg = paper_setup()
+    with atomic_dir(out, force=force) as tmp:
+        data = tmp / "data"
+        t0 = time.perf_counter()
+        ident = identification_run(data, seed=seed)
+        timings["identification"] = time.perf_counter() - t0
+        n_trials = size["subjects"] * 3 * size["trials"]
+        t0 = time.perf_counter()
+        with progress_bar(n_trials, "simulate study") as progress:
+            manifest = simulate_study(
+                data / "study",
+                seed=seed + 1,
+                subjects=size["subjects"],
+                trials=size["trials"],
+                jobs=jobs,
+                progress=progress,
+            )
+        timings["simulate_study"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        with progress_bar(n_trials, "analyse study") as progress:
+            analysis = analyse_study(manifest, config=cfg, jobs=jobs, progress=progress)
+        timings["analyse_study"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        inputs = [manifest, *(r.path for r in analysis.manifest.rows), data / "identification"]
+        import sys
+
+        prov = collect_provenance(
+            inputs=inputs,
+            config=cfg.to_dict(),
+            command=["phri", *sys.argv[1:]],
+            seed=seed,
+            root=tmp,
+        )
+        kind = (
+            "paper's 5 × 3 × 20" if full else "quick 5 × 3 × 4; --full for the paper's 5 × 3 × 20"
+        )
+        report = build_report(
+            analysis=analysis,
+            provenance=prov,
+            identification=ident,
+            title=f"phri demo: the simulated experiment ({kind})",
+        )
+        write_report_files(tmp, report)
+        timings["report"] = time.perf_counter() - t0
+    return out / "index.html", analysis, timings
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to ``app``."""
+    """Add ``phri demo`` to ``app``."""
+
+    @app.command("demo")
+    @handle_errors
+    def demo(
+        out: Path = typer.Option(Path("reports/demo"), "--out", "-o", help="Output folder."),
+        full: bool = typer.Option(False, "--full", help="The paper's study: 5 × 3 × 20 trials."),
+        force: bool = typer.Option(False, "--force", help="Replace an existing output folder."),
+        seed: int = typer.Option(2024, "--seed", help="Seed of the simulation."),
+        jobs: int = typer.Option(2, "--jobs", "-j", min=1, help="Worker processes."),
+    ) -> None:
+        """Simulate the paper's experiment, identify, analyse the study, write the report."""
+        t0 = time.perf_counter()
+        index, analysis, timings = run_demo(out, full=full, force=force, seed=seed, jobs=jobs)
+        ie = analysis.interaction
+        for c, s in ie.summary.items():
+            mean = ", ".join(f"{v:.2f}" for v in s["mean"])
+            typer.echo(f"{c:<9} interaction error mean [{mean}] (x, y, z)")
+        parts = ", ".join(f"{k} {v:.1f} s" for k, v in timings.items())
+        typer.echo(f"done in {time.perf_counter() - t0:.1f} s ({parts})")
+        typer.echo(f"report: {index.resolve()}")

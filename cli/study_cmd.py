@@ -1,9 +1,182 @@
-"""CLI commands: study_cmd (filled in by its stage)."""
+"""``phri study run``: a study folder -> interaction error, tests, figures, HTML report."""
 
 from __future__ import annotations
 
+import os
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
 import typer
+
+from cli._common import handle_errors
+
+__all__ = ["progress_bar", "register", "write_study_report"]
+
+study_app = typer.Typer(
+    name="study",
+    help="Analyse a user study: interaction error, statistics, figures, HTML report.",
+    no_args_is_help=True,
+)
+
+
+@contextmanager
+def progress_bar(total: int, label: str) -> Iterator[Any]:
+    """A rich progress bar on stderr (shown on a terminal or with PHRI_PROGRESS=1)."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    console = Console(stderr=True)
+    bar = Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=False,
+        disable=not console.is_terminal and os.environ.get("PHRI_PROGRESS") != "1",
+    )
+    with bar:
+        task = bar.add_task(label, total=total)
+
+        def update(done: int, n: int) -> None:
+            bar.update(task, completed=done, total=n)
+
+        yield update
+
+
+def write_study_report(
+    analysis: Any,
+    out: Path,
+    *,
+    force: bool,
+    config: Any,
+    seed: int | None = None,
+    identification: Any = None,
+    title: str | None = None,
+    extra_inputs: list[Path] | None = None,
+    root: Path | None = None,
+) -> Path:
+    """Provenance, HTML, metrics and figures of an analysis into ``out``; returns index.html."""
+    from phri_analysis.report.html import build_report, write_report
+    from phri_analysis.report.provenance import collect_provenance
+
+    inputs: list[Path] = list(extra_inputs or [])
+    if analysis.manifest is not None:
+        inputs.append(analysis.manifest.path)
+        inputs.extend(r.path for r in analysis.manifest.rows)
+        inputs.extend({r.config for r in analysis.manifest.rows if r.config is not None})
+        if analysis.manifest.config is not None:
+            inputs.append(analysis.manifest.config)
+    base = root or (analysis.manifest.root if analysis.manifest is not None else None)
+    prov = collect_provenance(
+        inputs=inputs,
+        config=config.to_dict(),
+        command=["phri", *sys.argv[1:]],
+        seed=seed,
+        root=base,
+    )
+    name = analysis.manifest.name if analysis.manifest is not None else "study"
+    report = build_report(
+        analysis=analysis,
+        provenance=prov,
+        identification=identification,
+        title=title or f"phri study report: {name}",
+    )
+    return write_report(out, report, force=force)
+
+
+def _echo_summary(analysis: Any) -> None:
+    ie = analysis.interaction
+    typer.echo(
+        f"{len(ie.subjects)} subject(s), trials {analysis.trial_counts()}, "
+        f"{len(analysis.failures)} failed"
+    )
+    for c, s in ie.summary.items():
+        mean = ", ".join(f"{v:.2f}" for v in s["mean"])
+        mx = ", ".join(f"{v:.2f}" for v in s["max"])
+        typer.echo(f"  {c:<9} interaction error mean [{mean}]  max [{mx}]  (x, y, z)")
+    for t in analysis.tests:
+        if t.method == "mixedlm":
+            typer.echo(
+                f"  mixedlm {t.contrast:<22} {t.axis}: {t.estimate:+.2f} (p_holm {t.p_holm:.3g})"
+            )
+
+
+@study_app.command("run")
+@handle_errors
+def run(
+    study: Path = typer.Argument(
+        ..., help="Study folder (with study.csv / study.toml) or manifest."
+    ),
+    out: Path | None = typer.Option(
+        None, "--out", "-o", help="Output folder (default: reports/study-<name>)."
+    ),
+    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Worker processes."),
+    config: Path | None = typer.Option(
+        None, "--config", "-c", help="Trial config TOML for rows without their own."
+    ),
+    force: bool = typer.Option(False, "--force", help="Replace an existing output folder."),
+    strict: bool = typer.Option(
+        False,
+        "--strict",
+        help="Fail (exit 2, nothing written) on any bad trial or design problem.",
+    ),
+    frame: str = typer.Option("world", "--frame", help="Human force frame: world or sensor."),
+    window: str = typer.Option("whole", "--window", help="Trial window: whole or motion."),
+    length: int = typer.Option(200, "--length", "-L", help="Samples of normalised time."),
+    method: str = typer.Option(
+        "ols", "--method", help="Identification method per trial, or 'none'."
+    ),
+) -> None:
+    """Analyse every trial of a study and write index.html + metrics.json.
+
+    Trials that cannot be read are listed in the report with their error and the
+    rest is analysed; the exit status is then 1 (use --strict to stop instead).
+    """
+    from phri_analysis.config import load_config
+    from phri_analysis.fsutil import check_output
+    from phri_analysis.study.manifest import read_manifest
+    from phri_analysis.study.pipeline import StudyOptions, analyse_study
+
+    manifest = read_manifest(study)
+    target = out if out is not None else Path("reports") / f"study-{manifest.root.name}"
+    check_output(target, force=force)
+    cfg_path = config if config is not None else manifest.config
+    cfg = load_config(cfg_path)
+    options = StudyOptions.from_config(
+        cfg,
+        frame=frame,
+        window=window,
+        length=length,
+        method=None if method.lower() == "none" else method,
+    )
+    with progress_bar(len(manifest.rows), "study trials") as progress:
+        analysis = analyse_study(
+            manifest, config=cfg, options=options, jobs=jobs, strict=strict, progress=progress
+        )
+    index = write_study_report(
+        analysis,
+        target,
+        force=force,
+        config=cfg,
+        extra_inputs=[config] if config is not None else None,
+    )
+    _echo_summary(analysis)
+    for f in analysis.failures:
+        typer.echo(f"bad trial {f.row.key} ({f.row.path}): {f.error}", err=True)
+    for p in analysis.problems:
+        if p.scope != "trial":
+            typer.echo(f"problem: {p.message}", err=True)
+    for s, why in analysis.excluded_subjects.items():
+        typer.echo(f"excluded subject {s}: {why}", err=True)
+    typer.echo(f"report: {index}")
+    if analysis.failures or analysis.excluded_subjects or analysis.problems:
+        raise typer.Exit(1)
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to ``app``."""
+    """Add the ``study`` command group to ``app``."""
+    app.add_typer(study_app, name="study")

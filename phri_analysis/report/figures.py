@@ -212,10 +212,13 @@ def fig_interaction_error(
     """
     x = 100.0 * np.asarray(tau, dtype=np.float64)
     conds = list(conditions) if conditions is not None else _fig5_order(across_mean)
-    top = max((float(np.nanmax(across_mean[c] + across_std[c])) for c in conds), default=1.0)
     with _rc():
-        fig, axs = _figure(len(conds), 3, size=(10.0, 2.6 * len(conds) + 0.4), sharey=True)
+        fig, axs = _figure(len(conds), 3, size=(10.0, 2.6 * len(conds) + 0.4))
         for r, cond in enumerate(conds):
+            # one scale per row (a naive spike must not flatten the proposed row),
+            # from the 99th percentile so that single spikes are cut, not the band
+            band = across_mean[cond] + across_std[cond]
+            top = max(1.5, 1.1 * float(np.nanpercentile(band, 99)))
             col = colour(cond, r)
             for k in range(3):
                 ax = axs[r, k]
@@ -223,7 +226,7 @@ def fig_interaction_error(
                 ax.fill_between(x, mu - sd, mu + sd, color=col, alpha=0.2, lw=0, label="± σ")
                 ax.plot(x, mu, color=col, label=f"μ ({cond})")
                 ax.axhline(1.0, color="0.4", lw=0.8, ls="--")
-                ax.set_ylim(0.0, 1.05 * top)
+                ax.set_ylim(0.0, top)
                 if r == 0:
                     ax.set_title(f"f_h,{_AXES[k]}")
                 if r == len(conds) - 1:

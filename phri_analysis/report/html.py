@@ -35,6 +35,7 @@ __all__ = [
     "representative_subject",
     "study_figures",
     "write_report",
+    "write_report_files",
 ]
 
 Array = NDArray[np.float64]
@@ -320,18 +321,29 @@ def build_report(
     return Report(html=html, metrics=metrics, figures=tuple(figs + id_figs))
 
 
+def write_report_files(folder: str | os.PathLike[str], report: Report) -> Path:
+    """Write ``index.html``, ``metrics.json`` and ``figures/`` into an existing folder.
+
+    Meant for a folder that is itself being written atomically
+    (:func:`phri_analysis.fsutil.atomic_dir`); :func:`write_report` does both.
+    """
+    tmp = Path(folder)
+    (tmp / "index.html").write_text(report.html, encoding="utf-8")
+    (tmp / "metrics.json").write_text(
+        json.dumps(report.metrics, indent=2, default=_json_default, allow_nan=False) + "\n",
+        encoding="utf-8",
+    )
+    fig_dir = tmp / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    for f in report.figures:
+        (fig_dir / f"{f.name}.png").write_bytes(f.png)
+        (fig_dir / f"{f.name}.svg").write_text(f.svg, encoding="utf-8")
+    return tmp / "index.html"
+
+
 def write_report(out_dir: str | os.PathLike[str], report: Report, *, force: bool = False) -> Path:
     """Write ``index.html``, ``metrics.json`` and ``figures/`` atomically; return index.html."""
     out = Path(out_dir)
     with atomic_dir(out, force=force) as tmp:
-        (tmp / "index.html").write_text(report.html, encoding="utf-8")
-        (tmp / "metrics.json").write_text(
-            json.dumps(report.metrics, indent=2, default=_json_default, allow_nan=False) + "\n",
-            encoding="utf-8",
-        )
-        fig_dir = tmp / "figures"
-        fig_dir.mkdir()
-        for f in report.figures:
-            (fig_dir / f"{f.name}.png").write_bytes(f.png)
-            (fig_dir / f"{f.name}.svg").write_text(f.svg, encoding="utf-8")
+        write_report_files(tmp, report)
     return out / "index.html"

@@ -64,6 +64,13 @@ class StudyOptions:
     length : samples of normalised time L
     method : identification method per trial (``None`` skips identification)
     preprocess_mode : ``smoothed`` (zero phase, default) or ``causal``
+    rate_hz : time base of the study's preprocessing (default 200 Hz, plenty for a
+        force resampled to L samples and for a batch estimate; ``None`` keeps the
+        config's ``[preprocess] rate_hz``, i.e. the F/T rate).  A config that sets
+        ``rate_hz`` itself wins.
+    align : estimate each trial's pose-vs-wrench clock offset (slow); by default
+        the study uses ``[clock] pose_minus_ft_s`` or zero, as a study's trials
+        share one setup (``phri estimate`` aligns a single trial)
     """
 
     frame: ForceFrame = "world"
@@ -72,6 +79,8 @@ class StudyOptions:
     motion_threshold: float = 0.1
     method: str | None = "ols"
     preprocess_mode: str = "smoothed"
+    rate_hz: float | None = 200.0
+    align: bool = False
     reference: str = REFERENCE
 
     def __post_init__(self) -> None:
@@ -81,6 +90,15 @@ class StudyOptions:
         if self.window not in ("whole", "motion"):
             msg = f"study option window must be 'whole' or 'motion', got {self.window!r}"
             raise StudyError(msg)
+        if self.method is not None:
+            from phri_analysis.estimation import ALL_METHODS
+
+            if self.method not in ALL_METHODS:
+                msg = (
+                    f"study option method must be one of {', '.join(ALL_METHODS)} or none, "
+                    f"got {self.method!r}"
+                )
+                raise StudyError(msg)
         if not isinstance(self.length, int) or self.length < 10:
             msg = f"study option length must be an integer >= 10, got {self.length!r}"
             raise StudyError(msg)
@@ -165,14 +183,23 @@ def identification_summary(estimate: Any) -> dict[str, Any]:
         "mass_kg": float(theta[0]),
         "com_m": [float(v) for v in theta[1:4] / theta[0]] if theta[0] != 0 else None,
     }
-    cons = d.get("consistency", getattr(estimate, "consistency", None))
-    if isinstance(cons, Mapping):
-        out["consistent"] = bool(cons.get("consistent", cons.get("ok", False)))
-    elif cons is not None and hasattr(cons, "consistent"):
-        out["consistent"] = bool(cons.consistent)
+    if "physically_consistent" in d:
+        out["consistent"] = bool(d["physically_consistent"])
     exc = d.get("excitation")
     if isinstance(exc, Mapping):
-        out["excitation"] = {k: _jsonable(v) for k, v in exc.items()}
+        unident = [str(u) for u in exc.get("unidentifiable", [])]
+        n_par = len(theta)
+        out["excitation"] = {
+            "min_eig": _finite(exc.get("min_eigenvalue", exc.get("min_eig"))),
+            "condition_number": _finite(exc.get("condition_number")),
+            "unidentifiable": unident,
+            "verdict": (
+                f"all {n_par} identifiable"
+                if not unident
+                else f"{n_par - len(unident)} of {n_par} identifiable"
+            ),
+            "detail": str(exc.get("verdict", "")),
+        }
     return out
 
 
@@ -200,8 +227,22 @@ def analyse_trial(task: TrialTask) -> TrialResult:
     from phri_analysis.preprocess import preprocess
 
     row, opts = task.row, task.options
-    recording = read_recording(row.path, task.config)
-    signals = preprocess(recording, task.config, mode=opts.preprocess_mode)
+    config = task.config
+    section = dict(config.section("preprocess"))
+    if opts.rate_hz is not None and "rate_hz" not in section:
+        config = config.with_section("preprocess", {**section, "rate_hz": float(opts.rate_hz)})
+    offset = config.clock.pose_minus_ft_s
+    if offset is None and not opts.align:
+        offset = 0.0
+    recording = read_recording(row.path, config)
+    if opts.method is None:
+        from phri_analysis.preprocess import preprocess_human_force
+
+        human = preprocess_human_force(
+            recording, config, mode=opts.preprocess_mode, clock_offset_s=offset
+        )
+        return trial_result_from_signals(row, human, opts)
+    signals = preprocess(recording, config, mode=opts.preprocess_mode, clock_offset_s=offset)
     return trial_result_from_signals(row, signals, opts)
 
 
@@ -236,7 +277,7 @@ def trial_result_from_signals(
     return TrialResult(
         row=row,
         force=force,
-        duration_s=float(signals.duration_s),
+        duration_s=float(signals.t_s[-1] - signals.t_s[0]) if len(signals.t_s) else 0.0,
         samples=len(signals.t_s),
         identification=ident,
         notes=tuple(notes),
@@ -299,6 +340,8 @@ class StudyAnalysis:
                 "length": self.options.length,
                 "method": self.options.method,
                 "preprocess_mode": self.options.preprocess_mode,
+                "rate_hz": self.options.rate_hz,
+                "align": self.options.align,
             },
         }
 
