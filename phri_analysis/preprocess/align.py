@@ -23,7 +23,7 @@ from scipy.optimize import minimize_scalar
 from phri_analysis.dynamics import regressor
 from phri_analysis.errors import PreprocessError
 
-__all__ = ["OffsetEstimate", "estimate_pose_offset"]
+__all__ = ["OffsetEstimate", "estimate_mocap_offset", "estimate_pose_offset"]
 
 Array = NDArray[np.float64]
 
@@ -121,3 +121,55 @@ def estimate_pose_offset(
         options={"xatol": 1e-6},
     )
     return OffsetEstimate(float(res.x), shifts.astype(np.float64), curve, identifiable=True)
+
+
+def estimate_mocap_offset(
+    t_s: ArrayLike,
+    p_w_h: ArrayLike,
+    t_mocap_s: ArrayLike,
+    p_w_mocap: ArrayLike,
+    *,
+    range_s: float,
+    min_motion_m: float = 0.01,
+) -> OffsetEstimate:
+    """Mocap-minus-F/T offset: the shift that best overlays the tracked body on the handle.
+
+    t_s : (N,) grid; p_w_h : (N, 3) handle position in w from the robot pose
+    (``p_w_r + R_w_r p_r_h``); t_mocap_s, p_w_mocap : the mocap samples (own
+    clock, offset zero), m.  The body need not sit exactly on the handle: a
+    constant displacement is removed.  ``offset_s`` is None (not identifiable)
+    when the handle moves less than ``min_motion_m``.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    ph = np.asarray(p_w_h, dtype=np.float64)
+    tm = np.asarray(t_mocap_s, dtype=np.float64)
+    pm = np.asarray(p_w_mocap, dtype=np.float64)
+    step = max(float(np.median(np.diff(tm))) / 4.0, range_s / 50.0)
+    shifts = np.arange(-np.floor(range_s / step), np.floor(range_s / step) + 1) * step
+    inside = (t + range_s >= tm[0]) & (t - range_s <= tm[-1])
+    inside &= (t >= t[0] + range_s) & (t <= t[-1] - range_s)
+    if inside.sum() < 10 or float(np.ptp(ph[inside], axis=0).max()) < min_motion_m:
+        return OffsetEstimate(None, shifts, np.full(len(shifts), np.nan), identifiable=False)
+    tq = t[inside]
+    ref = ph[inside] - ph[inside].mean(axis=0)
+
+    def cost(tau: float) -> float:
+        q = np.stack([np.interp(tq + tau, tm, pm[:, i]) for i in range(3)], axis=1)
+        r = q - q.mean(axis=0) - ref
+        return float(np.sum(r * r))
+
+    curve = np.array([cost(float(s)) for s in shifts])
+    i = int(np.argmin(curve))
+    if i in (0, len(shifts) - 1):
+        msg = (
+            f"mocap alignment: the best mocap-vs-F/T offset lies at the edge of the search "
+            f"range ±{range_s:g} s ({shifts[i]:+.4f} s); set [clock] mocap_minus_ft_s"
+        )
+        raise PreprocessError(msg)
+    res = minimize_scalar(
+        cost,
+        bounds=(float(shifts[i - 1]), float(shifts[i + 1])),
+        method="bounded",
+        options={"xatol": 1e-6},
+    )
+    return OffsetEstimate(float(res.x), shifts, curve, identifiable=True)

@@ -31,7 +31,7 @@ from scipy.spatial.transform import Rotation, RotationSpline
 from phri_analysis.config import TrialConfig, paper_setup
 from phri_analysis.errors import PreprocessError
 from phri_analysis.frames import R_from_q_xyzw, continuous_q_xyzw, transform_wrench
-from phri_analysis.preprocess.align import estimate_pose_offset
+from phri_analysis.preprocess.align import estimate_mocap_offset, estimate_pose_offset
 from phri_analysis.preprocess.filtering import make_signal_filter
 from phri_analysis.preprocess.resample import (
     TimedStream,
@@ -366,7 +366,9 @@ def preprocess(
     mocap_offset = None
     gaps = list(raw.gaps)
     if loaded.mocap is not None:
-        mocap_offset, p_mocap, m_gaps, m_notes = _mocap(loaded, cfg, settings, raw.grid, fr)
+        mocap_offset, p_mocap, m_gaps, m_notes = _mocap(
+            loaded, cfg, settings, raw, fr, align=align
+        )
         gaps += m_gaps
         notes += m_notes
     log = ProcessingLog(
@@ -410,13 +412,17 @@ def _mocap(
     loaded: _Loaded,
     cfg: TrialConfig,
     settings: PreprocessSettings,
-    grid: Array,
+    raw: _Raw,
     fr: dict[str, Array],
+    *,
+    align: bool,
 ) -> tuple[float, Array, list[Gap], list[str]]:
     assert loaded.mocap is not None
+    grid = raw.grid
     notes: list[str] = []
     if cfg.clock.mocap_minus_ft_s is not None:
         m_off = float(cfg.clock.mocap_minus_ft_s)
+        notes.append(f"{_MOCAP_HUMAN}: clock offset {m_off:+.4f} s from [clock]")
     else:
         m_off = 0.0
         span = loaded.mocap.span()
@@ -428,6 +434,24 @@ def _mocap(
                 "mocap_minus_ft_s is not set; assumed it starts with the trial "
                 f"(offset {m_off:.3f} s)"
             )
+        if align and settings.align:
+            # overlay the tracked body on the handle seen through the robot pose
+            p_w_h = raw.p_w_r + np.einsum(
+                "nij,j->ni", R_from_q_xyzw(raw.q_w_r), cfg.frames.array("p_r_h_m")
+            )
+            mc = loaded.mocap
+            p_w_m = mc.values[:, :3] @ fr["R_w_mocap"].T + fr["p_w_mocap"]
+            est = estimate_mocap_offset(
+                grid, p_w_h, mc.t_s - m_off, p_w_m, range_s=settings.mocap_align_range_s
+            )
+            if est.identifiable and est.offset_s is not None:
+                m_off += est.offset_s
+                notes.append(f"{_MOCAP_HUMAN}: clock offset {m_off:+.4f} s estimated")
+            else:
+                notes.append(
+                    f"{_MOCAP_HUMAN}: clock offset not identifiable (the handle hardly moves); "
+                    f"{m_off:+.4f} s used"
+                )
     p, gaps, m_notes = _mocap_on_grid(loaded.mocap, grid, m_off, settings, fr)
     return m_off, p, gaps, notes + m_notes
 
@@ -438,12 +462,14 @@ def preprocess_human_force(
     *,
     mode: str | None = None,
     clock_offset_s: float | None = None,
+    align: bool = True,
 ) -> HumanForceSignals:
     """The study's cheap path: the handle force in w and in the sensor frame.
 
     Uses ``ft_human`` and ``robot_pose`` only (no kinematics, no alignment
-    search: the offset is the keyword, else ``[clock] pose_minus_ft_s``, else
-    0), with the same filter and time base as :func:`preprocess`, so
+    search for the pose offset: the keyword, else ``[clock] pose_minus_ft_s``,
+    else 0; the mocap offset is estimated as in :func:`preprocess` when
+    ``align``), with the same filter and time base as :func:`preprocess`, so
     ``f_human_w`` equals :attr:`TrialSignals.f_human_w` when ``ft_robot``
     has the same stamps as ``ft_human``.
     """
@@ -462,7 +488,9 @@ def preprocess_human_force(
     p_mocap = None
     mocap_offset = None
     if loaded.mocap is not None:
-        mocap_offset, p_mocap, m_gaps, m_notes = _mocap(loaded, cfg, settings, raw.grid, fr)
+        mocap_offset, p_mocap, m_gaps, m_notes = _mocap(
+            loaded, cfg, settings, raw, fr, align=align
+        )
         gaps += m_gaps
         notes += m_notes
     log = ProcessingLog(

@@ -15,6 +15,7 @@ Keys (all optional)::
     align = true               # estimate the pose-vs-wrench clock offset when not given
     align_range_s = 0.05       # search range of the offset (s)
     mocap_max_gap_s = 0.1      # gaps of the optional mocap body beyond this become NaN
+    mocap_align_range_s = 0.1  # search range of the mocap clock offset (s)
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ class PreprocessSettings:
     align: bool = True
     align_range_s: float = 0.05
     mocap_max_gap_s: float = 0.1
+    mocap_align_range_s: float = 0.1
 
     def __post_init__(self) -> None:
         where = "[preprocess]"
@@ -63,7 +65,14 @@ class PreprocessSettings:
         if not isinstance(self.align, bool):
             msg = f"{where} align: expected true or false, got {self.align!r}"
             raise ConfigError(msg)
-        positive = ("cutoff_hz", "max_gap_s", "gap_factor", "align_range_s", "mocap_max_gap_s")
+        positive = (
+            "cutoff_hz",
+            "max_gap_s",
+            "gap_factor",
+            "align_range_s",
+            "mocap_max_gap_s",
+            "mocap_align_range_s",
+        )
         optional_positive = ("position_jerk_psd", "rate_hz")
         for name in (*positive, *optional_positive, "max_trim_s"):
             value = getattr(self, name)

@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 from phri_analysis.config import TrialConfig, paper_setup
 from phri_analysis.preprocess import preprocess, preprocess_human_force
 from phri_analysis.recording import POSE_COLUMNS, Stream
-from tests.preprocess._synth import synthetic_trial
+from tests.preprocess._synth import _position, _rot, synthetic_trial
 
 
 def _at(t_new: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -133,7 +133,7 @@ def test_mocap_body_resampled_with_dropouts(trial) -> None:
         clock="mocap",
         source="synth:mocap",
     )
-    sig = preprocess(rec.with_streams(**{"mocap/human": mocap}), clock_offset_s=0.0)
+    sig = preprocess(rec.with_streams(**{"mocap/human": mocap}), clock_offset_s=0.0, align=False)
     assert sig.p_w_h_mocap is not None
     ok = np.isfinite(sig.p_w_h_mocap[:, 0])
     np.testing.assert_allclose(sig.p_w_h_mocap[ok, 0], np.sin(sig.t_s[ok]), atol=2e-5)
@@ -157,3 +157,23 @@ def test_simulator_offset_recovered() -> None:
     )
     sig = preprocess(sim.recording)
     assert sig.log.clock_offset_s == pytest.approx(0.007, abs=1e-3)
+
+
+def test_mocap_clock_offset_estimated(trial) -> None:
+    """The tracked handle, on a 100 Hz clock 20 ms ahead, is aligned to the handle pose."""
+    rec, _ = trial
+    cfg = paper_setup()
+    t_m = np.arange(0.0, 5.0, 0.01)
+    p_r_h = np.asarray(cfg.frames.p_r_h_m)
+    p_w_h = _position(t_m) + _rot(t_m).apply(p_r_h) + np.array([0.0, 0.02, 0.05])
+    vals = np.hstack([p_w_h, np.tile([0.0, 0.0, 0.0, 1.0], (len(t_m), 1))])
+    t0 = int(rec["ft_robot"].stamp_ns[0])
+    stamps = t0 + np.round((t_m + 0.02) * 1e9).astype(np.int64)
+    mocap = Stream(stamps, vals, "pose", POSE_COLUMNS, frame="w", clock="mocap")
+    sig = preprocess(rec.with_streams(**{"mocap/human": mocap}), cfg, clock_offset_s=0.0)
+    assert sig.log.mocap_offset_s == pytest.approx(0.02, abs=1e-3)
+    assert sig.p_w_h_mocap is not None
+    ok = np.isfinite(sig.p_w_h_mocap[:, 0])
+    assert ok.mean() > 0.98
+    expect = _position(sig.t_s) + _rot(sig.t_s).apply(p_r_h) + np.array([0.0, 0.02, 0.05])
+    np.testing.assert_allclose(sig.p_w_h_mocap[ok], expect[ok], atol=2e-3)
