@@ -17,7 +17,7 @@ times; for white residuals it reduces to ``σ² (ΦᵀWΦ)⁻¹`` (MATH.md, Batc
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.optimize
@@ -61,11 +61,12 @@ class BatchFit:
     theta : shape (p,), p = 10, or 16 with offsets (``[θ; b]``, b in r, N and N m)
     cov : shape (p, p), covariance within the identifiable subspace
     theta_std : shape (p,), standard errors; ``inf`` for unidentifiable parameters
-    weights : shape (6,), per-channel weights used (1/N², 1/(N m)²)
+    weights : shape (6, 6), the weight matrix W used (inverse noise covariance)
     residual_rms : shape (6,), RMS of ``y - Φθ`` per channel (N, N m)
     n_samples : N;  window : batch length (samples) of the correlated-residual correction
     ident : :class:`Identifiability` of the scaled information matrix
     warnings : human-readable remarks (unidentifiable directions, offsets)
+    sample_weight : (N,) robust per-sample weights (Huber), None when not used
     """
 
     method: str
@@ -78,6 +79,14 @@ class BatchFit:
     window: int
     ident: Identifiability = field(repr=False)
     warnings: tuple[str, ...] = ()
+    sample_weight: Array | None = field(default=None, repr=False)
+
+    @property
+    def downweighted_fraction(self) -> float:
+        """Share of samples the robust weights reduced below one half."""
+        if self.sample_weight is None:
+            return 0.0
+        return float(np.mean(self.sample_weight < 0.5))
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -98,13 +107,26 @@ def _check_size(n: int, p: int) -> None:
 
 
 def _weights(weights: ArrayLike | None) -> Array:
+    """The 6×6 weight matrix W from None (I), 6 channel weights or a 6×6 matrix."""
     if weights is None:
-        return np.ones(6)
-    w = np.asarray(weights, dtype=np.float64).reshape(-1)
-    if w.shape != (6,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
-        msg = f"weights: expected 6 positive finite numbers (per wrench channel), got {w}"
-        raise EstimationError(msg)
-    return w
+        return np.eye(6)
+    w = np.asarray(weights, dtype=np.float64)
+    if w.shape == (6,) and np.all(np.isfinite(w)) and np.all(w > 0):
+        return np.diag(w)
+    if w.shape == (6, 6) and np.all(np.isfinite(w)):
+        W = 0.5 * (w + w.T)
+        if np.linalg.eigvalsh(W)[0] > 0:
+            return np.asarray(W)
+    msg = (
+        "weights: expected 6 positive finite numbers (per wrench channel) or a positive "
+        f"definite 6×6 matrix (inverse noise covariance), got {w}"
+    )
+    raise EstimationError(msg)
+
+
+def _whitener(W: Array) -> Array:
+    """``Wh`` with ``Whᵀ Wh = W`` (upper Cholesky factor)."""
+    return np.asarray(np.linalg.cholesky(W).T)
 
 
 def correlation_window(e: ArrayLike, *, factor: float = 3.0, max_fraction: float = 0.05) -> int:
@@ -151,20 +173,20 @@ def sandwich_covariance(
 ) -> tuple[Array, int]:
     """``H⁻¹ S H⁻¹`` with ``S`` the overlapping-batch-means covariance of the scores.
 
-    Phi : (N, 6, p); e : (N, 6) residuals; weights : (6,) channel weights;
+    Phi : (N, 6, p); e : (N, 6) residuals; weights : (6,) channel weights or (6, 6) W;
     H_inv : (p, p); sample_weight : (N,) extra per-sample weights (RLS forgetting).
     Returns the covariance (p, p) and the batch length used.
     """
     P = np.asarray(Phi, dtype=np.float64)
     E = np.asarray(e, dtype=np.float64)
-    w = np.asarray(weights, dtype=np.float64)
+    W = _weights(weights)
     Hi = np.asarray(H_inv, dtype=np.float64)
     n, _, p = P.shape
-    we = E * w
+    we = E @ W
     if sample_weight is not None:
         we = we * np.asarray(sample_weight, dtype=np.float64)[:, None]
     if window is None:
-        window = correlation_window(E * np.sqrt(w))
+        window = correlation_window(E @ _whitener(W).T)
     L = int(max(1, min(window, n)))
     g = np.einsum("nji,nj->ni", P, we)  # scores Φ_kᵀ W e_k
     if L == 1:
@@ -187,14 +209,21 @@ class _Scaled:
     Phi_s: Array  # (N, 6, p)
     y: Array  # (N, 6)
     c: Array  # (p,)
-    w: Array  # (6,)
+    w: Array  # (6, 6) weight matrix W (inverse noise covariance)
+    Wh: Array  # (6, 6) whitener, Whᵀ Wh = W
     H: Array  # (p, p) weighted, scaled information Σ Φ_sᵀ W Φ_s
     V1: Array  # (p, r) identifiable subspace, orthonormal
     ident: Identifiability
+    s: Array  # (N,) per-sample (robust) weights
 
 
 def _prepare(
-    Phi: ArrayLike, y: ArrayLike, weights: ArrayLike | None, offsets: bool, rtol: float
+    Phi: ArrayLike,
+    y: ArrayLike,
+    weights: ArrayLike | None,
+    offsets: bool,
+    rtol: float,
+    sample_weight: Array | None = None,
 ) -> _Scaled:
     P, Y = as_problem(Phi, y)
     if offsets:
@@ -206,7 +235,9 @@ def _prepare(
     Ps = P * c
     A = Ps.reshape(6 * n, p)
     G = A.T @ A
-    Aw = (Ps * np.sqrt(w)[None, :, None]).reshape(6 * n, p)
+    s = np.ones(n) if sample_weight is None else np.asarray(sample_weight, dtype=np.float64)
+    Wh = _whitener(w)
+    Aw = (np.einsum("ij,njp->nip", Wh, Ps) * np.sqrt(s)[:, None, None]).reshape(6 * n, p)
     H = Aw.T @ Aw
     ident = identifiability(G / n, rtol=rtol)
     lam, V = np.linalg.eigh(0.5 * (G + G.T))
@@ -214,7 +245,7 @@ def _prepare(
     if not np.any(keep):
         msg = "the regressor is zero: no parameter can be estimated (is the recording empty?)"
         raise EstimationError(msg)
-    return _Scaled(Ps, Y, c, w, 0.5 * (H + H.T), V[:, keep], ident)
+    return _Scaled(Ps, Y, c, w, Wh, 0.5 * (H + H.T), V[:, keep], ident, s)
 
 
 def _restricted_inverse(pr: _Scaled) -> Array:
@@ -232,7 +263,7 @@ def _residual(pr: _Scaled, theta_s: Array) -> Array:
 
 
 def _rhs(pr: _Scaled, e: Array) -> Array:
-    return np.asarray(np.einsum("nji,nj->i", pr.Phi_s, e * pr.w))
+    return np.asarray(np.einsum("nji,nj->i", pr.Phi_s, (e @ pr.w) * pr.s[:, None]))
 
 
 def _ls_solve(pr: _Scaled, Hi: Array) -> Array:
@@ -281,8 +312,9 @@ def _finish(
     e = _residual(pr, theta_s)
     rms = np.sqrt(np.mean(e**2, axis=0))
     warns = _warnings(pr.ident, theta.shape[0] == 16) + extra_warnings
+    robust = None if np.all(pr.s == 1.0) else pr.s.copy()
     return BatchFit(
-        method, theta, cov, std, pr.w.copy(), rms, pr.y.shape[0], window, pr.ident, warns
+        method, theta, cov, std, pr.w.copy(), rms, pr.y.shape[0], window, pr.ident, warns, robust
     )
 
 
@@ -293,7 +325,9 @@ def _linear(
     if theta_s is None:
         theta_s = _ls_solve(pr, Hi)
     e = _residual(pr, theta_s)
-    cov_s, L = sandwich_covariance(pr.Phi_s, e, pr.w, Hi, window=window, n_params=pr.V1.shape[1])
+    cov_s, L = sandwich_covariance(
+        pr.Phi_s, e, pr.w, Hi, window=window, n_params=pr.V1.shape[1], sample_weight=pr.s
+    )
     return _finish(method, pr, theta_s, cov_s, L)
 
 
@@ -317,13 +351,75 @@ def fit_ols(
     return _linear("ols", pr, window=window)
 
 
-def _residual_weights(fit: BatchFit, y: Array) -> Array:
-    var = fit.residual_rms**2
+def _channel_weights(e: Array, s: Array, y: Array, *, full: bool = True) -> Array:
+    """W (6, 6) from residuals ``e`` (N, 6) with sample weights ``s`` (N,).
+
+    full : the inverse of the whole residual covariance (the human sensor's force
+    noise enters both the force and, through ``p_r_h ×``, the torque at r, so the
+    channels are correlated); otherwise only the per-channel variances.
+    """
+    C = (s[:, None] * e).T @ e / max(float(np.sum(s)), 1e-300)
+    C = 0.5 * (C + C.T)
+    var = np.diag(C)
     scale = float(np.mean(np.asarray(y, dtype=np.float64) ** 2)) + 1e-300
     if float(np.max(var)) <= 1e-24 * scale:  # an exact fit: nothing to weigh by
-        return np.ones(6)
+        return np.eye(6)
     floor = 1e-6 * float(np.max(var))
-    return np.asarray(1.0 / np.maximum(var, floor))
+    if not full:
+        return np.diag(1.0 / np.maximum(var, floor))
+    d = np.sqrt(np.maximum(var, floor))
+    R = C / np.outer(d, d)
+    lam, V = np.linalg.eigh(R)
+    R = (V * np.maximum(lam, 1e-6)) @ V.T  # keep it safely positive definite
+    return np.asarray(np.linalg.inv(R) / np.outer(d, d))
+
+
+#: Huber threshold, in multiples of the median weighted residual norm of a sample.
+HUBER_K = 3.0
+
+
+def _huber(e: Array, w: Array, k: float = HUBER_K) -> Array:
+    """Per-sample Huber weights ``min(1, k / u)`` with ``u`` the sample's residual
+    norm over the median one; for Gaussian noise virtually all weights are one."""
+    r = np.sqrt(np.mean((e @ _whitener(w).T) ** 2, axis=1))
+    med = float(np.median(r))
+    if not med > 0:
+        return np.ones(e.shape[0])
+    u = r / med
+    return np.asarray(np.minimum(1.0, k / np.maximum(u, 1e-300)))
+
+
+def _irls(
+    Phi: ArrayLike,
+    y: ArrayLike,
+    weights: ArrayLike | None,
+    offsets: bool,
+    rtol: float,
+    robust: bool,
+    iterations: int,
+    full: bool = True,
+) -> _Scaled:
+    """Channel weights (from residuals unless given) and robust sample weights."""
+    pr = _prepare(Phi, y, weights, offsets, rtol)
+    if weights is not None and not robust:
+        return pr
+    for _ in range(max(1, iterations)):
+        theta_s = _ls_solve(pr, _restricted_inverse(pr))
+        e = _residual(pr, theta_s)
+        w = pr.w if weights is not None else _channel_weights(e, pr.s, pr.y, full=full)
+        s = _huber(e, w) if robust else None
+        pr = _prepare(Phi, y, w, offsets, rtol, s)
+    return pr
+
+
+def _robust_note(pr: _Scaled) -> tuple[str, ...]:
+    frac = float(np.mean(pr.s < 0.5))
+    if frac > 0.01:
+        return (
+            f"{100 * frac:.1f}% of the samples have residuals far above the rest and were "
+            "down-weighted (robust Huber weights): transients, contacts or model errors",
+        )
+    return ()
 
 
 def fit_wls(
@@ -334,38 +430,26 @@ def fit_wls(
     offsets: bool = False,
     rtol: float = DEFAULT_RTOL,
     window: int | None = None,
-    iterations: int = 2,
+    robust: bool = True,
+    iterations: int = 3,
+    full_covariance: bool = True,
 ) -> BatchFit:
     """Weighted least squares with per-channel inverse noise variances.
 
-    weights : (6,) ``1/σ²`` per channel (force N⁻², torque (N m)⁻²), e.g. from the
-    sensor configuration; None estimates them from the residuals (iteratively
-    reweighted, ``iterations`` passes), so newtons and newton-metres are comparable.
+    weights : (6,) ``1/σ²`` per channel (force N⁻², torque (N m)⁻²) or a (6, 6)
+    inverse noise covariance, e.g. from the sensor configuration; None estimates
+    them from the residuals (iteratively reweighted, ``iterations`` passes), so
+    newtons and newton-metres are comparable; full_covariance : estimate the whole
+    6×6 residual covariance (generalised least squares) rather than its diagonal.
+    robust : also weigh each sample by a Huber weight of its residual norm, so that
+    a few samples with gross errors (a filter transient, a bump) do not bias θ.
     """
-    if weights is not None:
-        pr = _prepare(Phi, y, weights, offsets, rtol)
-        return _linear("wls", pr, window=window)
-    fit = fit_ols(Phi, y, offsets=offsets, rtol=rtol, window=window)
-    for _ in range(max(1, iterations)):
-        pr = _prepare(Phi, y, _residual_weights(fit, np.asarray(y)), offsets, rtol)
-        fit = _linear("wls", pr, window=window)
-    if fit.method != "wls":
-        fit = BatchFit("wls", *(getattr(fit, f) for f in _FIELDS[1:]))
+    pr = _irls(Phi, y, weights, offsets, rtol, robust, iterations, full_covariance)
+    fit = _linear("wls", pr, window=window)
+    note = _robust_note(pr)
+    if note:
+        fit = replace(fit, warnings=fit.warnings + note)
     return fit
-
-
-_FIELDS = (
-    "method",
-    "theta",
-    "cov",
-    "theta_std",
-    "weights",
-    "residual_rms",
-    "n_samples",
-    "window",
-    "ident",
-    "warnings",
-)
 
 
 def fit_tls(
@@ -376,6 +460,7 @@ def fit_tls(
     offsets: bool = False,
     rtol: float = DEFAULT_RTOL,
     window: int | None = None,
+    robust: bool = True,
 ) -> BatchFit:
     """Total least squares (errors in Φ too; Kubus, Kröger, Wahl 2008).
 
@@ -384,14 +469,11 @@ def fit_tls(
     singular vector of the smallest singular value.  The standard errors are the
     least-squares sandwich evaluated at the TLS solution (first-order).
     """
-    if weights is None:
-        ols = fit_ols(Phi, y, offsets=offsets, rtol=rtol, window=window)
-        weights = _residual_weights(ols, np.asarray(y))
-    pr = _prepare(Phi, y, weights, offsets, rtol)
+    pr = _irls(Phi, y, weights, offsets, rtol, robust, 3)
     n = pr.y.shape[0]
-    sw = np.sqrt(pr.w)
-    A = (pr.Phi_s * sw[None, :, None]).reshape(6 * n, -1) @ pr.V1
-    b = (pr.y * sw).reshape(6 * n)
+    rs = np.sqrt(pr.s)[:, None]
+    A = (np.einsum("ij,njp->nip", pr.Wh, pr.Phi_s) * rs[:, :, None]).reshape(6 * n, -1) @ pr.V1
+    b = ((pr.y @ pr.Wh.T) * rs).reshape(6 * n)
     Ab = np.column_stack([A, b])
     C = Ab.T @ Ab
     d = np.sqrt(np.maximum(np.diag(C), 1e-300))
@@ -511,6 +593,7 @@ def fit_consistent(
     rtol: float = DEFAULT_RTOL,
     window: int | None = None,
     regularization: float = 1e-6,
+    robust: bool = True,
 ) -> BatchFit:
     """Physically consistent weighted least squares (log-Cholesky, Rucker & Wensing 2022).
 
@@ -521,8 +604,10 @@ def fit_consistent(
     information).  Covariance: the sandwich through the Jacobian ``∂θ/∂ξ`` at
     the solution, mapped back to θ.
     """
-    lin = fit_wls(Phi, y, weights=weights, offsets=offsets, rtol=rtol, window=window)
-    pr = _prepare(Phi, y, lin.weights, offsets, rtol)
+    lin = fit_wls(
+        Phi, y, weights=weights, offsets=offsets, rtol=rtol, window=window, robust=robust
+    )
+    pr = _prepare(Phi, y, lin.weights, offsets, rtol, lin.sample_weight)
     p = pr.c.shape[0]
     c = pr.c
     theta_lin_s = lin.theta / c
@@ -593,11 +678,13 @@ def fit_consistent(
     L = window if window is not None else lin.window
     # scores in x: Jsᵀ Φ_sᵀ W e; reuse the sandwich on the projected regressor
     Phi_x = pr.Phi_s @ Js
-    cov_x, L = sandwich_covariance(Phi_x, e, pr.w, Hx_inv, window=L, n_params=p)
+    cov_x, L = sandwich_covariance(
+        Phi_x, e, pr.w, Hx_inv, window=L, n_params=p, sample_weight=pr.s
+    )
     cov_s = Js @ cov_x @ Js.T
-    notes: tuple[str, ...] = ()
+    notes: tuple[str, ...] = _robust_note(pr)
     if not sol.success:
-        notes = (f"physically consistent fit: the optimiser stopped early ({sol.message})",)
+        notes += (f"physically consistent fit: the optimiser stopped early ({sol.message})",)
     return _finish("consistent", pr, theta_s, cov_s, L, notes)
 
 

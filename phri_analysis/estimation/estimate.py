@@ -231,12 +231,21 @@ def _options(config: TrialConfig | None) -> dict[str, Any]:
 
 
 def _sensor_weights(config: TrialConfig) -> Array:
-    """1/σ² of the summed wrench in r (16) from the sensor noise of the config."""
+    """W = Σ⁻¹ (6, 6) of the summed wrench in r (16) from the config's sensor noise.
+
+    Both sensors add isotropic force and torque noise; the human sensor's force
+    noise also enters the torque through ``p_r_h ×``, which correlates the channels.
+    """
     s = config.sensors
-    lever = float(np.linalg.norm(config.frames.array("p_r_h_m")))
-    var_f = 2.0 * s.force_sigma_n**2
-    var_t = 2.0 * s.torque_sigma_nm**2 + lever**2 * s.force_sigma_n**2
-    return np.array([1.0 / var_f] * 3 + [1.0 / var_t] * 3)
+    p = config.frames.array("p_r_h_m")
+    S = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+    sf2, st2 = s.force_sigma_n**2, s.torque_sigma_nm**2
+    C = np.zeros((6, 6))
+    C[:3, :3] = 2.0 * sf2 * np.eye(3)
+    C[:3, 3:] = sf2 * S.T
+    C[3:, :3] = sf2 * S
+    C[3:, 3:] = 2.0 * st2 * np.eye(3) + sf2 * S @ S.T
+    return np.asarray(np.linalg.inv(C))
 
 
 def _source(signals: TrialSignals) -> str:

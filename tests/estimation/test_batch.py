@@ -160,7 +160,7 @@ def test_sensor_weights_change_the_fit_but_not_the_noise_free_answer(
     Phi, y, theta, _ = problem(rng, 800, case="full")
     w = np.array([1 / 0.15**2] * 3 + [1 / 0.01**2] * 3)
     fit = fit_wls(Phi, y, weights=w)
-    np.testing.assert_allclose(fit.weights, w)
+    np.testing.assert_allclose(fit.weights, np.diag(w))
     np.testing.assert_allclose(fit.theta, theta, rtol=1e-6, atol=1e-9)
 
 
