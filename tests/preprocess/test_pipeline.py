@@ -177,3 +177,16 @@ def test_mocap_clock_offset_estimated(trial) -> None:
     assert ok.mean() > 0.98
     expect = _position(sig.t_s) + _rot(sig.t_s).apply(p_r_h) + np.array([0.0, 0.02, 0.05])
     np.testing.assert_allclose(sig.p_w_h_mocap[ok], expect[ok], atol=2e-3)
+
+
+def test_slow_pose_stream_and_cj_model() -> None:
+    """A 250 Hz pose (spline path), the constant-jerk model, an explicit rate."""
+    rec, tr = synthetic_trial(np.random.default_rng(8), duration_s=4.0, pose_rate_hz=250.0)
+    cfg = TrialConfig.from_mapping({"preprocess": {"model": "cj", "rate_hz": 500.0}})
+    sig = preprocess(rec, cfg, clock_offset_s=0.0)
+    assert sig.dt_s == pytest.approx(2e-3)
+    assert "spline" in sig.log.filters["pose_interpolation"]
+    assert "cj model" in sig.log.filters["all"]
+    for attr, true in (("a", tr.a), ("omega", tr.omega), ("omega_dot", tr.omega_dot)):
+        size = float(np.sqrt(np.mean(true**2)))
+        assert _rms(sig, tr, attr, true) < 0.03 * size, attr
