@@ -190,3 +190,19 @@ def test_slow_pose_stream_and_cj_model() -> None:
     for attr, true in (("a", tr.a), ("omega", tr.omega), ("omega_dot", tr.omega_dot)):
         size = float(np.sqrt(np.mean(true**2)))
         assert _rms(sig, tr, attr, true) < 0.03 * size, attr
+
+
+@pytest.mark.parametrize("mode", ["smoothed", "causal"])
+def test_same_filter_keeps_regression_unbiased(mode: str) -> None:
+    """Noise-free trial: OLS on the filtered y and Φ returns θ in both modes (no lag)."""
+    rec, tr = synthetic_trial(np.random.default_rng(12), duration_s=5.0, noise=False)
+    sig = preprocess(rec, mode=mode, clock_offset_s=0.0)
+    core = slice(800, -800)
+    Phi_k = sig.regressor()[core]
+    theta, *_ = np.linalg.lstsq(Phi_k.reshape(-1, 10), sig.y[core].reshape(-1), rcond=None)
+    scale = np.maximum(np.abs(tr.theta), 0.01)
+    assert np.max(np.abs(theta - tr.theta) / scale) < 5e-3
+    # a lag between wrench and kinematics would not pass: shift y by 5 ms
+    lagged = Phi_k[:-30].reshape(-1, 10)
+    theta_lag, *_ = np.linalg.lstsq(lagged, sig.y[core][5:-25].reshape(-1), rcond=None)
+    assert np.max(np.abs(theta_lag - tr.theta) / scale) > 5e-3
