@@ -18,8 +18,10 @@ from cli._common import handle_errors
 
 __all__ = ["identification_run", "register", "run_demo"]
 
+#: Study sizes (subjects, trials per condition) and the identification run's length.
 QUICK = {"subjects": 5, "trials": 4}
 FULL = {"subjects": 5, "trials": 20}
+ID_DURATION_S = 30.0
 _PLOT_POINTS = 3000
 
 
@@ -87,7 +89,7 @@ def run_demo(
     with atomic_dir(out, force=force) as tmp:
         data = tmp / "data"
         t0 = time.perf_counter()
-        ident = identification_run(data, seed=seed)
+        ident = identification_run(data, seed=seed, duration_s=ID_DURATION_S)
         timings["identification"] = time.perf_counter() - t0
         n_trials = size["subjects"] * 3 * size["trials"]
         t0 = time.perf_counter()

@@ -1,0 +1,38 @@
+"""``phri demo`` end to end on a reduced size (the full demo is timed in benchmarks/)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+import cli.demo_cmd as demo_cmd
+from cli.main import app
+
+runner = CliRunner()
+
+
+def test_demo_writes_the_report_and_its_data(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setattr(demo_cmd, "QUICK", {"subjects": 2, "trials": 2})
+    monkeypatch.setattr(demo_cmd, "ID_DURATION_S", 4.0)
+    out = tmp_path / "demo"
+    res = runner.invoke(app, ["demo", "--out", str(out), "--seed", "5", "--jobs", "1"])
+    assert res.exit_code == 0, res.output
+    assert f"report: {(out / 'index.html').resolve()}" in res.output
+    html = (out / "index.html").read_text()
+    for fig in ("fig3_estimates", "fig4_mean_force", "fig5_interaction_error", "excitation"):
+        assert f'id="{fig}"' in html
+        assert (out / "figures" / f"{fig}.svg").is_file()
+    assert (out / "data" / "study" / "study.csv").is_file()
+    assert (out / "data" / "identification" / "truth.json").is_file()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["trials"] == {"reference": 4, "proposed": 4, "naive": 4}
+    assert metrics["provenance"]["seed"] == 5
+    est = metrics["identification_run"]["estimates"]["wls"]
+    truth = metrics["identification_run"]["truth"]
+    assert est["mass_kg"] == pytest.approx(truth[0], rel=0.02)
+    res = runner.invoke(app, ["demo", "--out", str(out)])
+    assert res.exit_code == 2
+    assert "--force" in res.output
