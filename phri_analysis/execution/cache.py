@@ -4,7 +4,8 @@ A task is pure: the same input files and the same resolved configuration give
 the same result.  The key of one task is the sha256 of
 
 * the task name (``module.qualname`` of the task function, plus a namespace),
-* the phri version (a new release recomputes everything),
+* the phri version and a digest of the installed ``phri_analysis`` sources
+  (a new release, or an edit of an editable install, recomputes everything),
 * a fingerprint of the task's item: every :class:`pathlib.Path` in it is
   replaced by the sha256 of the file's content (a folder: of every file inside,
   sorted by relative path, names included), every :class:`TrialConfig` by its
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import json
 import os
@@ -32,7 +34,7 @@ from phri_analysis.config import TrialConfig
 from phri_analysis.errors import ConfigError
 from phri_analysis.fsutil import write_bytes_atomic, write_text_atomic
 
-__all__ = ["ResultCache", "input_digest", "task_name"]
+__all__ = ["ResultCache", "code_digest", "input_digest", "task_name"]
 
 _CHUNK = 1 << 20
 
@@ -81,6 +83,19 @@ def input_digest(
             rel = f.relative_to(root).as_posix() if root.is_dir() else ""
             h.update(f"{rel}\0{one(f)}\n".encode())
         h.update(b"\x1e")
+    return h.hexdigest()
+
+
+@functools.cache
+def code_digest() -> str:
+    """sha256 of every ``.py`` file of the installed phri_analysis package (names included)."""
+    import phri_analysis
+
+    root = Path(phri_analysis.__file__).parent
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*.py"), key=lambda p: p.as_posix()):
+        h.update(f"{f.relative_to(root).as_posix()}\0".encode())
+        h.update(f.read_bytes())
     return h.hexdigest()
 
 
@@ -174,6 +189,7 @@ class ResultCache:
             "task": task_name(fn),
             "namespace": self.namespace,
             "phri": __version__,
+            "code": code_digest(),
             "item": self.fingerprint(item),
         }
         text = json.dumps(blob, sort_keys=True, separators=(",", ":"))

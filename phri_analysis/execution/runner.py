@@ -17,6 +17,9 @@ out of memory) loses no task: Dask reschedules the tasks of a lost worker; the
 local pool is rebuilt and its unfinished tasks resubmitted, the tasks that were
 running when it broke each alone, so the one that kills its worker is found
 and only that one is charged an attempt.
+
+Every task runs with one BLAS thread (see ``_blas.py``), so the results are
+bit-identical whichever mode ran them.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 from phri_analysis.errors import ConfigError
+from phri_analysis.execution._blas import single_threaded_blas
 from phri_analysis.execution.cache import ResultCache
 from phri_analysis.execution.cluster import ClusterSpec, require_dask
 
@@ -86,9 +90,13 @@ class _Result:
 
 
 def _invoke(fn: Callable[[Any], Any], item: Any) -> _Result:
-    """Run one task, catching its exception so that only plain strings travel."""
+    """Run one task, catching its exception so that only plain strings travel.
+
+    One BLAS thread, wherever the task runs: bit-identical results in every mode.
+    """
     try:
-        return _Result(fn(item), None, None)
+        with single_threaded_blas():
+            return _Result(fn(item), None, None)
     except Exception as err:
         return _Result(None, f"{type(err).__name__}: {err}", traceback.format_exc())
 

@@ -227,3 +227,161 @@ def test_job_script_command_prints_the_sbatch_header() -> None:
     res = runner.invoke(app, ["batch", "job-script", "--cluster", "pbs", "--walltime", "1 hour"])
     assert res.exit_code == 2
     assert "walltime must look like HH:MM:SS" in res.output
+
+
+# --- the real pipeline on simulated recordings ---------------------------------
+
+
+def _simulated_runs(tmp_path: Path, seeds: tuple[int, ...], duration_s: float) -> list[Any]:
+    from phri_analysis.io import write_recording
+    from phri_analysis.simulate import simulate_identification
+
+    data = tmp_path / "data"
+    data.mkdir()
+    truths = []
+    for seed in seeds:
+        trial = simulate_identification(rng=np.random.default_rng(seed), duration_s=duration_s)
+        write_recording(trial.recording, data / f"run_{seed}.mcap", fmt="mcap")
+        truths.append(trial.truth)
+    return truths
+
+
+def _comparable(df: pd.DataFrame) -> pd.DataFrame:
+    return df.drop(columns=["cached", "attempts"]).reset_index(drop=True)
+
+
+def _assert_identical(a: Path, b: Path, names: list[str]) -> None:
+    """Bit-identical outputs: summary and every estimate.json."""
+    pd.testing.assert_frame_equal(
+        _comparable(pd.read_parquet(a / "summary.parquet")),
+        _comparable(pd.read_parquet(b / "summary.parquet")),
+        check_exact=True,
+    )
+    for name in names:
+        assert (a / name / "estimate.json").read_bytes() == (
+            b / name / "estimate.json"
+        ).read_bytes()
+
+
+def test_batch_on_simulated_recordings_jobs_1_equals_jobs_2(tmp_path: Path) -> None:
+    truths = _simulated_runs(tmp_path, (11, 12), duration_s=5.0)
+    pattern = str(tmp_path / "data" / "*.mcap")
+    r1 = _run(pattern, "--out", str(tmp_path / "o1"), "--jobs", "1", "--no-cache")
+    assert r1.exit_code == 0, r1.output
+    r2 = _run(pattern, "--out", str(tmp_path / "o2"), "--jobs", "2", "--no-cache")
+    assert r2.exit_code == 0, r2.output
+    _assert_identical(tmp_path / "o1", tmp_path / "o2", ["run_11", "run_12"])
+    d1 = pd.read_parquet(tmp_path / "o1" / "summary.parquet")
+    assert list(d1["trial"]) == ["run_11", "run_12"]
+    assert list(d1["status"]) == ["ok", "ok"]
+    # against the simulator's ground truth, not against phri's own numbers
+    for (_, row), truth in zip(d1.iterrows(), truths, strict=True):
+        assert abs(row["mass_kg"] - truth.body.mass_kg) < 0.01 * truth.body.mass_kg
+        com = [row["com_x_m"], row["com_y_m"], row["com_z_m"]]
+        np.testing.assert_allclose(com, truth.body.com_m, atol=5e-3)
+        assert row["samples"] > 0
+    doc = json.loads((tmp_path / "o1" / "run_11" / "estimate.json").read_text())
+    assert doc["method"] == "wls"
+    assert len(doc["theta"]) == 10
+
+
+# --- Dask: a real LocalCluster over TCP on loopback ----------------------------------
+
+
+@pytest.fixture(scope="module")
+def local_cluster() -> Any:
+    distributed = pytest.importorskip("distributed")
+    import contextlib
+    import logging
+
+    cluster = distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=":0",
+        silence_logs=logging.ERROR,
+    )
+    try:
+        yield cluster
+    finally:
+        with contextlib.suppress(Exception):
+            cluster.close()
+
+
+@pytest.fixture(scope="module")
+def small_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from phri_analysis.simulate import simulate_study
+
+    root = tmp_path_factory.mktemp("study")
+    return simulate_study(root / "s", seed=3, subjects=2, trials=2, fmt="mcap", duration_s=4.0)
+
+
+def _metrics_text(metrics: Any) -> str:
+    return json.dumps(metrics, sort_keys=True, default=str)
+
+
+@pytest.mark.dask
+def test_study_analysis_on_local_cluster_identical_to_jobs_1(
+    small_study: Path, local_cluster: Any
+) -> None:
+    import functools
+
+    from phri_analysis.execution import run_tasks
+    from phri_analysis.study.pipeline import analyse_study
+
+    ref = analyse_study(small_study, jobs=1)
+    seen: list[int] = []
+    on_dask = analyse_study(
+        small_study,
+        runner=functools.partial(run_tasks, scheduler=local_cluster.scheduler_address),
+        progress=lambda d, t: seen.append(d),
+    )
+    assert not ref.failures
+    assert _metrics_text(on_dask.metrics()) == _metrics_text(ref.metrics())
+    assert seen == list(range(1, 13))
+
+
+@pytest.mark.dask
+def test_batch_estimate_on_local_cluster_identical_to_jobs_1(
+    tmp_path: Path, local_cluster: Any
+) -> None:
+    _simulated_runs(tmp_path, (21, 22, 23), duration_s=4.0)
+    pattern = str(tmp_path / "data" / "*.mcap")
+    r1 = _run(pattern, "--out", str(tmp_path / "o1"), "--no-cache")
+    assert r1.exit_code == 0, r1.output
+    rd = _run(
+        pattern, "--out", str(tmp_path / "od"), "--no-cache",
+        "--scheduler", local_cluster.scheduler_address,
+    )  # fmt: skip
+    assert rd.exit_code == 0, rd.output
+    assert f"on Dask scheduler {local_cluster.scheduler_address}" in rd.stderr
+    _assert_identical(tmp_path / "o1", tmp_path / "od", ["run_21", "run_22", "run_23"])
+
+
+def _study_cli_has(option: str) -> bool:
+    res = runner.invoke(app, ["study", "run", "--help"])
+    return res.exit_code == 0 and option in res.stdout
+
+
+@pytest.mark.dask
+def test_study_run_with_scheduler_identical_to_jobs_1(
+    tmp_path: Path, small_study: Path, local_cluster: Any
+) -> None:
+    if not _study_cli_has("--scheduler"):
+        pytest.skip("`phri study run` has no --scheduler option yet (cli/study_cmd.py)")
+    r1 = runner.invoke(
+        app, ["study", "run", str(small_study), "--out", str(tmp_path / "j1"), "--jobs", "1"]
+    )
+    assert r1.exit_code == 0, r1.output
+    rd = runner.invoke(
+        app,
+        [
+            "study", "run", str(small_study), "--out", str(tmp_path / "dk"),
+            "--scheduler", local_cluster.scheduler_address,
+        ],
+    )  # fmt: skip
+    assert rd.exit_code == 0, rd.output
+    m1 = json.loads((tmp_path / "j1" / "metrics.json").read_text())
+    md = json.loads((tmp_path / "dk" / "metrics.json").read_text())
+    assert _metrics_text(md) == _metrics_text(m1)
