@@ -7,6 +7,8 @@ Printed beside it, measured in the same run: the simulation alone of one 10 s tr
 
 from __future__ import annotations
 
+import os
+import resource
 import sys
 import tempfile
 import time
@@ -26,10 +28,13 @@ def main() -> int:
             rng=np.random.default_rng(0), condition=cond, subject=SubjectModel(), duration_s=10.0
         )
     one = (time.perf_counter() - t0) / 3
+    load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         simulate_study(Path(tmp) / "study", seed=0, subjects=5, trials=20, fmt="mcap", jobs=2)
         elapsed = time.perf_counter() - t0
+        ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = ru.ru_utime + ru.ru_stime
         size = sum(p.stat().st_size for p in (Path(tmp) / "study").rglob("*") if p.is_file())
     print(
         f"simulate one 10 s trial (no writing): {one:.3f} s -> 300 trials on 2 cores ~ "
@@ -38,6 +43,10 @@ def main() -> int:
     print(
         f"simulate_study 5 x 3 x 20 x 10 s, mcap, jobs=2: {elapsed:.1f} s "
         f"({size / 1e6:.0f} MB)  target < {TARGET_S:.0f} s"
+    )
+    print(
+        f"  worker CPU {cpu:.1f} s (ideal wall on 2 idle cores ~ {cpu / 2:.1f} s); "
+        f"load average at start {load:.1f}"
     )
     if elapsed > TARGET_S:
         print("TARGET MISSED")
