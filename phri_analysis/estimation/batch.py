@@ -224,6 +224,7 @@ def _prepare(
     offsets: bool,
     rtol: float,
     sample_weight: Array | None = None,
+    ident_info: ArrayLike | None = None,
 ) -> _Scaled:
     P, Y = as_problem(Phi, y)
     if offsets:
@@ -239,6 +240,11 @@ def _prepare(
     Wh = _whitener(w)
     Aw = (np.einsum("ij,njp->nip", Wh, Ps) * np.sqrt(s)[:, None, None]).reshape(6 * n, p)
     H = Aw.T @ Aw
+    if ident_info is not None:  # e.g. the Gram of a regressor gated for kinematic noise
+        G = np.asarray(ident_info, dtype=np.float64) * n
+        if G.shape != (p, p):
+            msg = f"ident_info: expected shape ({p}, {p}), got {G.shape}"
+            raise EstimationError(msg)
     ident = identifiability(G / n, rtol=rtol)
     lam, V = np.linalg.eigh(0.5 * (G + G.T))
     keep = lam >= rtol * lam[-1] if lam[-1] > 0 else np.zeros(p, dtype=bool)
@@ -341,13 +347,14 @@ def fit_ols(
     offsets: bool = False,
     rtol: float = DEFAULT_RTOL,
     window: int | None = None,
+    ident_info: ArrayLike | None = None,
 ) -> BatchFit:
     """Ordinary least squares ``min Σ |y_k - Φ_k θ|²``.
 
     Phi : (N, 6, 10) regressor (18); y : (N, 6) total wrench in r (N, N m).
     window : batch length for the correlated-residual correction (None: automatic).
     """
-    pr = _prepare(Phi, y, None, offsets, rtol)
+    pr = _prepare(Phi, y, None, offsets, rtol, ident_info=ident_info)
     return _linear("ols", pr, window=window)
 
 
@@ -398,9 +405,10 @@ def _irls(
     robust: bool,
     iterations: int,
     full: bool = True,
+    ident_info: ArrayLike | None = None,
 ) -> _Scaled:
     """Channel weights (from residuals unless given) and robust sample weights."""
-    pr = _prepare(Phi, y, weights, offsets, rtol)
+    pr = _prepare(Phi, y, weights, offsets, rtol, ident_info=ident_info)
     if weights is not None and not robust:
         return pr
     for _ in range(max(1, iterations)):
@@ -408,7 +416,7 @@ def _irls(
         e = _residual(pr, theta_s)
         w = pr.w if weights is not None else _channel_weights(e, pr.s, pr.y, full=full)
         s = _huber(e, w) if robust else None
-        pr = _prepare(Phi, y, w, offsets, rtol, s)
+        pr = _prepare(Phi, y, w, offsets, rtol, s, ident_info)
     return pr
 
 
@@ -433,6 +441,7 @@ def fit_wls(
     robust: bool = True,
     iterations: int = 3,
     full_covariance: bool = True,
+    ident_info: ArrayLike | None = None,
 ) -> BatchFit:
     """Weighted least squares with per-channel inverse noise variances.
 
@@ -444,7 +453,7 @@ def fit_wls(
     robust : also weigh each sample by a Huber weight of its residual norm, so that
     a few samples with gross errors (a filter transient, a bump) do not bias θ.
     """
-    pr = _irls(Phi, y, weights, offsets, rtol, robust, iterations, full_covariance)
+    pr = _irls(Phi, y, weights, offsets, rtol, robust, iterations, full_covariance, ident_info)
     fit = _linear("wls", pr, window=window)
     note = _robust_note(pr)
     if note:
@@ -461,6 +470,7 @@ def fit_tls(
     rtol: float = DEFAULT_RTOL,
     window: int | None = None,
     robust: bool = True,
+    ident_info: ArrayLike | None = None,
 ) -> BatchFit:
     """Total least squares (errors in Φ too; Kubus, Kröger, Wahl 2008).
 
@@ -469,7 +479,7 @@ def fit_tls(
     singular vector of the smallest singular value.  The standard errors are the
     least-squares sandwich evaluated at the TLS solution (first-order).
     """
-    pr = _irls(Phi, y, weights, offsets, rtol, robust, 3)
+    pr = _irls(Phi, y, weights, offsets, rtol, robust, 3, ident_info=ident_info)
     n = pr.y.shape[0]
     rs = np.sqrt(pr.s)[:, None]
     A = (np.einsum("ij,njp->nip", pr.Wh, pr.Phi_s) * rs[:, :, None]).reshape(6 * n, -1) @ pr.V1
@@ -594,6 +604,7 @@ def fit_consistent(
     window: int | None = None,
     regularization: float = 1e-6,
     robust: bool = True,
+    ident_info: ArrayLike | None = None,
 ) -> BatchFit:
     """Physically consistent weighted least squares (log-Cholesky, Rucker & Wensing 2022).
 
@@ -605,9 +616,16 @@ def fit_consistent(
     the solution, mapped back to θ.
     """
     lin = fit_wls(
-        Phi, y, weights=weights, offsets=offsets, rtol=rtol, window=window, robust=robust
+        Phi,
+        y,
+        weights=weights,
+        offsets=offsets,
+        rtol=rtol,
+        window=window,
+        robust=robust,
+        ident_info=ident_info,
     )
-    pr = _prepare(Phi, y, lin.weights, offsets, rtol, lin.sample_weight)
+    pr = _prepare(Phi, y, lin.weights, offsets, rtol, lin.sample_weight, ident_info)
     p = pr.c.shape[0]
     c = pr.c
     theta_lin_s = lin.theta / c
@@ -697,15 +715,40 @@ def fit_batch(
     offsets: bool = False,
     rtol: float = DEFAULT_RTOL,
     window: int | None = None,
+    ident_info: ArrayLike | None = None,
 ) -> BatchFit:
     """Dispatch to :func:`fit_ols`, :func:`fit_wls`, :func:`fit_tls`, :func:`fit_consistent`."""
     if method == "ols":
-        return fit_ols(Phi, y, offsets=offsets, rtol=rtol, window=window)
+        return fit_ols(Phi, y, offsets=offsets, rtol=rtol, window=window, ident_info=ident_info)
     if method == "wls":
-        return fit_wls(Phi, y, weights=weights, offsets=offsets, rtol=rtol, window=window)
+        return fit_wls(
+            Phi,
+            y,
+            weights=weights,
+            offsets=offsets,
+            rtol=rtol,
+            window=window,
+            ident_info=ident_info,
+        )
     if method == "tls":
-        return fit_tls(Phi, y, weights=weights, offsets=offsets, rtol=rtol, window=window)
+        return fit_tls(
+            Phi,
+            y,
+            weights=weights,
+            offsets=offsets,
+            rtol=rtol,
+            window=window,
+            ident_info=ident_info,
+        )
     if method == "consistent":
-        return fit_consistent(Phi, y, weights=weights, offsets=offsets, rtol=rtol, window=window)
+        return fit_consistent(
+            Phi,
+            y,
+            weights=weights,
+            offsets=offsets,
+            rtol=rtol,
+            window=window,
+            ident_info=ident_info,
+        )
     msg = f"unknown batch method {method!r}; expected one of {', '.join(METHODS)}"
     raise EstimationError(msg)

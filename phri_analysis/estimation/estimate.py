@@ -30,7 +30,14 @@ from phri_analysis.dynamics import (
 from phri_analysis.errors import ConfigError, EstimationError, ExcitationError
 from phri_analysis.estimation._common import DEFAULT_RTOL, OFFSET_NAMES
 from phri_analysis.estimation.batch import METHODS, BatchFit, fit_batch, sandwich_covariance
-from phri_analysis.estimation.excitation import ExcitationSummary, excitation_summary
+from phri_analysis.estimation.excitation import (
+    ACCELERATION_FLOOR_M_S2,
+    ROTATION_FLOOR_RAD_S,
+    ExcitationSummary,
+    excitation_regressor,
+    excitation_summary,
+    scaled_information,
+)
 from phri_analysis.estimation.rls import ForgettingSchedule, RLSTrajectory, rls_replay
 from phri_analysis.preprocess.signals import TrialSignals
 
@@ -50,7 +57,18 @@ PARAMETER_GROUPS: Mapping[str, tuple[str, ...]] = {
 }
 
 _ESTIMATION_KEYS = frozenset(
-    {"method", "rtol", "window", "weights", "forgetting", "forgetting_breaks_s", "p0", "p_max"}
+    {
+        "method",
+        "rtol",
+        "window",
+        "weights",
+        "forgetting",
+        "forgetting_breaks_s",
+        "p0",
+        "p_max",
+        "rotation_floor_rad_s",
+        "acceleration_floor_m_s2",
+    }
 )
 
 
@@ -326,7 +344,15 @@ def estimate(
     Phi = signals.regressor()
     y = np.asarray(signals.y, dtype=np.float64)
     dt = signals.dt_s
-    exc = excitation_summary(Phi, dt, offsets=offsets, rtol=tol)
+    Phi_exc, below = excitation_regressor(
+        signals,
+        rotation_floor_rad_s=float(opts.get("rotation_floor_rad_s", ROTATION_FLOOR_RAD_S)),
+        acceleration_floor_m_s2=float(
+            opts.get("acceleration_floor_m_s2", ACCELERATION_FLOOR_M_S2)
+        ),
+    )
+    exc = excitation_summary(Phi_exc, dt, offsets=offsets, rtol=tol, below_floor=below)
+    info = scaled_information(Phi_exc, offsets=offsets)
     missing = [p for p in wanted if p in exc.unidentifiable]
     if missing:
         msg = (
@@ -360,7 +386,14 @@ def estimate(
             )
             raise ConfigError(msg)
         fit: BatchFit = fit_batch(
-            Phi, y, method=meth, weights=weights, offsets=offsets, rtol=tol, window=window
+            Phi,
+            y,
+            method=meth,
+            weights=weights,
+            offsets=offsets,
+            rtol=tol,
+            window=window,
+            ident_info=info,
         )
         theta, cov, std, rms, L = (
             fit.theta[:10],

@@ -11,12 +11,13 @@ with a large share in them are named (``c_z``, ``J_xx``, ...).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from phri_analysis.dynamics import regressor
 from phri_analysis.errors import EstimationError
 from phri_analysis.estimation._common import (
     DEFAULT_RTOL,
@@ -29,12 +30,21 @@ from phri_analysis.estimation._common import (
 from phri_analysis.preprocess.signals import TrialSignals
 
 __all__ = [
+    "ACCELERATION_FLOOR_M_S2",
+    "ROTATION_FLOOR_RAD_S",
     "ExcitationReport",
     "ExcitationSummary",
     "excitation_analysis",
     "excitation_from_regressor",
+    "excitation_regressor",
     "excitation_summary",
+    "scaled_information",
 ]
+
+#: Angular velocity RMS (per axis, rad/s) below which an axis counts as not rotating.
+ROTATION_FLOOR_RAD_S = 0.01
+#: Linear acceleration RMS (per axis, m/s²) below which an axis counts as unaccelerated.
+ACCELERATION_FLOOR_M_S2 = 0.1
 
 Array = NDArray[np.float64]
 
@@ -47,7 +57,9 @@ class ExcitationSummary:
     condition_number : largest over smallest eigenvalue (inf when singular)
     unidentifiable : names of the parameters the recording cannot identify
     eigenvalues : (p,) ascending;  null_fraction : (p,) each parameter's share
-    in the unidentifiable directions;  duration_s : length of the recording (s)
+    in the unidentifiable directions;  duration_s : length of the recording (s);
+    below_floor : kinematic axes (``omega_x``, ``a_z``, ...) whose motion was below
+    the noise floor and left out of the analysis
     """
 
     min_eigenvalue: float
@@ -57,6 +69,7 @@ class ExcitationSummary:
     null_fraction: Array = field(repr=False)
     duration_s: float = 0.0
     rtol: float = DEFAULT_RTOL
+    below_floor: tuple[str, ...] = ()
 
     @property
     def verdict(self) -> str:
@@ -79,6 +92,7 @@ class ExcitationSummary:
             "identifiable": list(self.identifiable),
             "verdict": self.verdict,
             "rtol": self.rtol,
+            "below_noise_floor": list(self.below_floor),
         }
 
 
@@ -117,7 +131,9 @@ class ExcitationReport:
         }
 
 
-def _summary(info: Array, duration_s: float, rtol: float) -> ExcitationSummary:
+def _summary(
+    info: Array, duration_s: float, rtol: float, below: tuple[str, ...] = ()
+) -> ExcitationSummary:
     ident: Identifiability = identifiability(info, rtol=rtol)
     return ExcitationSummary(
         ident.min_eigenvalue,
@@ -127,13 +143,12 @@ def _summary(info: Array, duration_s: float, rtol: float) -> ExcitationSummary:
         ident.null_fraction,
         duration_s,
         rtol,
+        below,
     )
 
 
-def excitation_summary(
-    Phi: ArrayLike, dt_s: float, *, offsets: bool = False, rtol: float = DEFAULT_RTOL
-) -> ExcitationSummary:
-    """Whole-recording :class:`ExcitationSummary` of a regressor (N, 6, 10)."""
+def scaled_information(Phi: ArrayLike, *, offsets: bool = False) -> Array:
+    """Mean scaled information ``(1/N) Σ Φ_sᵀ Φ_s`` (p, p), p = 10 or 16 with offsets."""
     P = np.asarray(Phi, dtype=np.float64)
     if P.ndim != 3 or P.shape[1:] != (6, 10):
         msg = f"regressor Phi: expected shape (N, 6, 10), got {P.shape}"
@@ -142,7 +157,52 @@ def excitation_summary(
         P = extend_offsets(P)
     Ps = P * column_scale(P.shape[2])
     A = Ps.reshape(-1, P.shape[2])
-    return _summary(A.T @ A * dt_s, P.shape[0] * dt_s, rtol)
+    return np.asarray(A.T @ A / max(P.shape[0], 1))
+
+
+def excitation_summary(
+    Phi: ArrayLike,
+    dt_s: float,
+    *,
+    offsets: bool = False,
+    rtol: float = DEFAULT_RTOL,
+    below_floor: tuple[str, ...] = (),
+) -> ExcitationSummary:
+    """Whole-recording :class:`ExcitationSummary` of a regressor (N, 6, 10)."""
+    M = scaled_information(Phi, offsets=offsets)
+    n = np.asarray(Phi).shape[0]
+    return _summary(M * n * dt_s, n * dt_s, rtol, below_floor)
+
+
+def excitation_regressor(
+    signals: TrialSignals,
+    *,
+    rotation_floor_rad_s: float = ROTATION_FLOOR_RAD_S,
+    acceleration_floor_m_s2: float = ACCELERATION_FLOOR_M_S2,
+) -> tuple[Array, tuple[str, ...]]:
+    """Φ (N, 6, 10) for judging excitation, with sub-noise-floor motion removed.
+
+    Twice-differentiated pose noise makes ``omega_dot`` and ``a`` of a still object
+    look like excitation (errors in the regressor, which identify nothing).  An
+    axis whose angular velocity RMS is below ``rotation_floor_rad_s`` counts as not
+    rotating (its ω and ω̇ are zeroed), an axis whose acceleration RMS is below
+    ``acceleration_floor_m_s2`` as unaccelerated.  Returns Φ and the axes removed.
+    """
+    w = np.array(signals.omega, dtype=np.float64)
+    wd = np.array(signals.omega_dot, dtype=np.float64)
+    a = np.array(signals.a, dtype=np.float64)
+    below: list[str] = []
+    w_rms = np.sqrt(np.mean(w**2, axis=0)) if len(w) else np.zeros(3)
+    a_rms = np.sqrt(np.mean(a**2, axis=0)) if len(a) else np.zeros(3)
+    for k, ax in enumerate("xyz"):
+        if w_rms[k] < rotation_floor_rad_s:
+            w[:, k] = 0.0
+            wd[:, k] = 0.0
+            below.append(f"omega_{ax}")
+        if a_rms[k] < acceleration_floor_m_s2:
+            a[:, k] = 0.0
+            below.append(f"a_{ax}")
+    return regressor(a, signals.g, w, wd), tuple(below)
 
 
 def excitation_from_regressor(
@@ -213,8 +273,15 @@ def excitation_analysis(
     window_s: float = 2.0,
     step_s: float | None = None,
     rtol: float = DEFAULT_RTOL,
+    rotation_floor_rad_s: float = ROTATION_FLOOR_RAD_S,
+    acceleration_floor_m_s2: float = ACCELERATION_FLOOR_M_S2,
 ) -> ExcitationReport:
-    """:func:`excitation_from_regressor` of a trial's :class:`TrialSignals`."""
-    return excitation_from_regressor(
-        signals.regressor(), signals.t_s, window_s=window_s, step_s=step_s, rtol=rtol
+    """:func:`excitation_from_regressor` of a trial's :class:`TrialSignals`, on the
+    regressor of :func:`excitation_regressor` (motion below the noise floor removed)."""
+    Phi, below = excitation_regressor(
+        signals,
+        rotation_floor_rad_s=rotation_floor_rad_s,
+        acceleration_floor_m_s2=acceleration_floor_m_s2,
     )
+    rep = excitation_from_regressor(Phi, signals.t_s, window_s=window_s, step_s=step_s, rtol=rtol)
+    return replace(rep, summary=replace(rep.summary, below_floor=below))

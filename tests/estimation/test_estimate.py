@@ -178,3 +178,35 @@ def test_errors(rng: np.random.Generator) -> None:
         estimate(sig, method="magic")
     with pytest.raises(EstimationError, match="unknown parameter or group 'colour'"):
         resolve_require("colour")
+
+
+def test_regressor_noise_of_a_still_object_is_not_excitation(rng: np.random.Generator) -> None:
+    """Twice-differentiated pose noise: ω̇ of 0.2 rad/s² while ω stays below 1e-3 rad/s."""
+    from dataclasses import replace
+
+    from phri_analysis.estimation import excitation_analysis, excitation_summary
+
+    sig, _ = make_signals(rng, 2000, case="static")
+    noisy = replace(
+        sig,
+        omega=sig.omega + 5e-4 * rng.standard_normal(sig.omega.shape),
+        omega_dot=sig.omega_dot + 0.2 * rng.standard_normal(sig.omega_dot.shape),
+        a=sig.a + 0.03 * rng.standard_normal(sig.a.shape),
+    )
+    raw = excitation_summary(noisy.regressor(), noisy.dt_s)
+    assert raw.unidentifiable == ()  # the noise alone would look like excitation
+    rep = excitation_analysis(noisy)
+    assert set(rep.summary.unidentifiable) == {
+        "c_z",
+        "J_xx",
+        "J_xy",
+        "J_xz",
+        "J_yy",
+        "J_yz",
+        "J_zz",
+    }
+    assert "omega_z" in rep.summary.below_floor
+    est = estimate(noisy)
+    assert "J_zz" in est.unidentifiable
+    assert np.isinf(est.theta_std[9])
+    assert np.isfinite(est.theta_std[0])
