@@ -94,6 +94,35 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     raise FormatError(msg)
 
 
+#: A lab is a few metres across: pose positions beyond this look like millimetres.
+_MAX_PLAUSIBLE_POSITION_M = 20.0
+
+
+def _with_unit_warnings(rec: Recording, path: str | os.PathLike[str]) -> Recording:
+    """Add a plausibility warning for pose streams whose positions look like mm.
+
+    ROS messages carry metres; a driver that publishes QTM's millimetres gives
+    positions of hundreds or thousands, which no lab reaches in metres.
+    """
+    import numpy as np
+
+    warnings = list(rec.warnings)
+    for name, stream in rec.streams.items():
+        if stream.kind != "pose" or len(stream) == 0:
+            continue
+        norms = np.linalg.norm(stream.values[:, :3], axis=1)
+        median = float(np.nanmedian(norms)) if np.any(np.isfinite(norms)) else 0.0
+        if median > _MAX_PLAUSIBLE_POSITION_M:
+            warnings.append(
+                f"{Path(path).name}: stream {name}: positions have a median distance of "
+                f"{median:.4g} m from the origin; metres are declared, the values look like "
+                "millimetres (divide by 1000 or fix the publisher)"
+            )
+    if len(warnings) == len(rec.warnings):
+        return rec
+    return rec.with_metadata(warnings=warnings)
+
+
 def read_recording(
     path: str | os.PathLike[str],
     config: TrialConfig | None = None,
@@ -111,11 +140,11 @@ def read_recording(
     if fmt == "mcap":
         from phri_analysis.io.mcap import read_mcap
 
-        return read_mcap(path, config, require=require)
+        return _with_unit_warnings(read_mcap(path, config, require=require), path)
     if fmt in ("rosbag2", "db3", "bag"):
         from phri_analysis.io.rosbag import read_rosbag
 
-        return read_rosbag(path, config, require=require)
+        return _with_unit_warnings(read_rosbag(path, config, require=require), path)
     if fmt == "csv":
         from phri_analysis.io.ftcsv import read_csv_folder
 

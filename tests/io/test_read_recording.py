@@ -201,3 +201,28 @@ def test_inspect_lists_topics_counts_rates_gaps(tmp_path: Path, rng: np.random.G
     assert streams["ft_human"].gaps == 0
     assert info.span_ns == rec.time_span_ns()
     assert info.to_dict()["metadata"]["subject"] == "S03"
+
+
+def test_mocap_in_millimetres_gives_a_plausibility_warning(tmp_path: Path) -> None:
+    from phri_analysis.io import read_recording, write_recording
+    from phri_analysis.recording import POSE_COLUMNS, WRENCH_COLUMNS, Recording, Stream
+
+    rng = np.random.default_rng(7)
+    stamps = 1_700_000_000_000_000_000 + np.arange(200, dtype=np.int64) * 1_000_000
+    pose_m = np.hstack(
+        [rng.normal(size=(200, 3)) * 0.1 + [0.5, 0.2, 1.0], np.tile([0, 0, 0, 1.0], (200, 1))]
+    )
+    pose_mm = pose_m.copy()
+    pose_mm[:, :3] *= 1000.0
+    wrench = rng.normal(size=(200, 6))
+    streams = {
+        "ft_robot": Stream(stamps, wrench, "wrench", WRENCH_COLUMNS, "s_r"),
+        "ft_human": Stream(stamps, wrench, "wrench", WRENCH_COLUMNS, "s_h"),
+        "robot_pose": Stream(stamps, pose_m, "pose", POSE_COLUMNS, "w"),
+    }
+    good = write_recording(Recording(streams), tmp_path / "m.mcap", fmt="mcap")
+    assert not any("millimetres" in w for w in read_recording(good).warnings)
+    streams["mocap/human"] = Stream(stamps[::10], pose_mm[::10], "pose", POSE_COLUMNS, "w")
+    bad = write_recording(Recording(streams), tmp_path / "mm.mcap", fmt="mcap")
+    warnings = read_recording(bad).warnings
+    assert any("mocap/human" in w and "millimetres" in w for w in warnings), warnings
