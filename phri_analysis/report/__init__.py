@@ -1,1 +1,13 @@
-"""phri_analysis.report"""
+"""Figures (matplotlib), the self-contained HTML report (Jinja2) and its provenance.
+
+Importing this package does not import matplotlib; the figures module does.
+"""
+
+from phri_analysis.report.provenance import (
+    InputFile,
+    Provenance,
+    collect_provenance,
+    sha256_file,
+)
+
+__all__ = ["InputFile", "Provenance", "collect_provenance", "sha256_file"]
