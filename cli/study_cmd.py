@@ -128,7 +128,7 @@ def run(
     window: str = typer.Option("whole", "--window", help="Trial window: whole or motion."),
     length: int = typer.Option(200, "--length", "-L", help="Samples of normalised time."),
     method: str = typer.Option(
-        "ols", "--method", help="Identification method per trial, or 'none'."
+        "wls", "--method", help="Identification method per trial (default wls), or 'none'."
     ),
 ) -> None:
     """Analyse every trial of a study and write index.html + metrics.json.

@@ -77,7 +77,7 @@ class StudyOptions:
     window: WindowMode = "whole"
     length: int = 200
     motion_threshold: float = 0.1
-    method: str | None = "ols"
+    method: str | None = "wls"
     preprocess_mode: str = "smoothed"
     rate_hz: float | None = 200.0
     align: bool = False

@@ -7,13 +7,7 @@ import subprocess
 from html.parser import HTMLParser
 from pathlib import Path
 
-import numpy as np
 import pytest
-
-from phri_analysis.report.html import IdentificationRun, build_report, write_report
-from phri_analysis.report.provenance import collect_provenance
-from phri_analysis.study.pipeline import StudyOptions, summarise
-from tests.study.synthetic import L, synthetic_results
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -57,26 +51,6 @@ class _Dom(HTMLParser):
             self.tables.append(a.get("id"))
         elif tag == "figure":
             self.figures.append(a.get("id"))
-
-
-@pytest.fixture(scope="module")
-def report_dir(tmp_path_factory) -> Path:
-    rng = np.random.default_rng(9)
-    analysis = summarise(synthetic_results(rng), options=StudyOptions(length=L))
-    t = np.linspace(0, 30, 600)
-    theta = np.ones((600, 10)) + np.exp(-t / 3)[:, None] * rng.normal(size=(1, 10))
-    run = IdentificationRun(
-        t_s=t,
-        theta=theta,
-        truth=np.ones(10),
-        excitation_t_s=t,
-        min_eig=1 + np.sin(t) ** 2,
-        condition_number=10 + np.cos(t),
-    )
-    prov = collect_provenance(command=["phri", "demo"], seed=1)
-    out = tmp_path_factory.mktemp("browser") / "report"
-    write_report(out, build_report(analysis=analysis, provenance=prov, identification=run))
-    return out
 
 
 def test_dom_has_figures_and_tables(report_dir: Path, tmp_path: Path) -> None:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from phri_analysis.errors import OutputExistsError
-from phri_analysis.report.html import IdentificationRun, build_report, write_report
+from phri_analysis.report.html import build_report, write_report
 from phri_analysis.report.provenance import collect_provenance
 from phri_analysis.study.pipeline import StudyOptions, summarise
 from tests.study.synthetic import L, synthetic_results
@@ -23,28 +23,6 @@ class _Collect(HTMLParser):
 
     def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
         self.tags.append((tag, dict(attrs)))
-
-
-@pytest.fixture(scope="module")
-def analysis():
-    return summarise(synthetic_results(np.random.default_rng(5)), options=StudyOptions(length=L))
-
-
-@pytest.fixture(scope="module")
-def report(analysis, tmp_path_factory):
-    data = tmp_path_factory.mktemp("in") / "in.bin"
-    data.write_bytes(b"abc")
-    prov = collect_provenance(inputs=[data], command=["phri", "study", "run", "x"], seed=7)
-    t = np.linspace(0, 30, 300)
-    run = IdentificationRun(
-        t_s=t,
-        theta=np.ones((300, 10)),
-        truth=np.ones(10),
-        excitation_t_s=t,
-        min_eig=np.ones(300),
-        condition_number=np.ones(300),
-    )
-    return build_report(analysis=analysis, provenance=prov, identification=run)
 
 
 def test_report_has_figures_tables_and_provenance(analysis, report) -> None:

@@ -1,0 +1,44 @@
+"""One demo-like report (synthetic study + identification run), built once for tests/report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from phri_analysis.report.html import IdentificationRun, Report, build_report, write_report
+from phri_analysis.report.provenance import collect_provenance
+from phri_analysis.study.pipeline import StudyAnalysis, StudyOptions, summarise
+from tests.study.synthetic import L, synthetic_results
+
+
+@pytest.fixture(scope="session")
+def analysis() -> StudyAnalysis:
+    return summarise(synthetic_results(np.random.default_rng(5)), options=StudyOptions(length=L))
+
+
+@pytest.fixture(scope="session")
+def report(analysis: StudyAnalysis, tmp_path_factory: pytest.TempPathFactory) -> Report:
+    data = tmp_path_factory.mktemp("in") / "in.bin"
+    data.write_bytes(b"abc")
+    prov = collect_provenance(inputs=[data], command=["phri", "study", "run", "x"], seed=7)
+    rng = np.random.default_rng(9)
+    t = np.linspace(0, 30, 600)
+    theta = np.ones((600, 10)) + np.exp(-t / 3)[:, None] * rng.normal(size=(1, 10))
+    run = IdentificationRun(
+        t_s=t,
+        theta=theta,
+        truth=np.ones(10),
+        excitation_t_s=t,
+        min_eig=1 + np.sin(t) ** 2,
+        condition_number=10 + np.cos(t),
+    )
+    return build_report(analysis=analysis, provenance=prov, identification=run)
+
+
+@pytest.fixture(scope="session")
+def report_dir(report: Report, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("browser") / "report"
+    write_report(out, report)
+    return out
