@@ -24,7 +24,9 @@ from phri_analysis.estimation.excitation import (
     ExcitationSummary,
     excitation_analysis,
     excitation_from_regressor,
+    excitation_regressor,
     excitation_summary,
+    scaled_information,
 )
 from phri_analysis.estimation.rls import (
     PAPER_SCHEDULE,
@@ -52,6 +54,7 @@ __all__ = [
     "estimate",
     "excitation_analysis",
     "excitation_from_regressor",
+    "excitation_regressor",
     "excitation_summary",
     "fit_batch",
     "fit_consistent",
@@ -62,5 +65,6 @@ __all__ = [
     "log_cholesky_from_theta",
     "resolve_require",
     "rls_replay",
+    "scaled_information",
     "theta_from_log_cholesky",
 ]
