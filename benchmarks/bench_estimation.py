@@ -1,7 +1,11 @@
 """Benchmark: estimation accuracy, honesty and speed on simulated identification runs.
 
 simulate_identification (30 s, the paper's square-wave excitation and sensor noise,
-random objects) -> preprocess (in memory) -> estimate, over several seeds:
+random carried objects) -> preprocess (in memory) -> estimate, over several seeds.
+The objects come from ``simulate.random_carried_object``: boards and boxes that
+reach from the robot's grasp to the human's 0.775 m away, with a coupling piece at
+each grasp, like the paper's plate (a 5 cm cube cannot be held at both grasps, and
+its inertia is below what the paper's excitation can resolve).
 
 * default method (wls) and ``consistent``: mass error < 0.2 %, CoM error < 1 mm per
   axis, every inertia entry within 2 % of the largest principal moment, RMS of
@@ -133,19 +137,19 @@ def ideal_fit(sim, method: str):
 def accuracy(seeds: list[int], *, clock_offset_s: float, rows: list[Row], label: str) -> None:
     from phri_analysis.estimation import estimate
     from phri_analysis.preprocess import preprocess
-    from phri_analysis.simulate import random_body, simulate_identification
+    from phri_analysis.simulate import random_carried_object, simulate_identification
 
     res: dict[str, list[dict]] = {"wls": [], "consistent": [], "ideal_wls": []}
     realisable = []
     offsets = []
-    print(f"\n{label}: {len(seeds)} seeds, random objects, 30 s paper excitation")
+    print(f"\n{label}: {len(seeds)} seeds, random carried objects, 30 s paper excitation")
     print(
         f"  {'seed':>4s} {'m kg':>6s} {'Jmax':>7s}  {'method':10s} {'dm %':>7s} "
         f"{'max dc mm':>9s} {'max dJ %Jmax':>12s} {'z RMS':>6s} {'ideal dJ %':>10s}"
     )
     for seed in seeds:
         rng = np.random.default_rng(seed)
-        body = random_body(rng)
+        body = random_carried_object(rng)
         sim = simulate_identification(rng=rng, body=body, clock_offset_s=clock_offset_s)
         sig = preprocess(sim.recording)
         offsets.append(sig.log.clock_offset_s)

@@ -9,7 +9,7 @@ INTERFACES.md names them; ground truth beside every recording.
 * :func:`simulate_study` — a whole study written to disk with ``study.csv``
 """
 
-from phri_analysis.simulate.bodies import paper_plate, random_body
+from phri_analysis.simulate.bodies import paper_plate, random_body, random_carried_object
 from phri_analysis.simulate.models import RobotModel, SubjectModel, default_subjects
 from phri_analysis.simulate.study import (
     CONDITIONS,
@@ -30,6 +30,7 @@ __all__ = [
     "default_subjects",
     "paper_plate",
     "random_body",
+    "random_carried_object",
     "read_truth",
     "simulate_identification",
     "simulate_study",

@@ -7,7 +7,7 @@ from scipy.spatial.transform import Rotation
 
 from phri_analysis.dynamics import InertialParameters, check_consistency, inertia_from_vector
 
-__all__ = ["PAPER_PLATE_J_VEC", "paper_plate", "random_body"]
+__all__ = ["PAPER_PLATE_J_VEC", "paper_plate", "random_body", "random_carried_object"]
 
 #: ``J' = [J_xx, J_xy, J_xz, J_yy, J_yz, J_zz]`` about r (kg m², V-A).
 PAPER_PLATE_J_VEC: tuple[float, ...] = (0.0235, 0.0, 0.005, 0.458, 0.0, 0.48)
@@ -53,3 +53,53 @@ def random_body(
     R = Rotation.random(random_state=rng).as_matrix()
     com = rng.uniform(-com_range_m, com_range_m, size=3)
     return InertialParameters.from_com_inertia(mass, com, R @ np.diag(moments) @ R.T)
+
+
+def _box_inertia(mass: float, dims: np.ndarray) -> np.ndarray:
+    d2 = np.asarray(dims, dtype=np.float64) ** 2
+    return mass / 12.0 * np.diag([d2[1] + d2[2], d2[0] + d2[2], d2[0] + d2[1]])
+
+
+def random_carried_object(
+    rng: np.random.Generator,
+    *,
+    span_m: float = 0.775,
+    mass_range_kg: tuple[float, float] = (1.5, 8.0),
+) -> InertialParameters:
+    """A random object that a robot and a human can carry between grasps ``span_m`` apart.
+
+    The object must reach from the robot's grasp (origin of ``r``) to the
+    human's (``span_m`` along x of ``r``), so it is a board or box whose length
+    is close to the span, like the paper's 0.56 m plate with its couplings:
+    a main box (length 0.6-1.1 x span, width 0.1-0.5 m, height 0.02-0.3 m)
+    centred between the grasps with a small random offset and tilt, plus a
+    coupling piece at each grasp (0.1-0.5 kg each, as the paper's metal
+    pieces), which makes the mass distribution non-homogeneous.
+    """
+    total = float(rng.uniform(*mass_range_kg))
+    couplings = rng.uniform(0.1, 0.5, size=2)
+    m_box = total - float(couplings.sum())
+    dims = np.array(
+        [span_m * rng.uniform(0.6, 1.1), rng.uniform(0.1, 0.5), rng.uniform(0.02, 0.3)]
+    )
+    centre = np.array(
+        [span_m / 2 + rng.uniform(-0.1, 0.1), rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05)]
+    )
+    R = Rotation.from_rotvec(rng.normal(scale=0.05, size=3)).as_matrix()
+    parts = [
+        (m_box, centre, R @ _box_inertia(m_box, dims) @ R.T),
+        (float(couplings[0]), np.zeros(3), _box_inertia(float(couplings[0]), np.full(3, 0.06))),
+        (
+            float(couplings[1]),
+            np.array([span_m, 0.0, 0.0]),
+            _box_inertia(float(couplings[1]), np.full(3, 0.06)),
+        ),
+    ]
+    mass = sum(m for m, _, _ in parts)
+    com = sum(m * c for m, c, _ in parts) / mass
+    # parallel axis theorem about the common CoM, then the body about r
+    J_c = sum(
+        J + m * (float((c - com) @ (c - com)) * np.eye(3) - np.outer(c - com, c - com))
+        for m, c, J in parts
+    )
+    return InertialParameters.from_com_inertia(mass, com, J_c)
