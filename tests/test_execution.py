@@ -461,3 +461,54 @@ def test_unreachable_scheduler_is_a_config_error(
         ConfigError, match=f"cannot connect to the Dask scheduler at tcp://127.0.0.1:{port}"
     ):
         run_tasks(compute, items, keys=["a"], scheduler=f"tcp://127.0.0.1:{port}")
+
+
+def blas_threads(_: int) -> list[int]:
+    from phri_analysis.execution._blas import _controls
+
+    return [get() for _, get in _controls()]
+
+
+def test_tasks_run_with_one_blas_thread_and_the_caller_keeps_its_own(tmp_path: Path) -> None:
+    from phri_analysis.execution._blas import _controls
+
+    controls = _controls()
+    if not controls:
+        pytest.skip("no OpenBLAS loaded whose thread count can be read")
+    before = [get() for _, get in controls]
+    for jobs in (1, 2):
+        out = run_tasks(blas_threads, [0, 1], keys=["a", "b"], jobs=jobs)
+        assert all(o.value and set(o.value) == {1} for o in out), [o.value for o in out]
+    assert [get() for _, get in controls] == before
+
+
+@pytest.mark.dask
+def test_cluster_path_starts_scales_and_closes_jobqueue_workers(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The --cluster code path end to end, with dask-jobqueue's LocalCluster as the "queue".
+
+    dask-jobqueue's LocalJob runs each job's worker command as a local process
+    instead of `sbatch`; everything else (scheduler, scale(jobs=...), Client,
+    close) is the same machinery as SLURMCluster.
+    """
+    jq = pytest.importorskip("dask_jobqueue.local")
+    started: list[object] = []
+
+    def local_queue(**kw: object) -> object:
+        for key in ("account", "job_extra_directives", "job_script_prologue", "queue"):
+            kw.pop(key, None)  # LocalJob has no header and no queue
+        cluster = jq.LocalCluster(
+            **kw, scheduler_options={"host": "127.0.0.1", "dashboard_address": ":0"}
+        )
+        started.append(cluster)
+        return cluster
+
+    monkeypatch.setattr(ClusterSpec, "cluster_class", lambda self: local_queue)
+    spec = ClusterSpec(kind="slurm", queue="any", cores=1, memory="1GB", workers=2)
+    items = _items(tmp_path, 6, fail_first={2})
+    out = run_tasks(compute, items, keys=_keys(items), cluster=spec)
+    assert [o.value for o in out] == [expected(x) for x in range(6)]
+    assert out[2].attempts == 2
+    assert len(started) == 1
+    assert str(getattr(started[0], "status", "")).endswith("closed")
