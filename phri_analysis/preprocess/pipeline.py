@@ -371,6 +371,7 @@ def preprocess(
         )
         gaps += m_gaps
         notes += m_notes
+    n_edge = _edge_samples(settings, dt, len(raw.grid), notes)
     log = ProcessingLog(
         mode=settings.mode,
         filters={
@@ -389,7 +390,7 @@ def preprocess(
         notes=tuple(notes),
     )
     metadata = {**recording.metadata, "t0_ns": loaded.t_ref_ns}
-    return TrialSignals(
+    signals = TrialSignals(
         t_s=raw.grid,
         y=out[:, 12:18] + out[:, 18:24],  # (16): y = u_robot_in_r + u_human_in_r
         a=out[:, 0:3],
@@ -406,6 +407,7 @@ def preprocess(
         metadata=metadata,
         log=log,
     )
+    return signals.slice(n_edge, len(signals) - n_edge) if n_edge else signals
 
 
 def _mocap(
@@ -456,6 +458,23 @@ def _mocap(
     return m_off, p, gaps, notes + m_notes
 
 
+def _edge_samples(settings: PreprocessSettings, dt: float, n: int, notes: list[str]) -> int:
+    """Samples to drop at each end: the filter's start-up and run-out.
+
+    The filter knows nothing before the first sample or after the last; its
+    start-up and run-out (about 1.5/cutoff) leave residuals tens of times the
+    noise there, which bias plain least squares.  Dropped, and said so.
+    """
+    n_edge = round(settings.edge_trim_s / dt)
+    if not n_edge or n <= 4 * n_edge:
+        return 0
+    notes.append(
+        f"filter edges: {n_edge} samples ({n_edge * dt:.3f} s) dropped at each end "
+        "([preprocess] edge_trim_s)"
+    )
+    return int(n_edge)
+
+
 def preprocess_human_force(
     recording: Recording,
     config: TrialConfig | None = None,
@@ -493,6 +512,8 @@ def preprocess_human_force(
         )
         gaps += m_gaps
         notes += m_notes
+    n_edge = _edge_samples(settings, dt, len(raw.grid), notes)
+    keep = slice(n_edge, len(raw.grid) - n_edge)
     log = ProcessingLog(
         mode=settings.mode,
         filters={"all": filt.describe(), "pose_interpolation": raw.interp},
@@ -507,10 +528,10 @@ def preprocess_human_force(
         notes=tuple(notes),
     )
     return HumanForceSignals(
-        t_s=raw.grid,
-        f_human_w=out[:, 0:3],
-        f_human_sensor=out[:, 3:6],
-        p_w_h_mocap=p_mocap,
+        t_s=raw.grid[keep],
+        f_human_w=out[keep, 0:3],
+        f_human_sensor=out[keep, 3:6],
+        p_w_h_mocap=None if p_mocap is None else p_mocap[keep],
         metadata={**recording.metadata, "t0_ns": loaded.t_ref_ns},
         log=log,
     )

@@ -11,6 +11,7 @@ Keys (all optional)::
     max_gap_s = 0.05           # longest gap that may be bridged by interpolation
     gap_factor = 2.5           # an interval > gap_factor x the nominal period is a gap
     max_trim_s = 0.5           # stream starts/ends may differ this much (trimmed, reported)
+    edge_trim_s = 0.15         # filter start-up/run-out dropped at both ends of TrialSignals
     on_gap = "error"           # or "trim": keep the longest clean stretch, reported
     align = true               # estimate the pose-vs-wrench clock offset when not given
     align_range_s = 0.05       # search range of the offset (s)
@@ -44,6 +45,7 @@ class PreprocessSettings:
     max_gap_s: float = 0.05
     gap_factor: float = 2.5
     max_trim_s: float = 0.5
+    edge_trim_s: float = 0.15
     on_gap: str = "error"
     align: bool = True
     align_range_s: float = 0.05
@@ -74,7 +76,8 @@ class PreprocessSettings:
             "mocap_align_range_s",
         )
         optional_positive = ("position_jerk_psd", "rate_hz")
-        for name in (*positive, *optional_positive, "max_trim_s"):
+        non_negative = ("max_trim_s", "edge_trim_s")
+        for name in (*positive, *optional_positive, *non_negative):
             value = getattr(self, name)
             if value is None and name in optional_positive:
                 continue
@@ -82,7 +85,7 @@ class PreprocessSettings:
             ok = (
                 ok
                 and bool(np.isfinite(value))
-                and (value >= 0 if name == "max_trim_s" else value > 0)
+                and (value >= 0 if name in non_negative else value > 0)
             )
             if not ok:
                 msg = f"{where} {name}: expected a positive number, got {value!r}"

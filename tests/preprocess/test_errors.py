@@ -36,7 +36,8 @@ def test_pose_gap_longer_than_allowed(rec: Recording) -> None:
     # trimmed instead when configured: reported, never bridged
     sig = preprocess(bad, _trim_cfg(), clock_offset_s=0.0)
     assert sig.t_s[0] > 1.19
-    assert sig.t_s[-1] == pytest.approx(3.0)
+    # the longest clean stretch ends at 3.0 s, less the filter's run-out
+    assert sig.t_s[-1] == pytest.approx(3.0 - 0.15)
     assert any(g.stream == "robot_pose" and not g.bridged for g in sig.log.gaps)
     assert any("trimmed" in n for n in sig.log.notes)
 

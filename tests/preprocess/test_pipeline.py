@@ -206,3 +206,19 @@ def test_same_filter_keeps_regression_unbiased(mode: str) -> None:
     lagged = Phi_k[:-30].reshape(-1, 10)
     theta_lag, *_ = np.linalg.lstsq(lagged, sig.y[core][5:-25].reshape(-1), rcond=None)
     assert np.max(np.abs(theta_lag - tr.theta) / scale) > 5e-3
+
+
+def test_filter_edges_are_dropped_and_reported(trial) -> None:
+    from phri_analysis.config import TrialConfig
+
+    rec, _ = trial
+    full = preprocess(rec, clock_offset_s=0.0)
+    none = preprocess(
+        rec, TrialConfig.from_mapping({"preprocess": {"edge_trim_s": 0.0}}), clock_offset_s=0.0
+    )
+    n_edge = round(0.15 / full.dt_s)
+    assert len(none) - len(full) == 2 * n_edge
+    np.testing.assert_array_equal(full.t_s, none.t_s[n_edge:-n_edge])
+    np.testing.assert_array_equal(full.y, none.y[n_edge:-n_edge])
+    assert any("filter edges" in n for n in full.log.notes)
+    assert not any("filter edges" in n for n in none.log.notes)
