@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -21,16 +21,26 @@ class SubjectModel:
     """One human partner.
 
     Impedance (6) at the handle, world axes:
-    ``f_h = f_ff + K (x_d - x_h) + D (ẋ_d - ẋ_h) + tremor``,
+    ``f_h = f_ff + K (x_d - x_h) + D (ẋ_d - ẋ_h) + tremor + drift``,
     ``τ_h = K_rot log(R_d R_hᵀ) - D_rot ω``.
-    stiffness_n_m, damping_n_s_m : (3,) translational K, D (N/m, N s/m);
+    stiffness_n_m, damping_n_s_m : (3,) translational K, D (N/m, N s/m) along the
+    principal axes of the arm's impedance ellipsoid;
+    stiffness_yaw_deg, stiffness_pitch_deg : orientation of those axes, ``Q = Rz(yaw) Ry(pitch)``
+    (zero: world axes).  A tilted ellipsoid couples a displacement along one world axis
+    into forces along the others (``K_w = Q diag(K) Qᵀ``, D on the same axes);
     rot_stiffness_nm_rad, rot_damping_nms_rad : wrist K, D (isotropic);
     weight_share : share of the object's weight the human carries (feed-forward);
     pull_n : constant pull along the object's long axis (internal force, N);
     move_duration_s, onset_s : the minimum-jerk motion's duration and start;
     distance_m : how far the human moves along -y of the world;
     force_noise_n, noise_bandwidth_hz : tremor (low-pass Gaussian, per axis);
-    duration_jitter, onset_jitter_s : trial-to-trial variation (relative sd, s).
+    hand_mass_kg : endpoint mass of the hand and forearm behind the handle sensor (kg);
+    drift_n, drift_bandwidth_hz : slow force fluctuation (postural sway, grip
+    adjustments; low-pass Gaussian, per axis) in study trials;
+    duration_jitter, onset_jitter_s : trial-to-trial variation (relative sd, s);
+    weight_share_sd, pull_sd_n, impedance_jitter, distance_sd_m : trial-to-trial sd of
+    the weight share, the pull (N), the impedance (relative, log-normal) and the
+    distance (m); :meth:`draw_trial` applies all of them.
     """
 
     name: str = "S1"
@@ -47,6 +57,26 @@ class SubjectModel:
     noise_bandwidth_hz: float = 2.0
     duration_jitter: float = 0.08
     onset_jitter_s: float = 0.15
+    # --- study-only parts (the identification run never reads them) ---
+    stiffness_yaw_deg: float = 0.0
+    stiffness_pitch_deg: float = 0.0
+    # The hand and forearm are a mass on the human side of the handle sensor: the
+    # sensor reads the muscles' impedance force minus m (a_hand - a_desired)
+    # (endpoint inertia of the arm 1-2 kg, Dolan et al. 1993).  The human's own
+    # motor command supplies m a_desired, so only unexpected accelerations show.
+    hand_mass_kg: float = 1.5
+    # Slow force fluctuations of a human holding a load are largest below ~1 Hz
+    # (force-steadiness spectra, e.g. Slifkin & Newell 1999): ~0.5 N sd.
+    drift_n: float = 0.5
+    drift_bandwidth_hz: float = 0.4
+    # The human does not know the object's mass and re-grasps every trial: the
+    # share of the 31 N weight they carry varies by a few percent (0.05 -> 1.5 N sd).
+    weight_share_sd: float = 0.05
+    pull_sd_n: float = 1.0
+    # Arm stiffness scales with co-contraction, which varies trial to trial
+    # (attention, fatigue; Gomi & Osu 1998, Perreault et al. 2002): ~15 % sd.
+    impedance_jitter: float = 0.15
+    distance_sd_m: float = 0.03
 
     def __post_init__(self) -> None:
         for name in ("stiffness_n_m", "damping_n_s_m"):
@@ -64,18 +94,102 @@ class SubjectModel:
                 f"got {self.move_duration_s}, {self.onset_s}, {self.noise_bandwidth_hz}"
             )
             raise ConfigError(msg)
+        spreads = (
+            "drift_n",
+            "hand_mass_kg",
+            "weight_share_sd",
+            "pull_sd_n",
+            "impedance_jitter",
+            "distance_sd_m",
+            "duration_jitter",
+            "onset_jitter_s",
+        )
+        for name in spreads:
+            spread = float(getattr(self, name))
+            if not (np.isfinite(spread) and spread >= 0):
+                msg = f"SubjectModel.{name}: expected a non-negative number, got {spread}"
+                raise ConfigError(msg)
+        if not self.drift_bandwidth_hz > 0:
+            msg = f"SubjectModel.drift_bandwidth_hz: expected > 0, got {self.drift_bandwidth_hz}"
+            raise ConfigError(msg)
+
+    def impedance_axes(self) -> Array:
+        """``Q`` (3, 3): columns are the impedance ellipsoid's principal axes in world."""
+        cy, sy = (
+            np.cos(np.deg2rad(self.stiffness_yaw_deg)),
+            np.sin(np.deg2rad(self.stiffness_yaw_deg)),
+        )
+        cp = np.cos(np.deg2rad(self.stiffness_pitch_deg))
+        sp = np.sin(np.deg2rad(self.stiffness_pitch_deg))
+        rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+        ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+        return np.asarray(rz @ ry)
+
+    def impedance_matrices(self) -> tuple[Array, Array]:
+        """World-frame ``K_w, D_w`` (3, 3) = ``Q diag(·) Qᵀ``."""
+        q = self.impedance_axes()
+        k = q @ np.diag(self.stiffness_n_m) @ q.T
+        d = q @ np.diag(self.damping_n_s_m) @ q.T
+        return np.asarray(k), np.asarray(d)
+
+    def draw_trial(self, rng: np.random.Generator) -> SubjectModel:
+        """This subject in one trial: every trial-to-trial spread drawn once.
+
+        The result has the drawn weight share, pull, impedance, distance, movement
+        duration and onset, and no spreads left.  Six normal draws from ``rng``.
+        """
+        z = rng.normal(size=6)
+        # co-contraction scales stiffness; damping follows ~sqrt(K) at a fixed
+        # damping ratio (D = 2 ζ sqrt(K m))
+        scale = float(np.exp(self.impedance_jitter * z[0]))
+        root = float(np.sqrt(scale))
+        kx, ky, kz = self.stiffness_n_m
+        dx, dy, dz = self.damping_n_s_m
+        return replace(
+            self,
+            stiffness_n_m=(kx * scale, ky * scale, kz * scale),
+            damping_n_s_m=(dx * root, dy * root, dz * root),
+            weight_share=float(np.clip(self.weight_share + self.weight_share_sd * z[1], 0, 1)),
+            pull_n=self.pull_n + self.pull_sd_n * float(z[2]),
+            distance_m=self.distance_m + self.distance_sd_m * float(z[3]),
+            move_duration_s=self.move_duration_s * float(np.exp(self.duration_jitter * z[4])),
+            onset_s=max(0.2, self.onset_s + self.onset_jitter_s * float(z[5])),
+            weight_share_sd=0.0,
+            pull_sd_n=0.0,
+            impedance_jitter=0.0,
+            distance_sd_m=0.0,
+            duration_jitter=0.0,
+            onset_jitter_s=0.0,
+        )
 
     @classmethod
     def random(cls, rng: np.random.Generator, name: str) -> SubjectModel:
-        """A plausible subject: horizontal arm stiffness 250-450 N/m (vertical about
-        0.4 of it: the arm gives way to vertical loads), movement 3.5-5.5 s."""
-        k = rng.uniform(250.0, 450.0)
-        kz = k * rng.uniform(0.3, 0.5)
-        zeta = rng.uniform(0.9, 1.3)
+        """A plausible subject (the study's participants).
+
+        Hand stiffness (Mussa-Ivaldi, Hogan & Bizzi 1985; McIntyre et al. 1996):
+        anisotropic, largest along the shoulder-hand line (here world x, the
+        object's long axis: the subject faces the robot), 400-800 N/m; across it
+        200-400 N/m; vertically the arm, already holding part of the load against
+        gravity, gives way most: 60-150 N/m.  The ellipse is not aligned with the
+        task axes: its major axis is turned 10-30° in the horizontal plane and
+        tilted 5-15° (hand below the shoulder).  Damping at a fixed damping ratio
+        ``D = 2 ζ sqrt(K m)`` with endpoint mass m 1.2-2 kg (Dolan et al. 1993)
+        and ζ 0.3-0.5, i.e. 10-35 N s/m (Tsuji et al. 1995).  Movement 3.5-5.5 s.
+        """
+        kx = rng.uniform(400.0, 800.0)
+        ky = rng.uniform(200.0, 400.0)
+        kz = rng.uniform(30.0, 80.0)
+        m_arm = rng.uniform(1.2, 2.0)
+        zeta = rng.uniform(0.3, 0.5)
+        k = np.array([kx, ky, kz])
+        d = 2.0 * zeta * np.sqrt(k * m_arm)
         return cls(
             name=name,
-            stiffness_n_m=(k, k * rng.uniform(0.9, 1.1), kz),
-            damping_n_s_m=(0.1 * zeta * k, 0.1 * zeta * k, 0.1 * zeta * kz),
+            stiffness_n_m=(float(k[0]), float(k[1]), float(k[2])),
+            damping_n_s_m=(float(d[0]), float(d[1]), float(d[2])),
+            stiffness_yaw_deg=float(rng.choice([-1.0, 1.0]) * rng.uniform(10.0, 30.0)),
+            stiffness_pitch_deg=float(rng.uniform(5.0, 15.0)),
+            hand_mass_kg=float(m_arm),
             rot_stiffness_nm_rad=float(rng.uniform(1.0, 3.0)),
             rot_damping_nms_rad=float(rng.uniform(0.1, 0.3)),
             weight_share=float(rng.uniform(0.3, 0.5)),
@@ -84,8 +198,12 @@ class SubjectModel:
             onset_s=float(rng.uniform(0.6, 1.4)),
             force_noise_n=float(rng.uniform(0.4, 0.8)),
             noise_bandwidth_hz=float(rng.uniform(1.5, 3.0)),
-            duration_jitter=float(rng.uniform(0.06, 0.12)),
-            onset_jitter_s=float(rng.uniform(0.1, 0.25)),
+            duration_jitter=float(rng.uniform(0.1, 0.2)),
+            onset_jitter_s=float(rng.uniform(0.15, 0.3)),
+            drift_n=float(rng.uniform(0.5, 1.0)),
+            weight_share_sd=float(rng.uniform(0.04, 0.08)),
+            pull_sd_n=float(rng.uniform(0.5, 1.5)),
+            impedance_jitter=float(rng.uniform(0.1, 0.2)),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -118,7 +236,11 @@ class RobotModel:
     """
 
     lag_s: float = 0.04
-    admittance_m_s_per_n: float = 0.01
+    # 0.02 (m/s)/N is a virtual damping of 50 N s/m, inside the 20-100 N s/m that
+    # admittance controllers for cooperative carrying use (Tsumugiwa et al. 2002,
+    # Duchaine & Gosselin 2007); with it the naive drag forces come out at the
+    # paper's few newtons (the loop's force scale is the drag velocity / C).
+    admittance_m_s_per_n: float = 0.02
     kf_accel_psd: float = 2e-3
     kf_meas_sigma_m: float | None = None
     hold_gain_1_s: float = 5.0

@@ -119,56 +119,79 @@ def simulate_study_trial(
     else:
         extra = np.zeros((n, 3))
 
-    # trial-to-trial variation of the subject's timing
-    move_s = subject.move_duration_s * float(np.exp(subject.duration_jitter * rng.normal()))
-    onset_s = max(0.2, subject.onset_s + subject.onset_jitter_s * float(rng.normal()))
+    # The subject in this trial: weight share, pull, impedance, distance and
+    # timing drawn around the subject's own values (models.SubjectModel.draw_trial).
+    person = subject.draw_trial(rng)
+    move_s, onset_s = person.move_duration_s, person.onset_s
     p0 = np.asarray(DEFAULT_P0_W_R, dtype=np.float64)
     x_h0 = p0 + lever[0]
-    goal = x_h0 + np.array([0.0, -subject.distance_m, 0.0])
+    goal = x_h0 + np.array([0.0, -person.distance_m, 0.0])
     desired = minimum_jerk(t, start=x_h0, goal=goal, t0_s=onset_s, duration_s=move_s)
     f_noise = tremor(
         rng,
         n,
         rate_hz=setup.rate_hz,
-        sigma=subject.force_noise_n,
-        bandwidth_hz=subject.noise_bandwidth_hz,
+        sigma=person.force_noise_n,
+        bandwidth_hz=person.noise_bandwidth_hz,
+    ) + tremor(
+        rng,
+        n,
+        rate_hz=setup.rate_hz,
+        sigma=person.drift_n,
+        bandwidth_hz=person.drift_bandwidth_hz,
     )
     every = setup.mocap_every
     mocap_noise = draw_mocap_noise(rng, len(range(0, n, every)), noise)
 
-    p, v, c, f_imp = _follow_loop(
+    # The loop's axes decouple in the arm impedance's principal frame Q: the
+    # robot (lag, admittance) and the Kalman filter treat every axis alike, so
+    # rotating every input by Qᵀ and the outputs back by Q is exact.
+    Q = person.impedance_axes()
+    # what the hand's inertia adds to the sensor force besides the robot's own
+    # acceleration (which the loop adds): m (a_desired - a_rotation)
+    a_rot = np.cross(rot.omega_dot_w, lever) + np.cross(rot.omega_w, w_x_lever)
+    f_inert_ff = person.hand_mass_kg * (desired.a - a_rot)
+    p_q, v_q, c_q, f_imp_q = _follow_loop(
         n=n,
         lag_coeffs=(lag.alpha, lag.b0, lag.b1, lag.beta, lag.px, lag.qx),
-        p0=p0,
-        lever=lever,
-        w_x_lever=w_x_lever,
-        x_d=desired.p,
-        v_d=desired.v,
-        f_noise=f_noise,
-        extra=extra,
-        K=np.asarray(subject.stiffness_n_m),
-        D=np.asarray(subject.damping_n_s_m),
+        tau=lag.tau,
+        p0=p0 @ Q,
+        lever=lever @ Q,
+        w_x_lever=w_x_lever @ Q,
+        x_d=desired.p @ Q,
+        v_d=desired.v @ Q,
+        f_noise=f_noise @ Q,
+        f_inert_ff=f_inert_ff @ Q,
+        hand_mass_kg=person.hand_mass_kg,
+        extra=extra @ Q,
+        K=np.asarray(person.stiffness_n_m),
+        D=np.asarray(person.damping_n_s_m),
         admittance=robot.admittance_m_s_per_n,
         every=every,
-        mocap_pos_noise=mocap_noise.position_m,
+        mocap_pos_noise=mocap_noise.position_m @ Q,
         mocap_keep=mocap_noise.keep,
         kf_q=robot.kf_accel_psd,
         kf_r=max(robot.kf_meas_sigma_m or noise.mocap_position_sigma_m, 1e-4) ** 2,
         dt_mocap=every / setup.rate_hz,
     )
+    p, v, c, f_imp = p_q @ Q.T, v_q @ Q.T, c_q @ Q.T, f_imp_q @ Q.T
     c_prev = np.vstack([np.zeros((1, 3)), c[:-1]])
     a = (c_prev - v) / lag.tau
+    f_inertial = f_inert_ff - person.hand_mass_kg * a  # m (a_d - a_hand)
     R_w_h = np.einsum("nij,jk->nik", rot.R_w_r, setup.R_r_h)
-    f_ff = feed_forward_w(setup.body, subject, lever[0])
+    f_ff = feed_forward_w(setup.body, person, lever[0])
     # same impedance law as in the loop (the loop's f_imp is its translational part)
+    K_w, D_w = person.impedance_matrices()
     f_h, tau_h = human_wrench_w(
-        subject,
+        person,
+        K_w=K_w,
+        D_w=D_w,
         x_h=p + lever,
         v_h=v + w_x_lever,
         x_d=desired.p,
         v_d=desired.v,
         f_ff=f_ff,
-        f_noise=f_noise,
+        f_noise=f_noise + f_inertial,
         R_w_h=R_w_h,
         R_w_h_d=R_w_h[0],
         omega_w=rot.omega_w,
@@ -185,6 +208,7 @@ def simulate_study_trial(
         "frequency_hz": np.asarray(frequency_hz, dtype=float).tolist(),
         "robot": robot.to_dict(),
         "subject_model": subject.to_dict(),
+        "subject_in_trial": person.to_dict(),
         "move_duration_s": move_s,
         "onset_s": onset_s,
         "duration_s": float(duration_s),
@@ -213,12 +237,15 @@ def _follow_loop(
     *,
     n: int,
     lag_coeffs: tuple[float, float, float, float, float, float],
+    tau: float,
     p0: Array,
     lever: Array,
     w_x_lever: Array,
     x_d: Array,
     v_d: Array,
     f_noise: Array,
+    f_inert_ff: Array,
+    hand_mass_kg: float,
     extra: Array,
     K: Array,
     D: Array,
@@ -239,8 +266,9 @@ def _follow_loop(
     """
     alpha, b0, b1, beta, px, qx = lag_coeffs
     # human impedance: f = K (x_d - p - lever) + D (v_d - v - ω×lever) + noise
-    #                    = base - K p - D v, with base known before the loop
-    base = K * (x_d - lever) + D * (v_d - w_x_lever) + f_noise
+    #                      + m (a_d - a_rot - a),  a = (c_prev - v) / τ
+    #                    = base - K p - D v - m a, with base known before the loop
+    base = K * (x_d - lever) + D * (v_d - w_x_lever) + f_noise + f_inert_ff
     # The filter's covariance, hence its gains, depends on the dropouts only, not
     # on the data: compute the gain sequence first (k = 0 where a frame is missing).
     m = len(mocap_keep)
@@ -275,6 +303,7 @@ def _follow_loop(
             xe0=float(p0[ax] + lever[0, ax] + mocap_pos_noise[0, ax]),
             K=float(K[ax]),
             D=float(D[ax]),
+            M=float(hand_mass_kg) / tau,
             C=admittance,
             dt=dt,
             coeffs=(alpha, b0, b1, beta, px, qx),
@@ -296,6 +325,7 @@ def _axis_loop(
     xe0: float,
     K: float,
     D: float,
+    M: float,
     C: float,
     dt: float,
     coeffs: tuple[float, float, float, float, float, float],
@@ -311,7 +341,7 @@ def _axis_loop(
     j = 0
     nxt = every
     for i in range(n):
-        f = base[i] - K * pk - D * vk
+        f = base[i] - K * pk - D * vk - M * (cp - vk)  # M = m / τ: the hand's inertia
         if i == nxt:
             nxt += every
             j += 1

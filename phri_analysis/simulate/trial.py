@@ -296,11 +296,20 @@ def human_wrench_w(
     R_w_h: Array,
     R_w_h_d: Array,
     omega_w: Array,
+    K_w: Array | None = None,
+    D_w: Array | None = None,
 ) -> tuple[Array, Array]:
-    """Impedance model (6) with damping and feed-forward, world axes, about h."""
-    K = np.asarray(subject.stiffness_n_m)
-    D = np.asarray(subject.damping_n_s_m)
-    f = f_ff + K * (x_d - x_h) + D * (v_d - v_h) + f_noise
+    """Impedance model (6) with damping and feed-forward, world axes, about h.
+
+    K_w, D_w : full (3, 3) world-frame impedance (a tilted arm ellipsoid); None uses
+    the subject's per-axis values on the world axes.
+    """
+    if K_w is None or D_w is None:
+        K = np.asarray(subject.stiffness_n_m)
+        D = np.asarray(subject.damping_n_s_m)
+        f = f_ff + K * (x_d - x_h) + D * (v_d - v_h) + f_noise
+    else:
+        f = f_ff + (x_d - x_h) @ np.asarray(K_w).T + (v_d - v_h) @ np.asarray(D_w).T + f_noise
     tau = (
         subject.rot_stiffness_nm_rad * rotvec_error(R_w_h_d, R_w_h)
         - subject.rot_damping_nms_rad * omega_w
