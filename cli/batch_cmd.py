@@ -16,7 +16,14 @@ import typer
 from cli._common import handle_errors
 from phri_analysis.errors import ConfigError, RecordingError
 
-__all__ = ["BatchInput", "collect_inputs", "default_cache_dir", "register", "summary_row"]
+__all__ = [
+    "BatchInput",
+    "cluster_spec",
+    "collect_inputs",
+    "default_cache_dir",
+    "register",
+    "summary_row",
+]
 
 batch_app = typer.Typer(
     name="batch",
@@ -159,7 +166,7 @@ def _progress_bar(total: int, label: str) -> Iterator[Any]:
         yield update
 
 
-def _cluster_spec(
+def cluster_spec(
     kind: str | None,
     *,
     queue: str | None,
@@ -174,6 +181,7 @@ def _cluster_spec(
     interface: str | None,
     log_directory: str | None,
 ) -> Any:
+    """A ClusterSpec from the --cluster options, or None without --cluster."""
     if kind is None:
         return None
     from phri_analysis.execution import ClusterSpec
@@ -194,27 +202,30 @@ def _cluster_spec(
     )
 
 
-# Options shared by `estimate` and `job-script`.
-_CLUSTER = typer.Option(None, "--cluster", help="Start Dask workers as queue jobs: slurm or pbs.")
-_QUEUE = typer.Option(None, "--queue", help="SLURM partition / PBS queue.")
-_CORES = typer.Option(1, "--cores", min=1, help="Cores per queue job.")
-_MEMORY = typer.Option("4GB", "--memory", help="Memory per queue job, e.g. 8GB.")
-_WALLTIME = typer.Option("01:00:00", "--walltime", help="Walltime per queue job, HH:MM:SS.")
-_WORKERS = typer.Option(1, "--workers", min=1, help="Number of queue jobs to submit.")
-_PROCESSES = typer.Option(
+# Options shared by `estimate`, `job-script` (and `phri study run`: reuse them and
+# pass their values to `cluster_spec`).
+CLUSTER_OPTION = typer.Option(
+    None, "--cluster", help="Start Dask workers as queue jobs: slurm or pbs."
+)
+QUEUE_OPTION = typer.Option(None, "--queue", help="SLURM partition / PBS queue.")
+CORES_OPTION = typer.Option(1, "--cores", min=1, help="Cores per queue job.")
+MEMORY_OPTION = typer.Option("4GB", "--memory", help="Memory per queue job, e.g. 8GB.")
+WALLTIME_OPTION = typer.Option("01:00:00", "--walltime", help="Walltime per queue job, HH:MM:SS.")
+WORKERS_OPTION = typer.Option(1, "--workers", min=1, help="Number of queue jobs to submit.")
+PROCESSES_OPTION = typer.Option(
     None, "--processes", min=1, help="Dask worker processes per job (default: one per core)."
 )
-_ACCOUNT = typer.Option(None, "--account", help="Accounting string (-A).")
-_JOB_EXTRA = typer.Option(
+ACCOUNT_OPTION = typer.Option(None, "--account", help="Accounting string (-A).")
+JOB_EXTRA_OPTION = typer.Option(
     None, "--job-extra", help="Extra #SBATCH/#PBS directive (repeatable), e.g. --constraint=avx2."
 )
-_PROLOGUE = typer.Option(
+PROLOGUE_OPTION = typer.Option(
     None,
     "--prologue",
     help="Shell line run before the worker (repeatable), e.g. 'source /shared/venv/bin/activate'.",
 )
-_INTERFACE = typer.Option(None, "--interface", help="Network interface (ib0, eth0).")
-_LOGDIR = typer.Option(None, "--log-directory", help="Where the queue writes job logs.")
+INTERFACE_OPTION = typer.Option(None, "--interface", help="Network interface (ib0, eth0).")
+LOGDIR_OPTION = typer.Option(None, "--log-directory", help="Where the queue writes job logs.")
 
 
 @batch_app.command("estimate")
@@ -234,18 +245,18 @@ def estimate_cmd(
     scheduler: str | None = typer.Option(
         None, "--scheduler", help="Address of a running Dask scheduler, e.g. tcp://host:8786."
     ),
-    cluster: str | None = _CLUSTER,
-    queue: str | None = _QUEUE,
-    cores: int = _CORES,
-    memory: str = _MEMORY,
-    walltime: str = _WALLTIME,
-    workers: int = _WORKERS,
-    processes: int | None = _PROCESSES,
-    account: str | None = _ACCOUNT,
-    job_extra: list[str] | None = _JOB_EXTRA,
-    prologue: list[str] | None = _PROLOGUE,
-    interface: str | None = _INTERFACE,
-    log_directory: str | None = _LOGDIR,
+    cluster: str | None = CLUSTER_OPTION,
+    queue: str | None = QUEUE_OPTION,
+    cores: int = CORES_OPTION,
+    memory: str = MEMORY_OPTION,
+    walltime: str = WALLTIME_OPTION,
+    workers: int = WORKERS_OPTION,
+    processes: int | None = PROCESSES_OPTION,
+    account: str | None = ACCOUNT_OPTION,
+    job_extra: list[str] | None = JOB_EXTRA_OPTION,
+    prologue: list[str] | None = PROLOGUE_OPTION,
+    interface: str | None = INTERFACE_OPTION,
+    log_directory: str | None = LOGDIR_OPTION,
     retries: int = typer.Option(1, "--retries", min=0, help="Retries of a failed trial."),
     use_cache: bool = typer.Option(
         True, "--cache/--no-cache", help="Skip recordings whose result is cached."
@@ -275,7 +286,7 @@ def estimate_cmd(
         msg = "give either --scheduler or --cluster, not both"
         raise ConfigError(msg)
     check_output(out, force=force)  # fail before any work is done
-    spec = _cluster_spec(
+    spec = cluster_spec(
         cluster,
         queue=queue,
         cores=cores,
@@ -351,20 +362,20 @@ def estimate_cmd(
 @handle_errors
 def job_script_cmd(
     cluster: str = typer.Option(..., "--cluster", help="slurm or pbs."),
-    queue: str | None = _QUEUE,
-    cores: int = _CORES,
-    memory: str = _MEMORY,
-    walltime: str = _WALLTIME,
-    workers: int = _WORKERS,
-    processes: int | None = _PROCESSES,
-    account: str | None = _ACCOUNT,
-    job_extra: list[str] | None = _JOB_EXTRA,
-    prologue: list[str] | None = _PROLOGUE,
-    interface: str | None = _INTERFACE,
-    log_directory: str | None = _LOGDIR,
+    queue: str | None = QUEUE_OPTION,
+    cores: int = CORES_OPTION,
+    memory: str = MEMORY_OPTION,
+    walltime: str = WALLTIME_OPTION,
+    workers: int = WORKERS_OPTION,
+    processes: int | None = PROCESSES_OPTION,
+    account: str | None = ACCOUNT_OPTION,
+    job_extra: list[str] | None = JOB_EXTRA_OPTION,
+    prologue: list[str] | None = PROLOGUE_OPTION,
+    interface: str | None = INTERFACE_OPTION,
+    log_directory: str | None = LOGDIR_OPTION,
 ) -> None:
     """Print the job script `--cluster` would submit for each worker job (needs no queue)."""
-    spec = _cluster_spec(
+    spec = cluster_spec(
         cluster,
         queue=queue,
         cores=cores,
