@@ -12,6 +12,22 @@ from typing import Any
 import typer
 
 from cli._common import handle_errors
+from cli.batch_cmd import (
+    ACCOUNT_OPTION,
+    CLUSTER_OPTION,
+    CORES_OPTION,
+    INTERFACE_OPTION,
+    JOB_EXTRA_OPTION,
+    LOGDIR_OPTION,
+    MEMORY_OPTION,
+    PROCESSES_OPTION,
+    PROLOGUE_OPTION,
+    QUEUE_OPTION,
+    WALLTIME_OPTION,
+    WORKERS_OPTION,
+    cluster_spec,
+)
+from phri_analysis.errors import ConfigError
 
 __all__ = ["progress_bar", "register", "write_study_report"]
 
@@ -130,6 +146,26 @@ def run(
     method: str = typer.Option(
         "wls", "--method", help="Identification method per trial (default wls), or 'none'."
     ),
+    scheduler: str | None = typer.Option(
+        None, "--scheduler", help="Address of a running Dask scheduler, e.g. tcp://host:8786."
+    ),
+    cluster: str | None = CLUSTER_OPTION,
+    queue: str | None = QUEUE_OPTION,
+    cores: int = CORES_OPTION,
+    memory: str = MEMORY_OPTION,
+    walltime: str = WALLTIME_OPTION,
+    workers: int = WORKERS_OPTION,
+    processes: int | None = PROCESSES_OPTION,
+    account: str | None = ACCOUNT_OPTION,
+    job_extra: list[str] | None = JOB_EXTRA_OPTION,
+    prologue: list[str] | None = PROLOGUE_OPTION,
+    interface: str | None = INTERFACE_OPTION,
+    log_directory: str | None = LOGDIR_OPTION,
+    cache_dir: Path | None = typer.Option(
+        None,
+        "--cache-dir",
+        help="Result cache: a re-run analyses only new or changed trials.",
+    ),
 ) -> None:
     """Analyse every trial of a study and write index.html + metrics.json.
 
@@ -141,9 +177,31 @@ def run(
     from phri_analysis.study.manifest import read_manifest
     from phri_analysis.study.pipeline import StudyOptions, analyse_study
 
+    if scheduler is not None and cluster is not None:
+        msg = "give either --scheduler or --cluster, not both"
+        raise ConfigError(msg)
+    spec = cluster_spec(
+        cluster,
+        queue=queue,
+        cores=cores,
+        memory=memory,
+        walltime=walltime,
+        workers=workers,
+        processes=processes,
+        account=account,
+        job_extra=job_extra,
+        prologue=prologue,
+        interface=interface,
+        log_directory=log_directory,
+    )
     manifest = read_manifest(study)
     target = out if out is not None else Path("reports") / f"study-{manifest.root.name}"
     check_output(target, force=force)
+    cache = None
+    if cache_dir is not None:
+        from phri_analysis.execution import ResultCache
+
+        cache = ResultCache(cache_dir)
     cfg_path = config if config is not None else manifest.config
     cfg = load_config(cfg_path)
     options = StudyOptions.from_config(
@@ -155,7 +213,15 @@ def run(
     )
     with progress_bar(len(manifest.rows), "study trials") as progress:
         analysis = analyse_study(
-            manifest, config=cfg, options=options, jobs=jobs, strict=strict, progress=progress
+            manifest,
+            config=cfg,
+            options=options,
+            jobs=jobs,
+            strict=strict,
+            progress=progress,
+            scheduler=scheduler,
+            cluster=spec,
+            cache=cache,
         )
     index = write_study_report(
         analysis,

@@ -424,13 +424,13 @@ def summarise(
 
 
 def _row_config(
-    row: ManifestRow, base: TrialConfig, cache: dict[Path, TrialConfig]
+    row: ManifestRow, base: TrialConfig, configs: dict[Path, TrialConfig]
 ) -> TrialConfig:
     if row.config is None:
         return base
-    if row.config not in cache:
-        cache[row.config] = load_config(row.config)
-    return cache[row.config]
+    if row.config not in configs:
+        configs[row.config] = load_config(row.config)
+    return configs[row.config]
 
 
 def analyse_study(
@@ -442,6 +442,9 @@ def analyse_study(
     strict: bool = False,
     progress: ProgressFn | None = None,
     runner: Callable[..., Any] | None = None,
+    scheduler: str | None = None,
+    cluster: Any = None,
+    cache: Any = None,
 ) -> StudyAnalysis:
     """Analyse every trial of a study and summarise.
 
@@ -449,6 +452,10 @@ def analyse_study(
     config : the trial config for rows without their own (default: the study's
         config file if the manifest names one, else the paper's setup)
     jobs : worker processes (``run_tasks``)
+    scheduler, cluster : a Dask scheduler address or a
+        :class:`~phri_analysis.execution.ClusterSpec` (``run_tasks``)
+    cache : a :class:`~phri_analysis.execution.ResultCache`; unchanged trials
+        (same file content, config and code) are not analysed again
     strict : any design problem or failed trial raises :class:`StudyError`
         (before anything is written by the caller)
     progress : ``progress(done, total)``
@@ -469,26 +476,35 @@ def analyse_study(
         for r in manifest.rows
         if r.key in skip
     ]
-    cache: dict[Path, TrialConfig] = {}
+    configs: dict[Path, TrialConfig] = {}
     tasks: list[TrialTask] = []
     for r in manifest.rows:
         if r.key in skip:
             continue
         try:
-            tasks.append(TrialTask(row=r, config=_row_config(r, config, cache), options=opts))
+            tasks.append(TrialTask(row=r, config=_row_config(r, config, configs), options=opts))
         except Exception as err:  # a bad per-trial config fails that trial only
             failures.append(TrialFailure(r, f"{type(err).__name__}: {err}"))
     if runner is None:
         from phri_analysis.execution import run_tasks
 
         runner = run_tasks
+    extra: dict[str, Any] = {}
+    if scheduler is not None:
+        extra["scheduler"] = scheduler
+    if cluster is not None:
+        extra["cluster"] = cluster
+    if cache is not None:
+        extra["cache"] = cache
+    # a failed trial is retried once (a lost worker, a flaky share), then reported
     outcomes = runner(
         analyse_trial,
         tasks,
         keys=[t.row.key for t in tasks],
         jobs=jobs,
-        retries=0,
+        retries=1,
         progress=progress,
+        **extra,
     )
     results: list[TrialResult] = []
     for task, out in zip(tasks, outcomes, strict=True):

@@ -384,4 +384,7 @@ def test_study_run_with_scheduler_identical_to_jobs_1(
     assert rd.exit_code == 0, rd.output
     m1 = json.loads((tmp_path / "j1" / "metrics.json").read_text())
     md = json.loads((tmp_path / "dk" / "metrics.json").read_text())
+    # everything but the wall-clock time the report was made at
+    for m in (m1, md):
+        m["provenance"].pop("created_utc")
     assert _metrics_text(md) == _metrics_text(m1)
