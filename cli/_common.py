@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import sys
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, ParamSpec, TypeVar
 
@@ -54,6 +56,39 @@ def handle_errors(fn: Callable[P, R]) -> Callable[P, R]:
             raise fail(f"internal error: {type(err).__name__}: {err}", EXIT_INTERNAL) from err
 
     return wrapper
+
+
+@contextmanager
+def progress_bar(
+    total: int, label: str, *, hide_off_terminal: bool = True
+) -> Iterator[Callable[[int, int], None]]:
+    """A rich progress bar on stderr; yields ``update(done, total)``.
+
+    With ``hide_off_terminal`` (default) it is shown only on a terminal or with
+    ``PHRI_PROGRESS=1``; without, rich always renders it.
+    """
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    console = Console(stderr=True)
+    bar = Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=False,
+        disable=hide_off_terminal
+        and not console.is_terminal
+        and os.environ.get("PHRI_PROGRESS") != "1",
+    )
+    with bar:
+        task = bar.add_task(label, total=total)
+
+        def update(done: int, n: int) -> None:
+            bar.update(task, completed=done, total=n)
+
+        yield update
 
 
 def emit_json(data: Any, target: str | None, *, force: bool = False) -> None:

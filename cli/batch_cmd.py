@@ -5,15 +5,13 @@ from __future__ import annotations
 import glob
 import json
 import os
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import typer
 
-from cli._common import handle_errors
+from cli._common import handle_errors, progress_bar
 from phri_analysis.errors import ConfigError, RecordingError
 
 __all__ = [
@@ -140,30 +138,6 @@ def summary_row(item: BatchInput, outcome: Any) -> dict[str, Any]:
     unid = exc.get("unidentifiable")
     row["unidentifiable"] = None if unid is None else ",".join(map(str, unid))
     return row
-
-
-@contextmanager
-def _progress_bar(total: int, label: str) -> Iterator[Any]:
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
-    console = Console(stderr=True)
-    bar = Progress(
-        "[progress.description]{task.description}",
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=console,
-        transient=False,
-        disable=not console.is_terminal and os.environ.get("PHRI_PROGRESS") != "1",
-    )
-    with bar:
-        task = bar.add_task(label, total=total)
-
-        def update(done: int, n: int) -> None:
-            bar.update(task, completed=done, total=n)
-
-        yield update
 
 
 def cluster_spec(
@@ -321,7 +295,7 @@ def estimate_cmd(
         else f"{jobs} local process(es)"
     )
     typer.echo(f"estimating {len(tasks)} recording(s) with {method} on {where}", err=True)
-    with _progress_bar(len(tasks), f"batch estimate ({method})") as progress:
+    with progress_bar(len(tasks), f"batch estimate ({method})") as progress:
         outcomes = run_tasks(
             estimate_recording,
             tasks,

@@ -74,7 +74,7 @@ def run_demo(
     out: Path, *, full: bool, force: bool, seed: int, jobs: int = 2
 ) -> tuple[Path, Any, dict[str, float]]:
     """Everything of ``phri demo``; returns (index.html, analysis, timings in s)."""
-    from cli.study_cmd import progress_bar
+    from cli._common import progress_bar
     from phri_analysis.config import paper_setup
     from phri_analysis.fsutil import atomic_dir, check_output
     from phri_analysis.report.html import build_report, write_report_files

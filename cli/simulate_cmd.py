@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from cli._common import handle_errors
+from cli._common import handle_errors, progress_bar
 
 FORMAT_HELP = "Output format: mcap, rosbag2, db3, bag or csv."
 
@@ -113,8 +113,6 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, "--force", help="Replace an existing folder."),
     ) -> None:
         """Simulate a whole study (subjects x conditions x trials, randomised order)."""
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
         from phri_analysis.config import load_config
         from phri_analysis.fsutil import check_output
         from phri_analysis.simulate import simulate_study
@@ -122,19 +120,7 @@ def register(app: typer.Typer) -> None:
         check_output(out_dir, force=force)
         cfg = load_config(config) if config is not None else None
         total = subjects * trials * 3
-        with Progress(
-            "[progress.description]{task.description}",
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            console=_stderr_console(),
-            transient=False,
-        ) as bar:
-            task = bar.add_task("simulating trials", total=total)
-
-            def progress(done: int, n: int) -> None:
-                bar.update(task, completed=done, total=n)
-
+        with progress_bar(total, "simulating trials", hide_off_terminal=False) as progress:
             manifest = simulate_study(
                 out_dir,
                 seed=seed,
@@ -151,9 +137,3 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"wrote {manifest} ({total} trials)")
 
     app.add_typer(sim, name="simulate")
-
-
-def _stderr_console():  # type: ignore[no-untyped-def]
-    from rich.console import Console
-
-    return Console(stderr=True)

@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-import os
 import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import typer
 
-from cli._common import handle_errors
+from cli._common import handle_errors, progress_bar
 from cli.batch_cmd import (
     ACCOUNT_OPTION,
     CLUSTER_OPTION,
@@ -29,38 +26,13 @@ from cli.batch_cmd import (
 )
 from phri_analysis.errors import ConfigError
 
-__all__ = ["progress_bar", "register", "write_study_report"]
+__all__ = ["register", "write_study_report"]
 
 study_app = typer.Typer(
     name="study",
     help="Analyse a user study: interaction error, statistics, figures, HTML report.",
     no_args_is_help=True,
 )
-
-
-@contextmanager
-def progress_bar(total: int, label: str) -> Iterator[Any]:
-    """A rich progress bar on stderr (shown on a terminal or with PHRI_PROGRESS=1)."""
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
-    console = Console(stderr=True)
-    bar = Progress(
-        "[progress.description]{task.description}",
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=console,
-        transient=False,
-        disable=not console.is_terminal and os.environ.get("PHRI_PROGRESS") != "1",
-    )
-    with bar:
-        task = bar.add_task(label, total=total)
-
-        def update(done: int, n: int) -> None:
-            bar.update(task, completed=done, total=n)
-
-        yield update
 
 
 def write_study_report(
