@@ -14,6 +14,7 @@ from typing import Any, ParamSpec, TypeVar
 
 import typer
 
+from phri_analysis._jsonutil import json_default
 from phri_analysis.errors import PhriError
 from phri_analysis.fsutil import write_text_atomic
 
@@ -95,21 +96,8 @@ def emit_json(data: Any, target: str | None, *, force: bool = False) -> None:
     """Write ``data`` as JSON to stdout (``-``) or atomically to a file."""
     if target is None:
         return
-    text = json.dumps(data, indent=2, default=_default) + "\n"
+    text = json.dumps(data, indent=2, default=json_default) + "\n"
     if target == "-":
         sys.stdout.write(text)
     else:
         write_text_atomic(Path(target), text, force=force)
-
-
-def _default(obj: Any) -> Any:
-    import numpy as np
-
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    msg = f"not JSON serialisable: {type(obj).__name__}"
-    raise TypeError(msg)

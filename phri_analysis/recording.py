@@ -22,6 +22,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import ArrayLike, NDArray
 
+from phri_analysis._jsonutil import json_default_with_mappings
 from phri_analysis.errors import MissingStreamError, RecordingError
 from phri_analysis.fsutil import atomic_path
 
@@ -278,23 +279,12 @@ def write_parquet(
         "streams": {n: recording.streams[n].meta() for n in names},
         "metadata": dict(recording.metadata),
     }
-    table = table.replace_schema_metadata({"phri": json.dumps(meta, default=_json_default)})
+    table = table.replace_schema_metadata(
+        {"phri": json.dumps(meta, default=json_default_with_mappings)}
+    )
     with atomic_path(path, force=force) as tmp:
         pq.write_table(table, tmp)
     return Path(path)
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    if isinstance(obj, Mapping):
-        return dict(obj)
-    msg = f"not JSON serialisable: {type(obj).__name__}"
-    raise TypeError(msg)
 
 
 def read_parquet(path: str | os.PathLike[str]) -> Recording:

@@ -76,6 +76,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 from numpy.typing import NDArray
 
+from phri_analysis._jsonutil import json_default_lenient
 from phri_analysis.config import TrialConfig
 from phri_analysis.errors import ConfigError, MissingStreamError, RecordingError
 from phri_analysis.fsutil import atomic_dir
@@ -792,16 +793,6 @@ def _nominal_rate_hz(streams: Sequence[Stream]) -> float:
     return float(round(rate)) if abs(rate - round(rate)) < 1e-5 * rate else rate
 
 
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Mapping):
-        return dict(obj)
-    return str(obj)
-
-
 def _csv_text(stream: Stream) -> str:
     lines = [",".join(["time", *stream.columns])]
     stamps = stream.stamp_ns.tolist()
@@ -874,6 +865,6 @@ def write_csv_folder(
                 write_qtm_3d(tmp / fname, group, rate_hz=rate, t0_ns=t0)
             sidecar[key] = {"file": fname, "t0_ns": t0, "rate_hz": rate}
         (tmp / SIDECAR).write_text(
-            json.dumps(sidecar, indent=2, default=_json_default) + "\n", encoding="utf-8"
+            json.dumps(sidecar, indent=2, default=json_default_lenient) + "\n", encoding="utf-8"
         )
     return Path(path)

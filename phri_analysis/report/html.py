@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from phri_analysis._jsonutil import json_default
 from phri_analysis.fsutil import atomic_dir
 from phri_analysis.report import figures as F
 from phri_analysis.report.figures import RenderedFigure
@@ -206,17 +207,6 @@ def _env() -> Any:
     return env
 
 
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    msg = f"not JSON serialisable: {type(obj).__name__}"
-    raise TypeError(msg)
-
-
 def _clean(obj: Any) -> Any:
     """NaN/inf to None so that metrics.json is strict JSON."""
     if isinstance(obj, float):
@@ -330,7 +320,7 @@ def write_report_files(folder: str | os.PathLike[str], report: Report) -> Path:
     tmp = Path(folder)
     (tmp / "index.html").write_text(report.html, encoding="utf-8")
     (tmp / "metrics.json").write_text(
-        json.dumps(report.metrics, indent=2, default=_json_default, allow_nan=False) + "\n",
+        json.dumps(report.metrics, indent=2, default=json_default, allow_nan=False) + "\n",
         encoding="utf-8",
     )
     fig_dir = tmp / "figures"
