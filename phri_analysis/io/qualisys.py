@@ -679,15 +679,7 @@ def write_qtm_6d(
         names=names,
         n_cameras=n_cameras,
     )
-    out.append(_line(col_row))
-    for r in range(n):
-        cells = [str(r + 1), ns_to_seconds_text(int(row_ns[r]) - t0)]
-        for blk in blocks:
-            cells.extend(blk[r])
-        out.append(_line(cells))
-    with atomic_path(path, force=force) as tmp:
-        tmp.write_bytes("".join(out).encode("utf-8"))
-    return Path(path)
+    return _write_frames(path, out, col_row, blocks, row_ns=row_ns, t0=t0, force=force)
 
 
 def write_qtm_3d(
@@ -741,8 +733,22 @@ def write_qtm_3d(
         n_cameras=n_cameras,
         extra=[["TRAJECTORY_TYPES", *(["Measured"] * len(names))]],
     )
-    out.append(_line(col_row))
-    for r in range(n):
+    return _write_frames(path, out, col_row, blocks, row_ns=row_ns, t0=t0, force=force)
+
+
+def _write_frames(
+    path: str | os.PathLike[str],
+    header: list[str],
+    col_row: list[str],
+    blocks: list[list[list[str]]],
+    *,
+    row_ns: NDArray[np.int64],
+    t0: int,
+    force: bool,
+) -> Path:
+    """Header lines, the column row, then one line a frame (number, time, each block's cells)."""
+    out = [*header, _line(col_row)]
+    for r in range(len(row_ns)):
         cells = [str(r + 1), ns_to_seconds_text(int(row_ns[r]) - t0)]
         for blk in blocks:
             cells.extend(blk[r])
