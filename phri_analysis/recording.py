@@ -320,28 +320,27 @@ def read_parquet(path: str | os.PathLike[str]) -> Recording:
             vals = flat[start:stop].reshape(-1, k)
         else:
             vals = np.zeros((0, k))
-        streams[name] = Stream(
-            stamp_ns=stamps[rows],
-            values=vals,
-            kind=m["kind"],
-            columns=tuple(m["columns"]),
-            frame=m["frame"],
-            source=m["source"],
-            clock=m["clock"],
-            stamp_source=m["stamp_source"],
-            unit=m["unit"],
-        )
+        streams[name] = _stream_from_meta(stamps[rows], vals, m)
     for name, m in meta["streams"].items():
         if name not in streams:
-            streams[name] = Stream(
-                np.zeros(0, np.int64),
-                np.zeros((0, len(m["columns"]))),
-                kind=m["kind"],
-                columns=tuple(m["columns"]),
-                frame=m["frame"],
-                source=m["source"],
-                clock=m["clock"],
-                stamp_source=m["stamp_source"],
-                unit=m["unit"],
+            streams[name] = _stream_from_meta(
+                np.zeros(0, np.int64), np.zeros((0, len(m["columns"]))), m
             )
     return Recording(streams, meta.get("metadata", {}))
+
+
+def _stream_from_meta(
+    stamp_ns: NDArray[np.int64], values: NDArray[np.float64], m: Mapping[str, Any]
+) -> Stream:
+    """A Stream from its samples and its ``Stream.meta()`` entry of the file's metadata."""
+    return Stream(
+        stamp_ns=stamp_ns,
+        values=values,
+        kind=m["kind"],
+        columns=tuple(m["columns"]),
+        frame=m["frame"],
+        source=m["source"],
+        clock=m["clock"],
+        stamp_source=m["stamp_source"],
+        unit=m["unit"],
+    )
