@@ -720,28 +720,9 @@ def fit_batch(
     """Dispatch to :func:`fit_ols`, :func:`fit_wls`, :func:`fit_tls`, :func:`fit_consistent`."""
     if method == "ols":
         return fit_ols(Phi, y, offsets=offsets, rtol=rtol, window=window, ident_info=ident_info)
-    if method == "wls":
-        return fit_wls(
-            Phi,
-            y,
-            weights=weights,
-            offsets=offsets,
-            rtol=rtol,
-            window=window,
-            ident_info=ident_info,
-        )
-    if method == "tls":
-        return fit_tls(
-            Phi,
-            y,
-            weights=weights,
-            offsets=offsets,
-            rtol=rtol,
-            window=window,
-            ident_info=ident_info,
-        )
-    if method == "consistent":
-        return fit_consistent(
+    weighted = {"wls": fit_wls, "tls": fit_tls, "consistent": fit_consistent}
+    if method in weighted:
+        return weighted[method](
             Phi,
             y,
             weights=weights,
