@@ -208,7 +208,8 @@ def _mixed(rows: Sequence[Row], contrast: str, a: str, b: str, axis: str, k: int
     )
     n_sub = int(data["subject"].nunique())
     nan = float("nan")
-    if n_sub < 2 or len(data) < 4 or data["is_a"].nunique() < 2:
+
+    def no_fit(why: tuple[str, ...]) -> ContrastTest:
         return ContrastTest(
             contrast,
             a,
@@ -223,8 +224,11 @@ def _mixed(rows: Sequence[Row], contrast: str, a: str, b: str, axis: str, k: int
             "standardised",
             n_sub,
             len(data),
-            ("too few data for a mixed model",),
+            why,
         )
+
+    if n_sub < 2 or len(data) < 4 or data["is_a"].nunique() < 2:
+        return no_fit(("too few data for a mixed model",))
     flags: list[str] = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -237,22 +241,7 @@ def _mixed(rows: Sequence[Row], contrast: str, a: str, b: str, axis: str, k: int
                 reml=True, method=["powell", "lbfgs", "bfgs"]
             )
         except (np.linalg.LinAlgError, ValueError) as err:
-            return ContrastTest(
-                contrast,
-                a,
-                b,
-                axis,
-                "mixedlm",
-                nan,
-                None,
-                nan,
-                nan,
-                nan,
-                "standardised",
-                n_sub,
-                len(data),
-                (f"failed: {err}",),
-            )
+            return no_fit((f"failed: {err}",))
     for w in caught:
         text = f"{w.category.__name__}: {str(w.message).splitlines()[0]}"
         if text not in flags:
