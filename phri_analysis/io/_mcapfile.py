@@ -425,13 +425,8 @@ class _Collector:
         self.t_max = hi if self.t_max is None else max(self.t_max, hi)
 
     def add(self, cid: int, logs: NDArray[np.int64], rows: NDArray[np.uint8]) -> None:
-        if self.info(cid) is None:
-            return
-        self.raw.counts[cid] = self.raw.counts.get(cid, 0) + len(logs)
-        self.raw.log_times.setdefault(cid, []).append(logs)
-        if len(logs):
-            self.times(int(logs.min()), int(logs.max()))
-        if self.wanted.get(cid):
+        self.count_only(cid, logs)
+        if self.wanted.get(cid):  # set only once the channel is known
             self.raw.blocks.setdefault(cid, []).append(RawBlock(logs, rows))
 
     def count_only(self, cid: int, logs: NDArray[np.int64]) -> None:
@@ -448,12 +443,7 @@ def _walk(buf: Any, start: int, end: int, col: _Collector, where: str) -> None:
     pos = start
     msgs: dict[int, list[tuple[int, int, int]]] = {}
     while pos < end:
-        if pos + 9 > end:
-            raise _Truncated
-        op, length = struct.unpack_from("<BQ", buf, pos)
-        body = pos + 9
-        if body + length > end:
-            raise _Truncated
+        op, body, length = _record(buf, pos, end)
         if op == _OP_SCHEMA:
             col.schema(buf, body)
         elif op == _OP_CHANNEL:
@@ -462,10 +452,27 @@ def _walk(buf: Any, start: int, end: int, col: _Collector, where: str) -> None:
             cid, _seq, log = struct.unpack_from("<HIQ", buf, body)
             msgs.setdefault(cid, []).append((log, body + 22, length - 22))
         pos = body + length
-    arr = np.frombuffer(buf, dtype=np.uint8) if msgs else None
+    if msgs:
+        _gather_messages(col, np.frombuffer(buf, dtype=np.uint8), msgs)
+
+
+def _record(buf: Any, pos: int, end: int) -> tuple[int, int, int]:
+    """The record at ``pos``: (opcode, body offset, body length); _Truncated past ``end``."""
+    if pos + 9 > end:
+        raise _Truncated
+    op, length = struct.unpack_from("<BQ", buf, pos)
+    body = pos + 9
+    if body + length > end:
+        raise _Truncated
+    return int(op), body, int(length)
+
+
+def _gather_messages(
+    col: _Collector, arr: NDArray[np.uint8], msgs: dict[int, list[tuple[int, int, int]]]
+) -> None:
+    """Hand (log time, data offset, data length) message lists, per channel, to ``col``."""
     for cid, items in msgs.items():
-        info = col.info(cid)
-        if info is None:
+        if col.info(cid) is None:
             continue
         logs = np.array([t for t, _, _ in items], dtype=np.int64)
         if not col.wanted.get(cid):
@@ -473,7 +480,6 @@ def _walk(buf: Any, start: int, end: int, col: _Collector, where: str) -> None:
             continue
         offs = np.array([o for _, o, _ in items], dtype=np.int64)
         lens = np.array([n for _, _, n in items], dtype=np.int64)
-        assert arr is not None
         _gather(col, cid, arr, logs, offs, lens)
 
 
@@ -602,12 +608,7 @@ def _read_all(mm: Any, size: int, col: _Collector, where: str) -> None:
         indexes.clear()
 
     while pos < size:
-        if pos + 9 > size:
-            raise _Truncated
-        op, length = struct.unpack_from("<BQ", mm, pos)
-        body = pos + 9
-        if body + length > size:
-            raise _Truncated
+        op, body, length = _record(mm, pos, size)
         if op == _OP_MSGINDEX:
             cid, rlen = struct.unpack_from("<HI", mm, body)
             entries = np.frombuffer(mm, dtype="<u8", count=rlen // 8, offset=body + 6).reshape(
@@ -640,17 +641,7 @@ def _read_all(mm: Any, size: int, col: _Collector, where: str) -> None:
     if not done:
         raise _Truncated
     if loose:
-        arr = np.frombuffer(mm, dtype=np.uint8)
-        for cid, items in loose.items():
-            if col.info(cid) is None:
-                continue
-            logs = np.array([t for t, _, _ in items], dtype=np.int64)
-            if not col.wanted.get(cid):
-                col.count_only(cid, logs)
-                continue
-            offs = np.array([o for _, o, _ in items], dtype=np.int64)
-            lens = np.array([n for _, _, n in items], dtype=np.int64)
-            _gather(col, cid, arr, logs, offs, lens)
+        _gather_messages(col, np.frombuffer(mm, dtype=np.uint8), loose)
     # channels that never had a message still count
     for cid in list(col.pending):
         col.info(cid)
