@@ -276,6 +276,19 @@ def _run_pool(
     suspects: deque[int] = deque()
     inflight: dict[Future[_Result], int] = {}
     pool = _new_pool(min(jobs, len(pending)))
+
+    def settle(fut: Future[_Result], i: int, lost: list[int]) -> None:
+        """Book a finished future; a task lost with a broken pool goes to ``lost``."""
+        exc = fut.exception()
+        if exc is None:
+            if book.finish(i, fut.result()):
+                queue.appendleft(i)
+        elif isinstance(exc, BrokenProcessPool):
+            lost.append(i)
+        # pickling the item or the result failed: the task's fault
+        elif book.finish(i, _Result(None, f"{type(exc).__name__}: {exc}", None)):
+            queue.appendleft(i)
+
     try:
         while queue or suspects or inflight:
             if suspects:
@@ -293,29 +306,12 @@ def _run_pool(
             done, _ = wait(inflight, return_when=FIRST_COMPLETED)
             lost: list[int] = []
             for fut in done:
-                i = inflight.pop(fut)
-                exc = fut.exception()
-                if exc is None:
-                    if book.finish(i, fut.result()):
-                        queue.appendleft(i)
-                elif isinstance(exc, BrokenProcessPool):
-                    lost.append(i)
-                else:  # pickling the item or the result failed: the task's fault
-                    if book.finish(i, _Result(None, f"{type(exc).__name__}: {exc}", None)):
-                        queue.appendleft(i)
+                settle(fut, inflight.pop(fut), lost)
             if not lost:
                 continue
             # The pool is dead: every other in-flight future fails (or has finished).
             for fut in list(inflight):
-                i = inflight.pop(fut)
-                exc = fut.exception()
-                if exc is None:
-                    if book.finish(i, fut.result()):
-                        queue.appendleft(i)
-                elif isinstance(exc, BrokenProcessPool):
-                    lost.append(i)
-                elif book.finish(i, _Result(None, f"{type(exc).__name__}: {exc}", None)):
-                    queue.appendleft(i)
+                settle(fut, inflight.pop(fut), lost)
             pool.shutdown(wait=False, cancel_futures=True)
             pool = _new_pool(min(jobs, len(queue) + len(suspects) + len(lost)))
             if alone and len(lost) == 1:
