@@ -357,36 +357,20 @@ def preprocess(
     if offset is None:
         offset = 0.0
     raw = _raw(loaded, cfg, settings, offset)
-    dt = float(raw.grid[1] - raw.grid[0])
-    filt = make_signal_filter(settings, cfg.sensors, dt_s=dt, n_samples=len(raw.grid))
-    out = filt(raw.channels)
-    notes += raw.notes
-    fr = _frames(cfg)
-    p_mocap = None
-    mocap_offset = None
-    gaps = list(raw.gaps)
-    if loaded.mocap is not None:
-        mocap_offset, p_mocap, m_gaps, m_notes = _mocap(
-            loaded, cfg, settings, raw, fr, align=align
-        )
-        gaps += m_gaps
-        notes += m_notes
-    n_edge = _edge_samples(settings, dt, len(raw.grid), notes)
+    fl = _filter_raw(loaded, cfg, settings, raw, notes, align=align)
+    out, p_mocap, n_edge = fl.out, fl.p_mocap, fl.n_edge
     log = ProcessingLog(
         mode=settings.mode,
         filters={
-            "all": filt.describe(),
+            "all": fl.filter_description,
             "pose_interpolation": raw.interp,
             "wrench_interpolation": "linear",
         },
         clock_offset_s=float(offset),
         clock_offset_source=source,
-        mocap_offset_s=mocap_offset,
-        gaps=tuple(gaps),
-        trimmed_s=(
-            loaded.t_ref_ns * 1e-9 + float(raw.grid[0]),
-            loaded.t_ref_ns * 1e-9 + float(raw.grid[-1]),
-        ),
+        mocap_offset_s=fl.mocap_offset_s,
+        gaps=tuple(fl.gaps),
+        trimmed_s=fl.trimmed_s,
         notes=tuple(notes),
     )
     metadata = {**recording.metadata, "t0_ns": loaded.t_ref_ns}
@@ -408,6 +392,51 @@ def preprocess(
         log=log,
     )
     return signals.slice(n_edge, len(signals) - n_edge) if n_edge else signals
+
+
+@dataclass(frozen=True, eq=False)
+class _Filtered:
+    out: Array  # the filtered channels of _Raw
+    filter_description: str
+    p_mocap: Array | None
+    mocap_offset_s: float | None
+    gaps: list[Gap]
+    n_edge: int
+    trimmed_s: tuple[float, float]
+
+
+def _filter_raw(
+    loaded: _Loaded,
+    cfg: TrialConfig,
+    settings: PreprocessSettings,
+    raw: _Raw,
+    notes: list[str],
+    *,
+    align: bool,
+) -> _Filtered:
+    """Filter ``raw``'s channels, put the mocap on its grid, count the edge samples.
+
+    Appends ``raw``'s, the mocap's and the edge trim's notes to ``notes``.
+    """
+    dt = float(raw.grid[1] - raw.grid[0])
+    filt = make_signal_filter(settings, cfg.sensors, dt_s=dt, n_samples=len(raw.grid))
+    out = filt(raw.channels)
+    notes += raw.notes
+    p_mocap = None
+    mocap_offset = None
+    gaps = list(raw.gaps)
+    if loaded.mocap is not None:
+        mocap_offset, p_mocap, m_gaps, m_notes = _mocap(
+            loaded, cfg, settings, raw, _frames(cfg), align=align
+        )
+        gaps += m_gaps
+        notes += m_notes
+    n_edge = _edge_samples(settings, dt, len(raw.grid), notes)
+    trimmed_s = (
+        loaded.t_ref_ns * 1e-9 + float(raw.grid[0]),
+        loaded.t_ref_ns * 1e-9 + float(raw.grid[-1]),
+    )
+    return _Filtered(out, filt.describe(), p_mocap, mocap_offset, gaps, n_edge, trimmed_s)
 
 
 def _mocap(
@@ -498,33 +527,18 @@ def preprocess_human_force(
     offset, source = _resolve_offset("clock_offset_s", clock_offset_s, cfg.clock.pose_minus_ft_s)
     off = 0.0 if offset is None else offset
     raw = _raw(loaded, cfg, settings, off, kinematics=False)
-    dt = float(raw.grid[1] - raw.grid[0])
-    filt = make_signal_filter(settings, cfg.sensors, dt_s=dt, n_samples=len(raw.grid))
-    out = filt(raw.channels)
-    fr = _frames(cfg)
-    notes = [*loaded.notes, *raw.notes]
-    gaps = list(raw.gaps)
-    p_mocap = None
-    mocap_offset = None
-    if loaded.mocap is not None:
-        mocap_offset, p_mocap, m_gaps, m_notes = _mocap(
-            loaded, cfg, settings, raw, fr, align=align
-        )
-        gaps += m_gaps
-        notes += m_notes
-    n_edge = _edge_samples(settings, dt, len(raw.grid), notes)
+    notes = list(loaded.notes)
+    fl = _filter_raw(loaded, cfg, settings, raw, notes, align=align)
+    out, p_mocap, n_edge = fl.out, fl.p_mocap, fl.n_edge
     keep = slice(n_edge, len(raw.grid) - n_edge)
     log = ProcessingLog(
         mode=settings.mode,
-        filters={"all": filt.describe(), "pose_interpolation": raw.interp},
+        filters={"all": fl.filter_description, "pose_interpolation": raw.interp},
         clock_offset_s=off,
         clock_offset_source=source,
-        mocap_offset_s=mocap_offset,
-        gaps=tuple(gaps),
-        trimmed_s=(
-            loaded.t_ref_ns * 1e-9 + float(raw.grid[0]),
-            loaded.t_ref_ns * 1e-9 + float(raw.grid[-1]),
-        ),
+        mocap_offset_s=fl.mocap_offset_s,
+        gaps=tuple(fl.gaps),
+        trimmed_s=fl.trimmed_s,
         notes=tuple(notes),
     )
     return HumanForceSignals(
