@@ -5,6 +5,7 @@ from __future__ import annotations
 import glob
 import json
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ from phri_analysis.errors import ConfigError, RecordingError
 __all__ = [
     "BatchInput",
     "cluster_spec",
+    "cluster_spec_from_options",
     "collect_inputs",
     "default_cache_dir",
     "register",
@@ -176,8 +178,26 @@ def cluster_spec(
     )
 
 
-# Options shared by `estimate`, `job-script` (and `phri study run`: reuse them and
-# pass their values to `cluster_spec`).
+def cluster_spec_from_options(options: Mapping[str, Any]) -> Any:
+    """:func:`cluster_spec` from a command's parsed --cluster options (``ctx.params``)."""
+    return cluster_spec(
+        options["cluster"],
+        queue=options["queue"],
+        cores=options["cores"],
+        memory=options["memory"],
+        walltime=options["walltime"],
+        workers=options["workers"],
+        processes=options["processes"],
+        account=options["account"],
+        job_extra=options["job_extra"],
+        prologue=options["prologue"],
+        interface=options["interface"],
+        log_directory=options["log_directory"],
+    )
+
+
+# Options shared by `estimate`, `job-script` (and `phri study run`: reuse them, take a
+# `ctx: typer.Context` and pass `ctx.params` to `cluster_spec_from_options`).
 CLUSTER_OPTION = typer.Option(
     None, "--cluster", help="Start Dask workers as queue jobs: slurm or pbs."
 )
@@ -205,6 +225,7 @@ LOGDIR_OPTION = typer.Option(None, "--log-directory", help="Where the queue writ
 @batch_app.command("estimate")
 @handle_errors
 def estimate_cmd(
+    ctx: typer.Context,
     inputs: str = typer.Argument(
         ...,
         metavar="GLOB_OR_MANIFEST",
@@ -260,20 +281,7 @@ def estimate_cmd(
         msg = "give either --scheduler or --cluster, not both"
         raise ConfigError(msg)
     check_output(out, force=force)  # fail before any work is done
-    spec = cluster_spec(
-        cluster,
-        queue=queue,
-        cores=cores,
-        memory=memory,
-        walltime=walltime,
-        workers=workers,
-        processes=processes,
-        account=account,
-        job_extra=job_extra,
-        prologue=prologue,
-        interface=interface,
-        log_directory=log_directory,
-    )
+    spec = cluster_spec_from_options(ctx.params)
     items = collect_inputs(inputs)
     base = load_config(config)
     configs: dict[Path, Any] = {}
@@ -335,6 +343,7 @@ def estimate_cmd(
 @batch_app.command("job-script")
 @handle_errors
 def job_script_cmd(
+    ctx: typer.Context,
     cluster: str = typer.Option(..., "--cluster", help="slurm or pbs."),
     queue: str | None = QUEUE_OPTION,
     cores: int = CORES_OPTION,
@@ -349,20 +358,7 @@ def job_script_cmd(
     log_directory: str | None = LOGDIR_OPTION,
 ) -> None:
     """Print the job script `--cluster` would submit for each worker job (needs no queue)."""
-    spec = cluster_spec(
-        cluster,
-        queue=queue,
-        cores=cores,
-        memory=memory,
-        walltime=walltime,
-        workers=workers,
-        processes=processes,
-        account=account,
-        job_extra=job_extra,
-        prologue=prologue,
-        interface=interface,
-        log_directory=log_directory,
-    )
+    spec = cluster_spec_from_options(ctx.params)
     typer.echo(spec.job_script())
 
 

@@ -22,7 +22,7 @@ from cli.batch_cmd import (
     QUEUE_OPTION,
     WALLTIME_OPTION,
     WORKERS_OPTION,
-    cluster_spec,
+    cluster_spec_from_options,
 )
 from phri_analysis.errors import ConfigError
 
@@ -96,6 +96,7 @@ def _echo_summary(analysis: Any) -> None:
 @study_app.command("run")
 @handle_errors
 def run(
+    ctx: typer.Context,
     study: Path = typer.Argument(
         ..., help="Study folder (with study.csv / study.toml) or manifest."
     ),
@@ -152,20 +153,7 @@ def run(
     if scheduler is not None and cluster is not None:
         msg = "give either --scheduler or --cluster, not both"
         raise ConfigError(msg)
-    spec = cluster_spec(
-        cluster,
-        queue=queue,
-        cores=cores,
-        memory=memory,
-        walltime=walltime,
-        workers=workers,
-        processes=processes,
-        account=account,
-        job_extra=job_extra,
-        prologue=prologue,
-        interface=interface,
-        log_directory=log_directory,
-    )
+    spec = cluster_spec_from_options(ctx.params)
     manifest = read_manifest(study)
     target = out if out is not None else Path("reports") / f"study-{manifest.root.name}"
     check_output(target, force=force)
