@@ -13,6 +13,7 @@ from typer.testing import CliRunner
 from cli.main import app
 from phri_analysis.io import write_recording
 from phri_analysis.simulate import simulate_identification
+from tests.estimation.contract import ESTIMATE_JSON_KEYS
 
 runner = CliRunner()
 
@@ -47,22 +48,7 @@ def test_estimate_json_to_stdout(recordings: dict[str, Any]) -> None:
     res = _run("estimate", recordings["moving"], "--method", "consistent", "--json", "-")
     assert res.exit_code == 0, res.output
     d = json.loads(res.stdout)
-    for key in (
-        "method",
-        "theta",
-        "theta_std",
-        "mass_kg",
-        "com_m",
-        "inertia_kg_m2",
-        "inertia_com_kg_m2",
-        "physically_consistent",
-        "offsets",
-        "clock_offset_s",
-        "excitation",
-        "residual_rms",
-        "samples",
-        "duration_s",
-    ):
+    for key in ESTIMATE_JSON_KEYS:
         assert key in d
     assert d["method"] == "consistent"
     assert d["physically_consistent"] is True

@@ -12,24 +12,8 @@ from phri_analysis.dynamics import InertialParameters, regressor
 from phri_analysis.errors import ConfigError, EstimationError, ExcitationError
 from phri_analysis.estimation import Estimate, estimate, resolve_require
 from phri_analysis.preprocess.signals import ProcessingLog, TrialSignals
+from tests.estimation.contract import ESTIMATE_JSON_KEYS
 from tests.estimation.synth import body_theta, kinematics
-
-ISSUE_KEYS = {
-    "method",
-    "theta",
-    "theta_std",
-    "mass_kg",
-    "com_m",
-    "inertia_kg_m2",
-    "inertia_com_kg_m2",
-    "physically_consistent",
-    "offsets",
-    "clock_offset_s",
-    "excitation",
-    "residual_rms",
-    "samples",
-    "duration_s",
-}
 
 
 def make_signals(
@@ -77,7 +61,7 @@ def test_estimate_every_method(rng: np.random.Generator, method: str) -> None:
     assert est.samples == 3000
     assert est.clock_offset_s == 0.007
     d = est.to_dict()
-    assert set(d) >= ISSUE_KEYS
+    assert set(d) >= ESTIMATE_JSON_KEYS
     json.dumps(d, allow_nan=False)  # strictly valid JSON
     assert len(d["theta"]) == 10
     assert len(d["theta_std"]) == 10
