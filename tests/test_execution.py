@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import logging
 import math
 import os
 import re
@@ -385,22 +383,7 @@ def test_missing_dask_is_a_clear_error(tmp_path: Path, monkeypatch: pytest.Monke
 # --- Dask: a real LocalCluster, scheduler and 2 worker processes over TCP ---------
 
 
-@pytest.fixture(scope="module")
-def local_cluster():
-    distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=":0",
-        silence_logs=logging.ERROR,
-    )
-    try:
-        yield cluster
-    finally:
-        with contextlib.suppress(Exception):
-            cluster.close()
+# (the module-scoped `local_cluster` fixture is in tests/conftest.py)
 
 
 @pytest.mark.dask

@@ -288,25 +288,7 @@ def test_batch_on_simulated_recordings_jobs_1_equals_jobs_2(tmp_path: Path) -> N
 # --- Dask: a real LocalCluster over TCP on loopback ----------------------------------
 
 
-@pytest.fixture(scope="module")
-def local_cluster() -> Any:
-    distributed = pytest.importorskip("distributed")
-    import contextlib
-    import logging
-
-    cluster = distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=":0",
-        silence_logs=logging.ERROR,
-    )
-    try:
-        yield cluster
-    finally:
-        with contextlib.suppress(Exception):
-            cluster.close()
+# (the module-scoped `local_cluster` fixture is in tests/conftest.py)
 
 
 @pytest.fixture(scope="module")
