@@ -81,7 +81,7 @@ from phri_analysis.config import TrialConfig
 from phri_analysis.errors import ConfigError, MissingStreamError, RecordingError
 from phri_analysis.fsutil import atomic_dir
 from phri_analysis.io.qualisys import (
-    cells_to_float,
+    cells_to_float_cut_last,
     ns_to_seconds_text,
     read_qtm_tsv,
     seconds_text_to_ns,
@@ -547,17 +547,16 @@ def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[
                 raise RecordingError(msg)
         colnames = [str(c) for c in spec.columns]
         sel = [[r[c] for c in col_idx] for r in body]
-        try:
-            values = cells_to_float(sel, path=p, line_numbers=line_nos, column_names=colnames)
-        except RecordingError:
-            if body and not ends_with_newline:
-                warnings.append(f"{p}:{line_nos[-1]}: truncated last line dropped")
-                body.pop()
-                line_nos.pop()
-                sel.pop()
-                values = cells_to_float(sel, path=p, line_numbers=line_nos, column_names=colnames)
-            else:
-                raise
+        values, dropped = cells_to_float_cut_last(
+            sel,
+            path=p,
+            line_numbers=line_nos,
+            column_names=colnames,
+            ends_with_newline=ends_with_newline,
+            warnings=warnings,
+        )
+        if dropped:
+            body.pop()
         n = len(body)
         missing = np.any(np.isnan(values), axis=1)
         stamp_ns = np.zeros(n, dtype=np.int64)

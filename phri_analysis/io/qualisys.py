@@ -209,6 +209,37 @@ def cells_to_float(
     return out
 
 
+def cells_to_float_cut_last(
+    cells: list[list[str]],
+    *,
+    path: Path,
+    line_numbers: list[int],
+    column_names: Sequence[str],
+    ends_with_newline: bool,
+    warnings: list[str],
+) -> tuple[Array, bool]:
+    """:func:`cells_to_float`, but a bad last line of a file without a final newline
+    (a line cut inside a number) is dropped with a warning and the rest parsed strictly.
+
+    Pops ``cells`` and ``line_numbers`` in place then; returns (values, dropped).
+    """
+    try:
+        values = cells_to_float(
+            cells, path=path, line_numbers=line_numbers, column_names=column_names
+        )
+    except RecordingError:
+        if not (cells and not ends_with_newline):
+            raise
+        warnings.append(f"{path}:{line_numbers[-1]}: truncated last line dropped")
+        cells.pop()
+        line_numbers.pop()
+        values = cells_to_float(
+            cells, path=path, line_numbers=line_numbers, column_names=column_names
+        )
+        return values, True
+    return values, False
+
+
 # --------------------------------------------------------------------------- reading
 
 
@@ -364,17 +395,14 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
     colnames = ["Frame", "Time"] + [
         f"{n} {c}" for n in names for c in (BODY_COLUMNS if per == 16 else ("X", "Y", "Z"))
     ]
-    try:
-        values = cells_to_float(cells, path=p, line_numbers=line_nos, column_names=colnames)
-    except RecordingError:
-        if cells and not ends_with_newline:
-            # a last line cut inside a number: drop it, then parse the rest strictly
-            warnings.append(f"{p}:{line_nos[-1]}: truncated last line dropped")
-            cells.pop()
-            line_nos.pop()
-            values = cells_to_float(cells, path=p, line_numbers=line_nos, column_names=colnames)
-        else:
-            raise
+    values, _ = cells_to_float_cut_last(
+        cells,
+        path=p,
+        line_numbers=line_nos,
+        column_names=colnames,
+        ends_with_newline=ends_with_newline,
+        warnings=warnings,
+    )
     n_rows = len(cells)
     if n_rows < n_frames:
         warnings.append(
