@@ -13,7 +13,7 @@ import hashlib
 import json
 import os
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from phri_analysis.errors import ConfigError
+from phri_analysis.errors import ConfigError, PhriError
 
 __all__ = [
     "STAGE_SECTIONS",
@@ -30,12 +30,32 @@ __all__ = [
     "SensorsConfig",
     "StreamsConfig",
     "TrialConfig",
+    "check_section_keys",
     "load_config",
     "paper_setup",
 ]
 
 #: Sections owned by later stages; kept raw here and validated by their owners.
 STAGE_SECTIONS: tuple[str, ...] = ("preprocess", "estimation", "csv", "simulate", "study")
+
+
+def check_section_keys(
+    keys: Iterable[str],
+    known: Iterable[str],
+    *,
+    where: str,
+    section: str,
+    error: type[PhriError] = ConfigError,
+) -> None:
+    """Raise ``error`` naming the unknown and the known keys of ``[section]`` in ``where``."""
+    known = set(known)
+    unknown = sorted(set(keys) - known)
+    if unknown:
+        msg = (
+            f"{where}: unknown key(s) in [{section}]: {', '.join(unknown)}; "
+            f"known: {', '.join(sorted(known))}"
+        )
+        raise error(msg)
 
 
 def _vec(value: Any, n: int, where: str) -> tuple[float, ...]:
@@ -221,13 +241,7 @@ class TrialConfig:
             if key in typed or key in typed_clock:
                 klass = {**typed, **typed_clock}[key]
                 known = {f.name for f in fields(klass)}
-                unknown = sorted(set(value) - known)
-                if unknown:
-                    msg = (
-                        f"{where}: unknown key(s) in [{key}]: {', '.join(unknown)}; "
-                        f"known: {', '.join(sorted(known))}"
-                    )
-                    raise ConfigError(msg)
+                check_section_keys(value, known, where=where, section=key)
                 try:
                     core[key] = klass(**value)
                 except ConfigError as err:

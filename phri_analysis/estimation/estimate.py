@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from phri_analysis.config import TrialConfig
+from phri_analysis.config import TrialConfig, check_section_keys
 from phri_analysis.dynamics import (
     PARAMETER_NAMES,
     ConsistencyReport,
@@ -237,14 +237,9 @@ def _options(config: TrialConfig | None) -> dict[str, Any]:
     if config is None:
         return {}
     sec = dict(config.section("estimation"))
-    unknown = sorted(set(sec) - _ESTIMATION_KEYS)
-    if unknown:
-        where = config.source or "config"
-        msg = (
-            f"{where}: unknown key(s) in [estimation]: {', '.join(unknown)}; "
-            f"known: {', '.join(sorted(_ESTIMATION_KEYS))}"
-        )
-        raise ConfigError(msg)
+    check_section_keys(
+        sec, _ESTIMATION_KEYS, where=config.source or "config", section="estimation"
+    )
     return sec
 
 

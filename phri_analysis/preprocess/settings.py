@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from phri_analysis.config import TrialConfig
+from phri_analysis.config import TrialConfig, check_section_keys
 from phri_analysis.errors import ConfigError
 
 __all__ = ["PreprocessSettings", "settings_from_config"]
@@ -103,14 +103,8 @@ def settings_from_config(config: TrialConfig | None, **overrides: Any) -> Prepro
     """
     raw: Mapping[str, Any] = {} if config is None else config.section("preprocess")
     known = {f.name for f in fields(PreprocessSettings)}
-    unknown = sorted(set(raw) - known)
-    if unknown:
-        src = (config.source if config is not None else None) or "config"
-        msg = (
-            f"{src}: unknown key(s) in [preprocess]: {', '.join(unknown)}; "
-            f"known: {', '.join(sorted(known))}"
-        )
-        raise ConfigError(msg)
+    src = (config.source if config is not None else None) or "config"
+    check_section_keys(raw, known, where=src, section="preprocess")
     settings = PreprocessSettings(**dict(raw))
     given = {k: v for k, v in overrides.items() if v is not None}
     return replace(settings, **given) if given else settings

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from phri_analysis.config import TrialConfig, load_config
+from phri_analysis.config import TrialConfig, check_section_keys, load_config
 from phri_analysis.errors import StudyError
 from phri_analysis.study.interaction import (
     REFERENCE,
@@ -108,14 +108,8 @@ class StudyOptions:
         """Options from a config's ``[study]`` section (keys = field names), then overrides."""
         known = {f for f in cls.__dataclass_fields__}
         section = dict(config.section("study")) if config is not None else {}
-        unknown = sorted(set(section) - known)
-        if unknown:
-            where = (config.source if config is not None else None) or "config"
-            msg = (
-                f"{where}: unknown key(s) in [study]: {', '.join(unknown)}; "
-                f"known: {', '.join(sorted(known))}"
-            )
-            raise StudyError(msg)
+        where = (config.source if config is not None else None) or "config"
+        check_section_keys(section, known, where=where, section="study", error=StudyError)
         section.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**section)
 
