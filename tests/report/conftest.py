@@ -12,6 +12,18 @@ from phri_analysis.report.provenance import collect_provenance
 from phri_analysis.study.pipeline import StudyAnalysis, StudyOptions, summarise
 from tests.study.synthetic import L, synthetic_results
 
+#: The figures a study report with an identification run must carry.
+REPORT_FIGURES = frozenset(
+    {
+        "fig3_estimates",
+        "fig4_mean_force",
+        "fig5_interaction_error",
+        "excitation",
+        "subjects",
+        "tradeoff",
+    }
+)
+
 
 @pytest.fixture(scope="session")
 def analysis() -> StudyAnalysis:

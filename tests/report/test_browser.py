@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.report.conftest import REPORT_FIGURES
+
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 pytestmark = [
@@ -61,14 +63,7 @@ def test_dom_has_figures_and_tables(report_dir: Path, tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr[-2000:]
     dom = _Dom()
     dom.feed(res.stdout)
-    assert {
-        "fig3_estimates",
-        "fig4_mean_force",
-        "fig5_interaction_error",
-        "excitation",
-        "subjects",
-        "tradeoff",
-    } <= set(dom.figures)
+    assert set(dom.figures) >= REPORT_FIGURES
     assert all((i.get("src") or "").startswith("data:image/png;base64,") for i in dom.imgs)
     assert len(dom.imgs) >= 6
     assert {

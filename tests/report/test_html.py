@@ -13,6 +13,7 @@ from phri_analysis.errors import OutputExistsError
 from phri_analysis.report.html import build_report, write_report
 from phri_analysis.report.provenance import collect_provenance
 from phri_analysis.study.pipeline import StudyOptions, summarise
+from tests.report.conftest import REPORT_FIGURES
 from tests.study.synthetic import L, synthetic_results
 
 
@@ -30,14 +31,7 @@ def test_report_has_figures_tables_and_provenance(analysis, report) -> None:
     p.feed(report.html)
     imgs = [a for tag, a in p.tags if tag == "img"]
     names = {f.name for f in report.figures}
-    assert {
-        "fig3_estimates",
-        "fig4_mean_force",
-        "fig5_interaction_error",
-        "excitation",
-        "subjects",
-        "tradeoff",
-    } <= names
+    assert names >= REPORT_FIGURES
     assert len(imgs) == len(report.figures)
     for a in imgs:
         src = a["src"] or ""
