@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
@@ -49,6 +50,12 @@ def handle_errors(fn: Callable[P, R]) -> Callable[P, R]:
             raise fail(str(err)) from err
         except KeyboardInterrupt:
             raise fail("interrupted", 130) from None
+        except BrokenPipeError:
+            # the reader went away (`phri info x | head`): not an error of ours;
+            # point stdout at devnull so the interpreter's final flush is quiet
+            with contextlib.suppress(OSError, ValueError):
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            raise typer.Exit(EXIT_INTERNAL) from None
         except Exception as err:
             if STATE["debug"]:
                 traceback.print_exc()
