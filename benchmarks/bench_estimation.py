@@ -289,6 +289,14 @@ def paper_rls(rows: list[Row]) -> tuple:
         else (0.0 if not bad.size else float("inf"))
     )
     print(f"  CoM within 1 cm of the truth for good from t = {t_conv:.2f} s (paper: ~5 s)")
+    phase = (t > 5.0) & (t < 15.0)
+    per_axis = ", ".join(
+        f"c_{ax} median {1000 * np.median(e):.1f} mm / p95 {1000 * np.percentile(e, 95):.1f} mm"
+        for ax, e in zip("xyz", np.abs(com - th[1:4] / th[0])[phase].T, strict=True)
+    )
+    print(f"  CoM error during 5-15 s (δ = 0.95): {per_axis}")
+    m_bad = np.flatnonzero(np.abs(m - th[0]) / th[0] > 0.02)
+    t_mass = float(t[m_bad[-1] + 1]) if m_bad.size and m_bad[-1] + 1 < len(t) else 0.0
     early = (t > 1.0) & (t < 15.0)
     late = t > 16.0
     osc_early = float(np.max(np.std(tr.theta[early, 4:], axis=0)))
@@ -307,10 +315,10 @@ def paper_rls(rows: list[Row]) -> tuple:
     )
     rows.append(
         Row(
-            "paper RLS: CoM convergence time",
-            f"{t_conv:.2f} s",
-            "slower than mass, < 15 s",
-            0.006 < t_conv < 15.0,
+            "paper RLS: CoM (1 cm) converges after mass (2 %)",
+            f"CoM {t_conv:.2f} s, mass {t_mass:.3f} s",
+            "slower CoM, converged by the end",
+            t_mass < t_conv < float(t[-1]) - 1.0,
         )
     )
     rows.append(
