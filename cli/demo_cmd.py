@@ -19,7 +19,7 @@ from cli._common import handle_errors
 __all__ = ["identification_run", "register", "run_demo"]
 
 #: Study sizes (subjects, trials per condition) and the identification run's length.
-QUICK = {"subjects": 5, "trials": 4}
+QUICK = {"subjects": 5, "trials": 8}
 FULL = {"subjects": 5, "trials": 20}
 ID_DURATION_S = 30.0
 _PLOT_POINTS = 3000
@@ -119,7 +119,7 @@ def run_demo(
             root=tmp,
         )
         kind = (
-            "paper's 5 × 3 × 20" if full else "quick 5 × 3 × 4; --full for the paper's 5 × 3 × 20"
+            "paper's 5 × 3 × 20" if full else "quick 5 × 3 × 8; --full for the paper's 5 × 3 × 20"
         )
         report = build_report(
             analysis=analysis,
