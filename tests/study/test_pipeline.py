@@ -88,3 +88,34 @@ def test_bad_trials_are_listed_and_the_rest_analysed(study, tmp_path: Path) -> N
     (bad / "missing.mcap").symlink_to(root / "S2/naive_06.mcap")
     with pytest.raises(StudyError, match=r"1 trial\(s\) failed: S1/proposed/4 \(corrupt\.mcap\)"):
         analyse_study(bad, strict=True, options=StudyOptions(method=None))
+
+
+def test_a_second_run_with_the_cache_analyses_nothing_unchanged(study, tmp_path: Path) -> None:
+    import shutil
+
+    from phri_analysis.execution import ResultCache, run_tasks
+
+    root, _ = study
+    copy = tmp_path / "study"
+    shutil.copytree(root, copy)
+    cache = ResultCache(tmp_path / "cache")
+    seen: list[list[bool]] = []
+
+    def counting_runner(fn, items, **kw):  # type: ignore[no-untyped-def]
+        outcomes = run_tasks(fn, items, **kw)
+        seen.append([o.cached for o in outcomes])
+        return outcomes
+
+    opts = StudyOptions(length=50)
+    first = analyse_study(copy, options=opts, cache=cache, runner=counting_runner)
+    second = analyse_study(copy, options=opts, cache=cache, runner=counting_runner)
+    assert seen[0] == [False] * 14
+    assert seen[1] == [True] * 14
+    assert second.metrics()["interaction_error"] == first.metrics()["interaction_error"]
+    # one changed recording is the only work of a third run
+    changed = copy / "S2" / "naive_07.mcap"
+    changed.unlink()
+    shutil.copyfile(copy / "S2" / "naive_06.mcap", changed)  # a valid, different recording
+    third = analyse_study(copy, options=opts, cache=cache, runner=counting_runner)
+    assert not third.failures
+    assert sum(not c for c in seen[2]) == 1
