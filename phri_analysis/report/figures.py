@@ -118,7 +118,7 @@ def fig_estimates(
     t = np.asarray(t_s, dtype=np.float64)
     th = np.asarray(theta, dtype=np.float64)
     with _rc():
-        fig, axs = _figure(3, 1, size=(7.0, 7.0), sharex=True)
+        fig, axs = _figure(3, 1, size=(8.0, 7.0), sharex=True)
         ax_m, ax_c, ax_j = axs[0, 0], axs[1, 0], axs[2, 0]
         m = th[:, 0]
         ax_m.plot(t, m, color="black", label="m̂")
@@ -148,7 +148,8 @@ def fig_estimates(
         ax_j.set_ylabel("inertia about r (kg m²)")
         ax_j.set_xlabel("time (s)")
         for ax in (ax_m, ax_c, ax_j):
-            ax.legend(loc="upper right", ncol=7 if ax is ax_j else 4)
+            # outside the axes: inside they hide the traces they name
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
         fig.suptitle(title)
     return fig
 
