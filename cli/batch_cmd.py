@@ -179,7 +179,13 @@ def cluster_spec(
 
 
 def cluster_spec_from_options(options: Mapping[str, Any]) -> Any:
-    """:func:`cluster_spec` from a command's parsed --cluster options (``ctx.params``)."""
+    """:func:`cluster_spec` from a command's parsed --cluster options (``ctx.params``).
+
+    Also refuses ``--scheduler`` together with ``--cluster`` (commands that have both).
+    """
+    if options.get("scheduler") is not None and options["cluster"] is not None:
+        msg = "give either --scheduler or --cluster, not both"
+        raise ConfigError(msg)
     return cluster_spec(
         options["cluster"],
         queue=options["queue"],
@@ -277,11 +283,8 @@ def estimate_cmd(
     if method not in ESTIMATION_METHODS:
         msg = f"--method {method!r} unknown; known: {', '.join(ESTIMATION_METHODS)}"
         raise ConfigError(msg)
-    if scheduler is not None and cluster is not None:
-        msg = "give either --scheduler or --cluster, not both"
-        raise ConfigError(msg)
-    check_output(out, force=force)  # fail before any work is done
     spec = cluster_spec_from_options(ctx.params)
+    check_output(out, force=force)  # fail before any work is done
     items = collect_inputs(inputs)
     base = load_config(config)
     configs: dict[Path, Any] = {}

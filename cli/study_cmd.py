@@ -24,7 +24,6 @@ from cli.batch_cmd import (
     WORKERS_OPTION,
     cluster_spec_from_options,
 )
-from phri_analysis.errors import ConfigError
 
 __all__ = ["register", "write_study_report"]
 
@@ -150,9 +149,6 @@ def run(
     from phri_analysis.study.manifest import read_manifest
     from phri_analysis.study.pipeline import StudyOptions, analyse_study
 
-    if scheduler is not None and cluster is not None:
-        msg = "give either --scheduler or --cluster, not both"
-        raise ConfigError(msg)
     spec = cluster_spec_from_options(ctx.params)
     manifest = read_manifest(study)
     target = out if out is not None else Path("reports") / f"study-{manifest.root.name}"
