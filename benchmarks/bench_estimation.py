@@ -49,7 +49,7 @@ class Row:
 
 
 def rls_per_sample(Phi: np.ndarray, y: np.ndarray, delta: np.ndarray) -> np.ndarray:
-    """MATH.md (21) one sample at a time (the straightforward reference loop)."""
+    """docs/MATH.md (21) one sample at a time (the straightforward reference loop)."""
     theta = np.ones(10)
     P = 100.0 * np.eye(10)
     I6, I10 = np.eye(6), np.eye(10)

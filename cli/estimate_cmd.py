@@ -200,6 +200,6 @@ def register(app: typer.Typer) -> None:
             if s.unidentifiable:
                 typer.echo(
                     "  to identify c_z and the inertia the object must rotate about "
-                    "non-collinear axes (MATH.md, persistence of excitation)"
+                    "non-collinear axes (docs/MATH.md, persistence of excitation)"
                 )
         emit_json({"recording": str(recording), **rep.to_dict()}, json_out, force=force)

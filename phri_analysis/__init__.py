@@ -1,7 +1,7 @@
 """phri_analysis: offline analysis of physical human-robot interaction recordings.
 
 Data flow: files --io--> Recording --preprocess--> TrialSignals --estimation-->
-Estimate --report--> figures, HTML, JSON (see ARCHITECTURE.md).
+Estimate --report--> figures, HTML, JSON (see docs/ARCHITECTURE.md).
 """
 
 from importlib.metadata import PackageNotFoundError, version

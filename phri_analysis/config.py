@@ -85,7 +85,7 @@ _ZERO3 = (0.0, 0.0, 0.0)
 
 @dataclass(frozen=True)
 class FramesConfig:
-    """Fixed transforms (MATH.md). Positions in m, quaternions (x, y, z, w).
+    """Fixed transforms (docs/MATH.md). Positions in m, quaternions (x, y, z, w).
 
     p_r_h_m, q_r_h_xyzw : the human grasp frame h in r (the paper's 0.775 m, 180° about z).
     p_r_sr_m, q_r_sr_xyzw : the robot sensor frame in r (identity by default).

@@ -1,6 +1,6 @@
 """Rotations, skew matrices and wrench/twist transforms between frames.
 
-Conventions (MATH.md): ``R_a_b`` rotates ``b``-coordinates into ``a``;
+Conventions (docs/MATH.md): ``R_a_b`` rotates ``b``-coordinates into ``a``;
 ``p_a_b`` is the origin of ``b`` expressed in ``a``; quaternions carry their
 order in the name (``q_xyzw`` is scipy's and ROS's order).  Every function
 accepts a single vector (shape ``(3,)``) or a stack (shape ``(N, 3)``).
@@ -117,7 +117,7 @@ def continuous_q_xyzw(q_xyzw: ArrayLike) -> Array:
 def transform_wrench(
     f_s: ArrayLike, tau_s: ArrayLike, R_r_s: ArrayLike, p_r_s: ArrayLike
 ) -> tuple[Array, Array]:
-    """Move a wrench from frame ``s`` to frame ``r`` (MATH.md (16)).
+    """Move a wrench from frame ``s`` to frame ``r`` (docs/MATH.md (16)).
 
     f_s, tau_s : shape (..., 3) — force (N) and torque about s's origin (N m), in s
     R_r_s : shape (3, 3) or (..., 3, 3); p_r_s : shape (3,) or (..., 3), m

@@ -3,7 +3,7 @@
 Twists are ``[v; ω]`` in **world** coordinates, shape (6,) or (T, 6); ``p_r_h`` is
 the world-frame vector from the robot's grasp point to the human's
 (``R_w_r @ p_r_h_in_r``).  Every function is vectorised over time: pass one
-vector or a stack with time on axis 0.  Signs follow MATH.md (case (ii) uses
+vector or a stack with time on axis 0.  Signs follow docs/MATH.md (case (ii) uses
 ``N = [I, -[p_r_h]x]``, not the paper's ``+``).
 """
 
@@ -160,7 +160,7 @@ def translation_case(p_r_h: ArrayLike) -> RedundancySplit:
 
 
 def rotation_case(p_r_h: ArrayLike) -> RedundancySplit:
-    """Case (ii): the human only rotates; ``Ḡᵀ = [0, I]``, ``N = [I, -[p_r_h]x]`` (MATH.md)."""
+    """Case (ii): the human only rotates; ``Ḡᵀ = [0, I]``, ``N = [I, -[p_r_h]x]`` (docs/MATH.md)."""
     return redundancy_split(p_r_h, [False, False, False, True, True, True])
 
 

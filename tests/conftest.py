@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -12,10 +11,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-#: Third-party recordings (../shared/testdata beside the repository, or $PHRI_TESTDATA).
-TESTDATA = Path(
-    os.environ.get("PHRI_TESTDATA", Path(__file__).resolve().parents[2] / "shared" / "testdata")
-)
+#: Third-party recordings vendored in the repository (tests/data/PROVENANCE.md). A missing
+#: file is a failure, never a skip.
+TESTDATA = Path(__file__).resolve().parent / "data"
 
 
 @pytest.fixture

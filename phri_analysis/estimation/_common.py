@@ -1,6 +1,6 @@
 """Helpers shared by the estimators: input checks, column scaling, identifiability.
 
-Column scaling ("comparable units", MATH.md, persistence of excitation): every
+Column scaling ("comparable units", docs/MATH.md, persistence of excitation): every
 column of Φ is multiplied by ``c_j`` so that the scaled parameters
 ``θ_j / c_j`` are all wrenches: the mass and first moments are multiplied by a
 reference gravity (``m g₀`` in N, ``m c g₀`` in N m) and the inertia entries by a

@@ -2,7 +2,7 @@
 
 All work on arrays: ``Phi`` (N, 6, 10) from (18) and the measured total wrench
 ``y`` (N, 6) of (16).  With ``offsets=True`` the model is ``y = [Φ, I₆][θ; b]``
-(MATH.md, sensor offsets) and the returned ``theta`` has 16 entries.
+(docs/MATH.md, sensor offsets) and the returned ``theta`` has 16 entries.
 
 The solution is computed in scaled coordinates (see ``_common``) from the normal
 equations with one step of iterative refinement, restricted to the identifiable
@@ -12,7 +12,7 @@ and the parameters they involve get an infinite standard error.
 Standard errors: the sandwich ``H⁻¹ S H⁻¹`` with ``H = Φᵀ W Φ`` and ``S`` an
 overlapping-batch-means (Bartlett / Newey–West type) estimate of the covariance
 of the score ``Σ Φ_kᵀ W e_k``, with a batch length of a few residual correlation
-times; for white residuals it reduces to ``σ² (ΦᵀWΦ)⁻¹`` (MATH.md, Batch).
+times; for white residuals it reduces to ``σ² (ΦᵀWΦ)⁻¹`` (docs/MATH.md, Batch).
 """
 
 from __future__ import annotations

@@ -108,7 +108,7 @@ def _derived_std(theta: Array, cov: Array, std: Array) -> Array:
 
 @dataclass(frozen=True, eq=False)
 class Estimate:
-    """The identified dynamics of one trial (SI units, frames as in MATH.md).
+    """The identified dynamics of one trial (SI units, frames as in docs/MATH.md).
 
     method : ``rls``, ``ols``, ``wls``, ``tls`` or ``consistent``
     theta : (10,) θ of (3);  cov : (10, 10) its covariance (identifiable subspace)
@@ -355,7 +355,7 @@ def estimate(
             f"{'was' if len(missing) == 1 else 'were'} required (excitation: {exc.verdict}; "
             f"smallest eigenvalue {exc.min_eigenvalue:.3g}, condition number "
             f"{exc.condition_number:.3g}); the object must rotate about non-collinear axes "
-            "to identify c_z and the inertia (MATH.md, persistence of excitation)"
+            "to identify c_z and the inertia (docs/MATH.md, persistence of excitation)"
         )
         raise ExcitationError(msg)
     traj: RLSTrajectory | None = None

@@ -1,6 +1,6 @@
 """Recursive least squares with forgetting (21), replayed over a whole recording.
 
-The recursion of MATH.md (21),
+The recursion of docs/MATH.md (21),
 
     K_k = P_{k-1} Φ_kᵀ (δ_k I₆ + Φ_k P_{k-1} Φ_kᵀ)⁻¹
     θ_k = θ_{k-1} + K_k (y_k - Φ_k θ_{k-1})
@@ -19,7 +19,7 @@ right-hand side is made of small residuals, then solves every ``A_k θ = b_k``
 with a Cholesky factorisation vectorised across samples.  The straightforward
 per-sample loop lives in the tests and the benchmark as the reference.
 
-Windup guard (MATH.md: "covariance windup"): with ``p_max`` set, every step adds
+Windup guard (docs/MATH.md: "covariance windup"): with ``p_max`` set, every step adds
 ``(1 - δ_k) / p_max`` times the identity to the information, pulling unexcited
 directions towards θ₀, so that ``P_k ≤ p_max I`` once ``P₀ ≤ p_max I``
 (exponential forgetting and resetting, Salgado, Goodwin & Middleton 1988).  It is

@@ -61,7 +61,7 @@ _READ_KIND = {
 _TF_TYPES = {"tf2_msgs/msg/TFMessage", "tf/msg/tfMessage"}
 _MOCAP_RE = re.compile(r"^/qualisys/([^/]+)/pose$")
 
-#: Frame each stream carries in a Recording (MATH.md frame names).
+#: Frame each stream carries in a Recording (docs/MATH.md frame names).
 _DEFAULT_FRAMES = {"ft_robot": "s_r", "ft_human": "s_h"}
 
 

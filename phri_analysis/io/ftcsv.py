@@ -1,6 +1,6 @@
 """CSV trial folders: F/T and pose CSV files plus a Qualisys ``mocap.tsv``.
 
-Default layout (RECORDING_FORMAT.md), one folder per trial:
+Default layout (docs/RECORDING_FORMAT.md), one folder per trial:
 
 * ``ft_robot.csv``, ``ft_human.csv`` -- ``time,fx,fy,fz,tx,ty,tz`` (s, N, N m)
 * ``robot_pose.csv`` -- ``time,x,y,z,qx,qy,qz,qw`` (s, m)

@@ -1,6 +1,6 @@
 """Qualisys Track Manager (QTM) TSV exports: 6D rigid bodies and 3D markers.
 
-Format (RECORDING_FORMAT.md): CRLF line ends, tab separated, a trailing tab on
+Format (docs/RECORDING_FORMAT.md): CRLF line ends, tab separated, a trailing tab on
 every line; header lines (``NO_OF_FRAMES``, ``FREQUENCY``, ``TIME_STAMP``,
 ``DATA_INCLUDED``, ``BODY_NAMES`` / ``MARKER_NAMES``, optional
 ``FILE_VERSION`` and ``EVENT``), then the column row and one row per frame.

@@ -1,4 +1,4 @@
-"""One LTI operator for every signal that enters ``y = Φ θ`` (MATH.md).
+"""One LTI operator for every signal that enters ``y = Φ θ`` (docs/MATH.md).
 
 Why one operator.  ``y_k = Φ_k θ`` holds sample by sample with the true
 signals.  Any linear time-invariant filter ``L`` applied to both sides keeps

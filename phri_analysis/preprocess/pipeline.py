@@ -10,7 +10,7 @@ Steps of :func:`preprocess`:
 3. one uniform grid (the F/T rate) inside every stream; gaps longer than
    ``max_gap_s`` are an error or a reported trim, never bridged silently;
 4. wrenches interpolated linearly, sign applied, moved to ``r`` and summed
-   (MATH.md (16)); positions interpolated, orientations by Slerp;
+   (docs/MATH.md (16)); positions interpolated, orientations by Slerp;
 5. raw kinematics in ``r``: ``a = R_w_rᵀ p̈_w_r``, ``g = R_w_rᵀ g_w``,
    ``ω``, ``ω̇`` from relative rotations (never Euler angles);
 6. the same Kalman operator on every signal (zero-phase RTS smoother by
@@ -51,7 +51,7 @@ __all__ = ["G_W", "HumanForceSignals", "preprocess", "preprocess_human_force"]
 
 Array = NDArray[np.float64]
 
-#: Gravity in the world frame (MATH.md), m/s².
+#: Gravity in the world frame (docs/MATH.md), m/s².
 G_W = np.array([0.0, 0.0, -9.81])
 
 _MOCAP_HUMAN = "mocap/human"

@@ -5,7 +5,7 @@ neighbours, ``log(R_kᵀ R_{k+1}) / dt``, is the body-frame angular velocity at
 the half sample ``k + ½`` (to O(dt²)); its rotation axis is the same in frame
 ``k`` and ``k+1``, so it is a body-frame vector.  Centred averages and
 differences of these give ``ω`` and ``ω̇`` at the samples, both in ``r``
-(MATH.md "Kinematic inputs").  These raw, noisy derivatives are then filtered
+(docs/MATH.md "Kinematic inputs").  These raw, noisy derivatives are then filtered
 with the shared Kalman operator (:mod:`phri_analysis.preprocess.filtering`),
 which is the same as taking the derivative states of that Kalman filter.
 """

@@ -40,7 +40,7 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-#: Gravity in the world frame (MATH.md), m/s².
+#: Gravity in the world frame (docs/MATH.md), m/s².
 G_W = np.array([0.0, 0.0, -9.81])
 
 

@@ -68,7 +68,7 @@ def draw_mocap_noise(rng: np.random.Generator, m: int, noise: SensorNoise) -> Mo
 def wrench_to_sensor(u_a: Array, R_a_s: Array, p_a_s: Array) -> Array:
     """Express a wrench given in frame ``a`` about ``a``'s origin in sensor frame ``s``.
 
-    Inverse of MATH.md (16): ``f_s = R_a_sᵀ f_a``, ``τ_s = R_a_sᵀ (τ_a - p_a_s × f_a)``.
+    Inverse of docs/MATH.md (16): ``f_s = R_a_sᵀ f_a``, ``τ_s = R_a_sᵀ (τ_a - p_a_s × f_a)``.
     u_a : (N, 6); returns (N, 6).
     """
     f = u_a[:, :3]

@@ -234,7 +234,7 @@ def assemble(
     streams[f"mocap/{MOCAP_BODY}"] = mocap_stream(
         ft_ns[m_idx], p_w_h[m_idx], R_w_h[m_idx], mocap_noise, cfg
     )
-    # the constant bias the offsets add to y, in r (MATH.md "Sensor offsets")
+    # the constant bias the offsets add to y, in r (docs/MATH.md "Sensor offsets")
     b_f_r, b_t_r = transform_wrench(
         sig.robot_sign * setup.off_robot[:3],
         sig.robot_sign * setup.off_robot[3:],

@@ -1,4 +1,4 @@
-"""A user study: manifest, per-trial human force, interaction error (MATH.md), statistics.
+"""A user study: manifest, per-trial human force, interaction error (docs/MATH.md), statistics.
 
 * :func:`read_manifest`, :func:`check_design` — ``study.csv`` / ``study.toml``
 * :func:`analyse_study` — every trial (in worker processes) -> :class:`StudyAnalysis`

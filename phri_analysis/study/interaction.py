@@ -1,4 +1,4 @@
-"""The study's interaction error (MATH.md, "The study's interaction error"; paper V-C).
+"""The study's interaction error (docs/MATH.md, "The study's interaction error"; paper V-C).
 
 Per trial the human interaction force ``f_h`` (world frame by default) is cut
 to a window (the whole trial, or the human's motion from onset to offset),
@@ -93,7 +93,7 @@ def human_force(
 ) -> Array:
     """The human interaction force to analyse, shape (N, 3), N.
 
-    ``world``: the handle sensor's force rotated into ``w`` (the default of MATH.md);
+    ``world``: the handle sensor's force rotated into ``w`` (the default of docs/MATH.md);
     ``sensor``: the force in the handle sensor's own frame.
     """
     if frame == "world":
@@ -295,7 +295,7 @@ def _loo_score(f: Array, refs: Array, sigma_all: Array) -> Array:
 def interaction_error(
     trials: Sequence[TrialForce], *, reference: str = REFERENCE
 ) -> InteractionError:
-    """The interaction error of MATH.md from every trial's normalised force.
+    """The interaction error of docs/MATH.md from every trial's normalised force.
 
     Raises :class:`StudyError` when lengths differ, when a subject has fewer
     than two reference trials (σ_ref undefined) or no other trials.

@@ -1,4 +1,4 @@
-"""A study manifest: ``study.csv`` or ``study.toml`` (RECORDING_FORMAT.md, "A study").
+"""A study manifest: ``study.csv`` or ``study.toml`` (docs/RECORDING_FORMAT.md, "A study").
 
 ``study.csv`` has one row per trial with the columns ``subject,condition,trial,path``
 and optionally ``config`` (a trial config TOML); paths are relative to the

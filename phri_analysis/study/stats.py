@@ -9,7 +9,7 @@ Per contrast (``proposed`` vs ``reference``, ``naive`` vs ``reference``,
 * ``paired_t``: a paired t-test on the subjects' mean scores (scipy);
 * ``wilcoxon``: the exact Wilcoxon signed-rank test on the same subject means,
   flagged when the number of subjects makes p < 0.05 impossible (n = 5: the
-  smallest two-sided p is 2 / 2⁵ = 0.0625, MATH.md).
+  smallest two-sided p is 2 / 2⁵ = 0.0625, docs/MATH.md).
 
 Holm's step-down correction is applied per method across the family of
 contrasts × axes.  Convergence problems of the mixed model are caught and

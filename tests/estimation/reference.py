@@ -8,7 +8,7 @@ import numpy as np
 def rls_per_sample(
     Phi: np.ndarray, y: np.ndarray, delta: np.ndarray, *, theta0=None, P0: float = 100.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """MATH.md (21) one sample at a time: theta (N, 10), diag P (N, 10), P (N, 10, 10)."""
+    """docs/MATH.md (21) one sample at a time: theta (N, 10), diag P (N, 10), P (N, 10, 10)."""
     n = Phi.shape[0]
     theta = np.ones(10) if theta0 is None else np.array(theta0, dtype=float)
     P = P0 * np.eye(10)

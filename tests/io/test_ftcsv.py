@@ -30,9 +30,7 @@ from tests.conftest import TESTDATA
 
 REPO = Path(__file__).resolve().parents[2]
 KTH = TESTDATA / "kth_handover"
-needs_kth = pytest.mark.skipif(
-    not KTH.is_dir(), reason=f"KTH handover recording not found at {KTH} (set PHRI_TESTDATA)"
-)
+
 
 
 def _recording(rng: np.random.Generator) -> Recording:
@@ -237,7 +235,6 @@ def test_column_map_validation(tmp_path: Path, section: dict, match: str) -> Non
 # --------------------------------------------------------------------------- KTH handover
 
 
-@needs_kth
 def test_kth_handover_imports_through_its_config() -> None:
     cfg = load_config(REPO / "data" / "configs" / "kth_handover.toml")
     rec = read_csv_folder(KTH, cfg, require=("ft_robot", "ft_human", "robot_pose"))
@@ -276,7 +273,6 @@ def test_kth_handover_imports_through_its_config() -> None:
     assert rec["ft_human"].frame == "s_h"
 
 
-@needs_kth
 def test_kth_positions_in_mm_get_a_plausibility_warning(tmp_path: Path) -> None:
     df = pd.read_csv(KTH / "baton_pose_saved.csv")
     df[["x", "y", "z"]] *= 1000.0

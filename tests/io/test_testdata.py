@@ -1,4 +1,4 @@
-"""Every third-party recording in the shared testdata: listed and decoded, or one clear error."""
+"""Every third-party recording in tests/data: listed and decoded, or one clear error."""
 
 from __future__ import annotations
 
@@ -15,14 +15,9 @@ from tests.conftest import TESTDATA
 ROS1 = TESTDATA / "ros1"
 ROS2 = TESTDATA / "ros2_rosbag2"
 
-pytestmark = pytest.mark.skipif(
-    not ROS1.is_dir() or not ROS2.is_dir(), reason=f"shared testdata not found at {TESTDATA}"
-)
-
 
 def _files() -> list[Path]:
-    if not ROS1.is_dir() or not ROS2.is_dir():
-        return []
+    assert ROS1.is_dir() and ROS2.is_dir(), f"vendored test data missing at {TESTDATA}"
     return sorted(ROS1.glob("*.bag")) + sorted(p for p in ROS2.iterdir() if p.name != "LICENSE")
 
 

@@ -1,4 +1,4 @@
-"""Interaction error (MATH.md) against closed forms and an independent loop."""
+"""Interaction error (docs/MATH.md) against closed forms and an independent loop."""
 
 from __future__ import annotations
 
