@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import typer
 
 from cli._common import emit_json, handle_errors
@@ -18,7 +18,7 @@ def _num(v: float, std: float | None = None, *, fmt: str = "{:+.5f}") -> str:
     s = fmt.format(v)
     if std is None:
         return s
-    if not np.isfinite(std):
+    if not math.isfinite(std):
         return f"{s} ± (not identifiable)"
     return f"{s} ± {std:.2g}"
 

@@ -2,25 +2,63 @@
 
 Data flow: files --io--> Recording --preprocess--> TrialSignals --estimation-->
 Estimate --report--> figures, HTML, JSON (see docs/ARCHITECTURE.md).
+
+The curated API below is imported on first use (PEP 562), so that ``import
+phri_analysis`` (and ``phri --version``) does not pay for numpy and scipy.
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from __future__ import annotations
 
-from phri_analysis.config import TrialConfig, load_config, paper_setup
-from phri_analysis.dynamics import (
-    InertialParameters,
-    check_consistency,
-    inertial_from_theta,
-    regressor,
-    theta_from_inertial,
-)
-from phri_analysis.errors import PhriError
-from phri_analysis.recording import Recording, Stream
+from importlib import import_module
+from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING, Any
 
 try:
     __version__ = version("phri")
 except PackageNotFoundError:  # running from a source tree without installing
     __version__ = "0.0.0"
+
+#: public name -> the module that defines it
+_LAZY = {
+    "InertialParameters": "phri_analysis.dynamics",
+    "check_consistency": "phri_analysis.dynamics",
+    "inertial_from_theta": "phri_analysis.dynamics",
+    "regressor": "phri_analysis.dynamics",
+    "theta_from_inertial": "phri_analysis.dynamics",
+    "TrialConfig": "phri_analysis.config",
+    "load_config": "phri_analysis.config",
+    "paper_setup": "phri_analysis.config",
+    "PhriError": "phri_analysis.errors",
+    "Recording": "phri_analysis.recording",
+    "Stream": "phri_analysis.recording",
+}
+
+if TYPE_CHECKING:
+    from phri_analysis.config import TrialConfig, load_config, paper_setup
+    from phri_analysis.dynamics import (
+        InertialParameters,
+        check_consistency,
+        inertial_from_theta,
+        regressor,
+        theta_from_inertial,
+    )
+    from phri_analysis.errors import PhriError
+    from phri_analysis.recording import Recording, Stream
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'phri_analysis' has no attribute {name!r}") from None
+    value = getattr(import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
+
 
 __all__ = [
     "InertialParameters",

@@ -6,12 +6,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 __all__ = ["json_default", "json_default_lenient", "json_default_with_mappings"]
 
 
 def _convert(obj: Any, *, mappings: bool, lenient: bool) -> Any:
+    import numpy as np  # here, not at module level: the CLI imports this at start-up
+
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):

@@ -234,6 +234,24 @@ class Recording:
         return (min(a for a, _ in spans), max(b for _, b in spans))
 
 
+def _arrow(a: NDArray[Any], kind: pa.DataType) -> pa.Array:
+    """A numeric numpy array as an Arrow array without copying.
+
+    ``pa.array(ndarray)`` imports pandas to test for pandas objects: 0.4 s of a
+    ``phri import`` process. ``from_buffers`` wraps the same memory directly.
+    """
+    a = np.ascontiguousarray(a, dtype=kind.to_pandas_dtype())
+    return pa.Array.from_buffers(kind, len(a), [None, pa.py_buffer(a)])
+
+
+def _arrow_strings(names: list[str]) -> pa.Array:
+    """Strings as an Arrow array, built from buffers for the reason of :func:`_arrow`."""
+    data = [n.encode() for n in names]
+    offsets = np.concatenate([[0], np.cumsum([len(b) for b in data])]).astype(np.int32)
+    buffers = [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))]
+    return pa.Array.from_buffers(pa.string(), len(names), buffers)
+
+
 def write_parquet(
     recording: Recording, path: str | os.PathLike[str], *, force: bool = False
 ) -> Path:
@@ -262,15 +280,15 @@ def write_parquet(
         row_offsets.append(start + np.arange(len(s), dtype=np.int64) * k)
     all_offsets = np.concatenate([*row_offsets, [offsets[-1]]]).astype(np.int64)
     values = pa.LargeListArray.from_arrays(
-        pa.array(all_offsets, pa.int64()),
-        pa.array(np.concatenate(flat) if flat else np.zeros(0), pa.float64()),
+        _arrow(all_offsets, pa.int64()),
+        _arrow(np.concatenate(flat) if flat else np.zeros(0), pa.float64()),
     )
     table = pa.table(
         {
             "stream": pa.DictionaryArray.from_arrays(
-                pa.array(stream_idx, pa.int32()), pa.array(names, pa.string())
+                _arrow(stream_idx, pa.int32()), _arrow_strings(names)
             ),
-            "stamp_ns": pa.array(stamps, pa.int64()),
+            "stamp_ns": _arrow(stamps, pa.int64()),
             "values": values,
         }
     )

@@ -493,8 +493,12 @@ def _gather(
 ) -> None:
     for length in np.unique(data_len):
         m = data_len == length
-        idx = data_off[m, None] + np.arange(int(length), dtype=np.int64)
-        col.add(cid, logs[m], arr[idx] if length else np.zeros((int(m.sum()), 0), np.uint8))
+        if not length:
+            col.add(cid, logs[m], np.zeros((int(m.sum()), 0), np.uint8))
+            continue
+        # rows of a strided window view: copies n*length bytes, no n*length index array
+        windows = np.lib.stride_tricks.sliding_window_view(arr, int(length))
+        col.add(cid, logs[m], windows[data_off[m]])
 
 
 def _chunk(
@@ -524,9 +528,12 @@ def _chunk(
     if len(all_off) and (all_off.max() + 9 > len(arr) or all_off.min() < 0):
         _walk(data, 0, len(data), col, where)
         return
+    # the u64 record length after each opcode, read through a strided window view
     lens_all = (
-        np.ascontiguousarray(arr[all_off[:, None] + np.arange(1, 9)]).view("<u8")[:, 0]
-    ).astype(np.int64)
+        np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(arr, 8)[all_off + 1])
+        .view("<u8")[:, 0]
+        .astype(np.int64)
+    )
     order = np.argsort(all_off)
     so = all_off[order]
     ends = so + 9 + lens_all[order]
