@@ -160,7 +160,7 @@ def translation_case(p_r_h: ArrayLike) -> RedundancySplit:
 
 
 def rotation_case(p_r_h: ArrayLike) -> RedundancySplit:
-    """Case (ii): the human only rotates; ``Ḡᵀ = [0, I]``, ``N = [I, -[p_r_h]x]`` (docs/MATH.md)."""
+    """Case (ii): the human only rotates; ``Ḡᵀ = [0, I]``, ``N = [I, -[p_r_h]x]`` (MATH.md)."""
     return redundancy_split(p_r_h, [False, False, False, True, True, True])
 
 

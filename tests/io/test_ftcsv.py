@@ -32,7 +32,6 @@ REPO = Path(__file__).resolve().parents[2]
 KTH = TESTDATA / "kth_handover"
 
 
-
 def _recording(rng: np.random.Generator) -> Recording:
     n = 400
     t0 = 1_700_000_000_123_456_789

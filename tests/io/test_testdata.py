@@ -17,7 +17,8 @@ ROS2 = TESTDATA / "ros2_rosbag2"
 
 
 def _files() -> list[Path]:
-    assert ROS1.is_dir() and ROS2.is_dir(), f"vendored test data missing at {TESTDATA}"
+    assert ROS1.is_dir(), f"vendored test data missing at {ROS1}"
+    assert ROS2.is_dir(), f"vendored test data missing at {ROS2}"
     return sorted(ROS1.glob("*.bag")) + sorted(p for p in ROS2.iterdir() if p.name != "LICENSE")
 
 
