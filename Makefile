@@ -26,9 +26,8 @@ browser:
 	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium) \
 	      >/dev/null 2>&1; } || echo "chromium not available: the browser test will be skipped"
 
-test: $(STAMP) browser
-	$(VENV)/bin/ruff check .
-	$(VENV)/bin/ruff format --check .
+# make test runs the whole of make lint (ruff and mypy strict), so CI checks it.
+test: $(STAMP) browser lint
 	$(PY) -m pytest -q
 
 bench: $(STAMP)

@@ -99,7 +99,7 @@ def collect_inputs(spec: str) -> list[BatchInput]:
     return [BatchInput(n, m) for n, m in zip(_names_for(matches), matches, strict=True)]
 
 
-def _at(seq: Any, *idx: int) -> float | None:
+def _at(seq: Any, *idx: int | str) -> float | None:
     try:
         v = seq
         for i in idx:
@@ -324,7 +324,7 @@ def estimate_cmd(
             trial_dir = tmp / it.name
             trial_dir.mkdir(parents=True, exist_ok=True)
             if o.error is None:
-                doc = {"recording": str(it.path), **o.value}
+                doc = {"recording": str(it.path), **(o.value or {})}
                 text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
                 (trial_dir / "estimate.json").write_text(text, encoding="utf-8")
             else:

@@ -30,6 +30,7 @@ def identification_run(data: Path, *, seed: int, duration_s: float = 30.0) -> An
     import numpy as np
 
     from phri_analysis.config import paper_setup
+    from phri_analysis.errors import EstimationError
     from phri_analysis.estimation import estimate, excitation_analysis
     from phri_analysis.io import read_recording, write_recording
     from phri_analysis.preprocess import preprocess
@@ -50,6 +51,8 @@ def identification_run(data: Path, *, seed: int, duration_s: float = 30.0) -> An
     for method in ("wls", "consistent"):
         estimates[method] = identification_summary(estimate(signals, method=method, config=cfg))
     traj = rls.trajectory
+    if traj is None:  # estimate(method="rls") always returns its trajectory
+        raise EstimationError(f"{path}: the RLS run returned no trajectory")
     step = max(1, len(traj.t_s) // _PLOT_POINTS)
     exc = excitation_analysis(signals, window_s=2.0)
     notes = (
@@ -108,7 +111,8 @@ def run_demo(
             analysis = analyse_study(manifest, config=cfg, jobs=jobs, progress=progress)
         timings["analyse_study"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        inputs = [manifest, *(r.path for r in analysis.manifest.rows), data / "identification"]
+        rows = analysis.manifest.rows if analysis.manifest is not None else ()
+        inputs = [manifest, *(r.path for r in rows), data / "identification"]
         import sys
 
         prov = collect_provenance(

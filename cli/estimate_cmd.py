@@ -76,6 +76,7 @@ def _write_plot(path: Path, est: Any, signals: Any, *, force: bool) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
+    from phri_analysis.errors import EstimationError
     from phri_analysis.estimation import estimate
     from phri_analysis.fsutil import write_bytes_atomic, write_text_atomic
     from phri_analysis.report.figures import fig_estimates, render
@@ -85,6 +86,8 @@ def _write_plot(path: Path, est: Any, signals: Any, *, force: bool) -> None:
         if est.trajectory is not None
         else estimate(signals, method="rls").trajectory
     )
+    if traj is None:  # estimate(method="rls") always returns its trajectory
+        raise EstimationError(f"{path}: the RLS run returned no trajectory to plot")
     step = max(1, len(traj.t_s) // 3000)
     fig = fig_estimates(
         traj.t_s[::step],
