@@ -190,12 +190,16 @@ def run(
     for f in analysis.failures:
         typer.echo(f"bad trial {f.row.key} ({f.row.path}): {f.error}", err=True)
     for p in analysis.problems:
-        if p.scope != "trial":
+        if p.scope == "condition":
+            # part of the design as recorded: analysed, said, not a failure
+            typer.echo(f"warning: {p.message}", err=True)
+        elif p.scope != "trial":
             typer.echo(f"problem: {p.message}", err=True)
     for s, why in analysis.excluded_subjects.items():
         typer.echo(f"excluded subject {s}: {why}", err=True)
     typer.echo(f"report: {index}")
-    if analysis.failures or analysis.excluded_subjects or analysis.problems:
+    serious = [p for p in analysis.problems if p.scope != "condition"]
+    if analysis.failures or analysis.excluded_subjects or serious:
         raise typer.Exit(1)
 
 

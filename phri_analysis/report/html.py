@@ -225,7 +225,7 @@ def _clean(obj: Any) -> Any:
 def _findings(analysis: StudyAnalysis) -> list[str]:
     ie = analysis.interaction
     out = []
-    for c in ("proposed", "naive"):
+    for c in analysis.design.conditions:
         if c in ie.summary:
             m = ", ".join(_fmt(v, 2) for v in ie.summary[c]["mean"])
             mx = ", ".join(_fmt(v, 2) for v in ie.summary[c]["max"])

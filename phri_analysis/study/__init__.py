@@ -1,11 +1,13 @@
 """A user study: manifest, per-trial human force, interaction error (docs/MATH.md), statistics.
 
 * :func:`read_manifest`, :func:`check_design` — ``study.csv`` / ``study.toml``
+* :class:`StudyDesign` — the lab's conditions, reference and contrasts
 * :func:`analyse_study` — every trial (in worker processes) -> :class:`StudyAnalysis`
 * :func:`interaction_error` — the paper's V-C measure from normalised trial forces
 * :func:`contrast_tests` — mixed model, paired t, exact Wilcoxon, Holm
 """
 
+from phri_analysis.study.design import PAPER_DESIGN, StudyDesign
 from phri_analysis.study.interaction import (
     InteractionError,
     TrialForce,
@@ -34,12 +36,14 @@ from phri_analysis.study.pipeline import (
 from phri_analysis.study.stats import ContrastTest, contrast_tests, holm, min_wilcoxon_p
 
 __all__ = [
+    "PAPER_DESIGN",
     "ContrastTest",
     "InteractionError",
     "Manifest",
     "ManifestProblem",
     "ManifestRow",
     "StudyAnalysis",
+    "StudyDesign",
     "StudyOptions",
     "TrialFailure",
     "TrialForce",

@@ -293,9 +293,15 @@ def _loo_score(f: Array, refs: Array, sigma_all: Array) -> Array:
 
 
 def interaction_error(
-    trials: Sequence[TrialForce], *, reference: str = REFERENCE
+    trials: Sequence[TrialForce],
+    *,
+    reference: str = REFERENCE,
+    order: Sequence[str] | None = None,
 ) -> InteractionError:
     """The interaction error of docs/MATH.md from every trial's normalised force.
+
+    order : the conditions' presentation order (a study design's); labels not in
+        it, and all labels without it, follow the paper's order then alphabetical.
 
     Raises :class:`StudyError` when lengths differ, when a subject has fewer
     than two reference trials (σ_ref undefined) or no other trials.
@@ -312,8 +318,12 @@ def interaction_error(
             )
             raise StudyError(msg)
     subjects = tuple(sorted({t.subject for t in trials}))
+    rank = {c: i for i, c in enumerate(order or ())}
     conditions = tuple(
-        sorted({t.condition for t in trials}, key=lambda c: (c != reference, _order(c)))
+        sorted(
+            {t.condition for t in trials},
+            key=lambda c: (c != reference, rank.get(c, len(rank)), _order(c)),
+        )
     )
     by: dict[str, dict[str, list[TrialForce]]] = {s: {} for s in subjects}
     for tr in trials:

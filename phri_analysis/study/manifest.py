@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from phri_analysis.errors import StudyError
+from phri_analysis.study.design import PAPER_DESIGN, StudyDesign, check_labels, design_from_table
 
 __all__ = [
     "KNOWN_COLUMNS",
@@ -89,6 +90,7 @@ class Manifest:
     rows: tuple[ManifestRow, ...]
     name: str = ""
     config: Path | None = None
+    design: StudyDesign = PAPER_DESIGN
 
     @property
     def root(self) -> Path:
@@ -100,8 +102,8 @@ class Manifest:
 
     @property
     def conditions(self) -> tuple[str, ...]:
-        rank = {"reference": 0, "proposed": 1, "naive": 2}
-        return tuple(sorted({r.condition for r in self.rows}, key=lambda c: (rank.get(c, 3), c)))
+        """The conditions with trials, in the design's order."""
+        return tuple(sorted({r.condition for r in self.rows}, key=self.design.rank))
 
     def counts(self) -> dict[str, dict[str, int]]:
         """subject -> condition -> number of trials."""
@@ -173,72 +175,112 @@ def _row(record: Mapping[str, Any], *, where: str, line: int, root: Path) -> Man
     )
 
 
-def read_manifest(path: str | os.PathLike[str]) -> Manifest:
-    """Read and check a study manifest (a study folder or its ``study.csv`` / ``study.toml``).
-
-    Raises :class:`StudyError` naming the file and row for unknown or missing
-    columns, empty cells, duplicate (subject, condition, trial) rows, an empty study.
-    """
-    p = find_manifest(path)
-    root = p.parent.resolve()
-    rows: list[ManifestRow] = []
-    name = ""
-    config: Path | None = None
+def _load_toml(p: Path) -> dict[str, Any]:
     try:
         text = p.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as err:
-        msg = f"{p}: cannot read the manifest: {err}"
+        msg = f"{p}: cannot read: {err}"
         raise StudyError(msg) from err
-    if p.suffix.lower() == ".csv":
-        reader = csv.DictReader(text.splitlines())
-        header = [h.strip() for h in (reader.fieldnames or [])]
-        if not header:
-            msg = f"{p}: empty manifest (expected a header {','.join(REQUIRED_COLUMNS)})"
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        msg = f"{p}: invalid TOML: {err}"
+        raise StudyError(msg) from err
+
+
+def _toml_meta(p: Path, data: Mapping[str, Any]) -> tuple[str, Path | None, StudyDesign]:
+    """name, study-wide config and design of a study TOML's [study] and [design] tables."""
+    unknown_tables = sorted(set(data) - {"study", "trial", "design"})
+    if unknown_tables:
+        msg = f"{p}: unknown table(s) {', '.join(unknown_tables)}; known: study, design, trial"
+        raise StudyError(msg)
+    study = data.get("study", {})
+    if not isinstance(study, Mapping):
+        msg = f"{p}: [study] must be a table"
+        raise StudyError(msg)
+    bad = sorted(set(study) - {"name", "config"})
+    if bad:
+        msg = f"{p}: unknown key(s) in [study]: {', '.join(bad)}; known: name, config"
+        raise StudyError(msg)
+    config = (p.parent / str(study["config"])).resolve() if study.get("config") else None
+    design = PAPER_DESIGN
+    if "design" in data:
+        if not isinstance(data["design"], Mapping):
+            msg = f"{p}: [design] must be a table"
             raise StudyError(msg)
-        unknown = sorted(set(header) - set(KNOWN_COLUMNS))
-        if unknown:
-            msg = (
-                f"{p} line 1: unknown column(s) {', '.join(unknown)}; "
-                f"known: {', '.join(KNOWN_COLUMNS)}"
-            )
+        design = design_from_table(data["design"], source=p)
+    return str(study.get("name", "")), config, design
+
+
+def _csv_rows(p: Path, text: str, root: Path) -> list[ManifestRow]:
+    rows: list[ManifestRow] = []
+    reader = csv.DictReader(text.splitlines())
+    header = [h.strip() for h in (reader.fieldnames or [])]
+    if not header:
+        msg = f"{p}: empty manifest (expected a header {','.join(REQUIRED_COLUMNS)})"
+        raise StudyError(msg)
+    unknown = sorted(set(header) - set(KNOWN_COLUMNS))
+    if unknown:
+        msg = (
+            f"{p} line 1: unknown column(s) {', '.join(unknown)}; "
+            f"known: {', '.join(KNOWN_COLUMNS)}"
+        )
+        raise StudyError(msg)
+    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    if missing:
+        msg = f"{p} line 1: missing column(s) {', '.join(missing)}"
+        raise StudyError(msg)
+    reader.fieldnames = header
+    for i, rec in enumerate(reader, start=2):
+        if None in rec:
+            msg = f"{p} line {i}: more cells than the header has columns"
             raise StudyError(msg)
-        missing = [c for c in REQUIRED_COLUMNS if c not in header]
-        if missing:
-            msg = f"{p} line 1: missing column(s) {', '.join(missing)}"
-            raise StudyError(msg)
-        reader.fieldnames = header
-        for i, rec in enumerate(reader, start=2):
-            if None in rec:
-                msg = f"{p} line {i}: more cells than the header has columns"
-                raise StudyError(msg)
-            if all((v or "").strip() == "" for v in rec.values()):
-                continue  # blank line
-            rows.append(_row(rec, where=f"{p} line {i}", line=i, root=root))
-    else:
+        if all((v or "").strip() == "" for v in rec.values()):
+            continue  # blank line
+        rows.append(_row(rec, where=f"{p} line {i}", line=i, root=root))
+    return rows
+
+
+def read_manifest(path: str | os.PathLike[str]) -> Manifest:
+    """Read and check a study manifest (a study folder or its ``study.csv`` / ``study.toml``).
+
+    A ``study.csv`` takes its design (and ``[study]`` name / config) from a
+    ``study.toml`` of the same stem beside it, when there is one.  Raises
+    :class:`StudyError` naming the file and row for unknown or missing columns,
+    empty cells, duplicate (subject, condition, trial) rows, an empty study, and
+    a condition the design does not know (listing the known ones).
+    """
+    p = find_manifest(path)
+    root = p.parent.resolve()
+    name = ""
+    config: Path | None = None
+    design = PAPER_DESIGN
+    is_csv = p.suffix.lower() == ".csv"
+    if is_csv:
         try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as err:
-            msg = f"{p}: invalid TOML: {err}"
+            text = p.read_text(encoding="utf-8-sig")
+        except (OSError, UnicodeDecodeError) as err:
+            msg = f"{p}: cannot read the manifest: {err}"
             raise StudyError(msg) from err
-        unknown_tables = sorted(set(data) - {"study", "trial"})
-        if unknown_tables:
-            msg = f"{p}: unknown table(s) {', '.join(unknown_tables)}; known: study, trial"
-            raise StudyError(msg)
-        study = data.get("study", {})
-        if not isinstance(study, Mapping):
-            msg = f"{p}: [study] must be a table"
-            raise StudyError(msg)
-        bad = sorted(set(study) - {"name", "config"})
-        if bad:
-            msg = f"{p}: unknown key(s) in [study]: {', '.join(bad)}; known: name, config"
-            raise StudyError(msg)
-        name = str(study.get("name", ""))
-        if study.get("config"):
-            config = (root / str(study["config"])).resolve()
+        rows = _csv_rows(p, text, root)
+        side = p.with_suffix(".toml")
+        if side.is_file():
+            data = _load_toml(side)
+            if "trial" in data:
+                msg = (
+                    f"{side}: lists [[trial]] tables beside {p.name}, which lists the trials; "
+                    "keep the trials in one of them"
+                )
+                raise StudyError(msg)
+            name, config, design = _toml_meta(side, data)
+    else:
+        data = _load_toml(p)
+        name, config, design = _toml_meta(p, data)
         trials = data.get("trial", [])
         if not isinstance(trials, list):
             msg = f"{p}: 'trial' must be an array of tables ([[trial]])"
             raise StudyError(msg)
+        rows = []
         for i, rec in enumerate(trials, start=1):
             if not isinstance(rec, Mapping):
                 msg = f"{p} [[trial]] #{i}: must be a table"
@@ -251,23 +293,33 @@ def read_manifest(path: str | os.PathLike[str]) -> Manifest:
     for r in rows:
         k = (r.subject, r.condition, r.trial)
         if k in seen:
-            where = "line" if p.suffix.lower() == ".csv" else "[[trial]] #"
+            where = "line" if is_csv else "[[trial]] #"
             msg = (
                 f"{p} {where} {r.line}: duplicate trial subject={r.subject!r} "
                 f"condition={r.condition!r} trial={r.trial!r} (first at {where} {seen[k]})"
             )
             raise StudyError(msg.replace("# ", "#"))
         seen[k] = r.line
-    return Manifest(path=p, rows=tuple(rows), name=name or root.name, config=config)
+    check_labels(
+        design,
+        [(r.condition, r.line) for r in rows],
+        where=p,
+        unit="line(s)" if is_csv else "[[trial]] #",
+    )
+    return Manifest(path=p, rows=tuple(rows), name=name or root.name, config=config, design=design)
 
 
-def check_design(manifest: Manifest, *, reference: str = "reference") -> list[ManifestProblem]:
+def check_design(manifest: Manifest, *, reference: str | None = None) -> list[ManifestProblem]:
     """What is wrong with a study's content, each naming the manifest and its rows.
 
     Missing recordings or configs (``trial`` scope: those trials are skipped);
-    subjects without ``reference`` trials, or seen in one condition only
-    (``subject`` scope: the subject cannot be analysed).
+    subjects without reference trials (default: the design's reference), or seen
+    in one condition only (``subject`` scope: the subject cannot be analysed);
+    a subject without trials of some condition of the design, or a condition
+    without any trials (``condition`` scope: analysed, the contrasts of that
+    condition use the subjects that have it).
     """
+    reference = reference or manifest.design.reference
     problems: list[ManifestProblem] = []
     where = manifest.path
     for r in manifest.rows:
@@ -319,4 +371,29 @@ def check_design(manifest: Manifest, *, reference: str = "reference") -> list[Ma
                     "subject",
                 )
             )
+    dropped_keys = {k for p in problems if p.scope == "subject" for k in p.rows}
+    dropped = {r.subject for r in manifest.rows if r.key in dropped_keys}
+    kept = {s: conds for s, conds in counts.items() if s not in dropped}
+    for c in manifest.design.conditions:
+        have = [s for s, conds in kept.items() if c in conds]
+        if not have:
+            problems.append(
+                ManifestProblem(
+                    f"{where}: condition {c!r} of the design has no trials; "
+                    "its contrasts are not tested",
+                    (),
+                    "condition",
+                )
+            )
+            continue
+        for s in kept:
+            if s not in have:
+                problems.append(
+                    ManifestProblem(
+                        f"{where}: subject {s!r} has no {c!r} trials; the contrasts with "
+                        f"{c!r} use the other {len(have)} subject(s), the rest use all",
+                        (),
+                        "condition",
+                    )
+                )
     return problems

@@ -22,8 +22,8 @@ import numpy as np
 
 from phri_analysis.config import TrialConfig, check_section_keys, load_config
 from phri_analysis.errors import StudyError
+from phri_analysis.study.design import PAPER_DESIGN, StudyDesign, default_contrasts
 from phri_analysis.study.interaction import (
-    REFERENCE,
     ForceFrame,
     InteractionError,
     TrialForce,
@@ -81,7 +81,6 @@ class StudyOptions:
     preprocess_mode: str = "smoothed"
     rate_hz: float | None = 200.0
     align: bool = False
-    reference: str = REFERENCE
 
     def __post_init__(self) -> None:
         if self.frame not in ("world", "sensor"):
@@ -299,6 +298,7 @@ class StudyAnalysis:
     tests: tuple[ContrastTest, ...]
     identification: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     excluded_subjects: Mapping[str, str] = field(default_factory=dict)
+    design: StudyDesign = PAPER_DESIGN
 
     @property
     def subjects(self) -> tuple[str, ...]:
@@ -310,7 +310,7 @@ class StudyAnalysis:
         for r in self.results:
             if r.row.subject in self.interaction.subjects:
                 out[r.row.condition] = out.get(r.row.condition, 0) + 1
-        return out
+        return {c: out[c] for c in sorted(out, key=self.design.rank)}
 
     def metrics(self) -> dict[str, Any]:
         """The ``metrics.json`` content (see the report)."""
@@ -327,6 +327,7 @@ class StudyAnalysis:
             "excluded_subjects": dict(self.excluded_subjects),
             "failed_trials": [f.to_dict() for f in self.failures],
             "problems": [p.message for p in self.problems],
+            "design": self.design.to_dict(),
             "identification": _jsonable(dict(self.identification)),
             "options": {
                 "frame": self.options.frame,
@@ -341,10 +342,10 @@ class StudyAnalysis:
 
 
 def _identification_by_condition(
-    results: Sequence[TrialResult],
+    results: Sequence[TrialResult], design: StudyDesign
 ) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
-    conds = dict.fromkeys(r.row.condition for r in results)
+    conds = sorted({r.row.condition for r in results}, key=design.rank)
     for c in conds:
         idents = [r.identification for r in results if r.row.condition == c and r.identification]
         ok = [i for i in idents if "error" not in i]
@@ -377,15 +378,21 @@ def summarise(
     manifest: Manifest | None = None,
     failures: Sequence[TrialFailure] = (),
     problems: Sequence[ManifestProblem] = (),
+    design: StudyDesign | None = None,
 ) -> StudyAnalysis:
     """Interaction error, tests and identification summary from analysed trials.
 
+    design : conditions, reference and contrasts (default: the manifest's; without
+        a manifest the paper's, or — for other labels — every label found, with
+        ``reference`` as the reference and the default contrasts)
     Subjects that cannot be analysed (fewer than two reference trials left, or
     no other condition) are excluded and named in ``excluded_subjects``; if no
     subject is left, :class:`StudyError`.
     """
     opts = options or StudyOptions()
-    ref = opts.reference
+    if design is None:
+        design = manifest.design if manifest is not None else _design_of(results)
+    ref = design.reference
     excluded: dict[str, str] = {}
     by_subject: dict[str, dict[str, int]] = {}
     for r in results:
@@ -402,8 +409,8 @@ def summarise(
         reasons = "; ".join(f"{s}: {why}" for s, why in excluded.items()) or "no trials analysed"
         msg = f"{where}no subject can be analysed ({reasons})"
         raise StudyError(msg)
-    ie = interaction_error([r.force for r in kept], reference=ref)
-    tests = contrast_tests(list(ie.trial_scores))
+    ie = interaction_error([r.force for r in kept], reference=ref, order=design.conditions)
+    tests = contrast_tests(list(ie.trial_scores), contrasts=design.contrasts)
     return StudyAnalysis(
         manifest=manifest,
         options=opts,
@@ -412,9 +419,23 @@ def summarise(
         problems=tuple(problems),
         interaction=ie,
         tests=tuple(tests),
-        identification=_identification_by_condition(kept),
+        identification=_identification_by_condition(kept, design),
         excluded_subjects=excluded,
+        design=design,
     )
+
+
+def _design_of(results: Sequence[TrialResult]) -> StudyDesign:
+    """The paper's design, or one made of the labels found (results without a manifest)."""
+    labels = sorted({r.row.condition for r in results})
+    if set(labels) <= set(PAPER_DESIGN.conditions):
+        return PAPER_DESIGN
+    ref = PAPER_DESIGN.reference
+    if ref not in labels:
+        msg = f"no {ref!r} condition among {', '.join(labels)}; pass a StudyDesign"
+        raise StudyError(msg)
+    order = (ref, *(c for c in labels if c != ref))
+    return StudyDesign(order, ref, default_contrasts(order, ref))
 
 
 def _row_config(
@@ -455,7 +476,7 @@ def analyse_study(
     progress : ``progress(done, total)``
     """
     manifest = study if isinstance(study, Manifest) else read_manifest(study)
-    problems = check_design(manifest, reference=(options or StudyOptions()).reference)
+    problems = check_design(manifest)
     if strict and problems:
         msg = f"{manifest.path}: {len(problems)} problem(s): " + "; ".join(
             p.message for p in problems

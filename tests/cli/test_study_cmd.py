@@ -76,3 +76,77 @@ def test_bad_options_exit_2(study: Path, tmp_path: Path) -> None:
     res = runner.invoke(app, ["study", "run", str(tmp_path / "nowhere")])
     assert res.exit_code == 2
     assert "study manifest not found" in res.output
+
+
+@pytest.fixture(scope="module")
+def lab_study(tmp_path_factory) -> Path:
+    """Four renamed conditions, unequal trial counts, subject C never did 'fixed'."""
+    from phri_analysis.io import write_recording
+    from phri_analysis.simulate import simulate_identification
+
+    root = tmp_path_factory.mktemp("lab_study")
+    rng = np.random.default_rng(8)
+    lines = ["subject,condition,trial,path"]
+    for s in ("A", "B", "C"):
+        paths = []
+        for k in range(5):
+            sim = simulate_identification(rng=rng, duration_s=1.5)
+            rel = f"{s}/t{k}.mcap"
+            write_recording(sim.recording, root / rel, fmt="mcap")
+            paths.append(rel)
+        plan = {"none": paths[:3], "adaptive": paths[3:], "fixed": paths[2:], "slow": paths[4:]}
+        for c, rels in plan.items():
+            if (s, c) == ("C", "fixed"):
+                continue
+            lines += [f"{s},{c},{k},{rel}" for k, rel in enumerate(rels)]
+    (root / "study.csv").write_text("\n".join(lines) + "\n")
+    (root / "study.toml").write_text(
+        '[design]\nconditions = ["adaptive", "fixed", "none", "slow"]\nreference = "none"\n'
+    )
+    return root
+
+
+def test_lab_design_is_analysed_and_the_missing_condition_reported(
+    lab_study: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "rep"
+    res = runner.invoke(
+        app,
+        ["study", "run", str(lab_study), "--out", str(out), "-L", "40", "--method", "none"],
+    )
+    assert res.exit_code == 0, res.output
+    assert "warning:" in res.output
+    assert "subject 'C' has no 'fixed' trials" in res.output
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["trials"] == {"none": 9, "adaptive": 6, "fixed": 6, "slow": 3}
+    assert list(metrics["interaction_error"]) == ["adaptive", "fixed", "slow"]
+    contrasts = {t["contrast"] for t in metrics["tests"]}
+    assert contrasts == {
+        "adaptive vs none",
+        "fixed vs none",
+        "slow vs none",
+        "adaptive vs fixed",
+        "adaptive vs slow",
+        "fixed vs slow",
+    }
+    paired = {
+        t["contrast"]: t["n_subjects"] for t in metrics["tests"] if t["method"] == "paired_t"
+    }
+    assert paired["fixed vs none"] == 2
+    assert paired["adaptive vs none"] == 3
+    assert any("subject 'C' has no 'fixed' trials" in p for p in metrics["problems"])
+    assert "subject &#39;C&#39; has no &#39;fixed&#39; trials" in (out / "index.html").read_text()
+
+
+def test_lab_design_typo_is_an_error(lab_study: Path, tmp_path: Path) -> None:
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    text = (lab_study / "study.csv").read_text().replace("A,adaptive,1,", "A,adaptve,1,")
+    (bad / "study.csv").write_text(text.replace(",A/", f",{lab_study}/A/"))
+    (bad / "study.toml").write_text((lab_study / "study.toml").read_text())
+    res = runner.invoke(app, ["study", "run", str(bad), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2, res.output
+    line = next(x for x in res.output.splitlines() if x.startswith("error:"))
+    assert "condition 'adaptve' at line(s) 6 (did you mean 'adaptive'?)" in line
+    assert "known conditions: none, adaptive, fixed, slow" in line
+    assert not (tmp_path / "o").exists()

@@ -36,7 +36,10 @@ def test_csv_rows_resolve_relative_to_the_manifest(tmp_path: Path) -> None:
     assert [r.line for r in m.rows] == [2, 3, 4]
     assert m.counts() == {"S1": {"reference": 2, "naive": 1}}
     assert m.conditions == ("reference", "naive")
-    assert check_design(m) == []
+    # the paper's design has a third condition, which this study lacks: said, not fatal
+    assert [
+        (p.scope, "'proposed' of the design has no trials" in p.message) for p in check_design(m)
+    ] == [("condition", True)]
 
 
 def test_toml_manifest(tmp_path: Path) -> None:

@@ -1,0 +1,203 @@
+"""A study's design: its conditions, the reference, the contrasts (docs/RECORDING_FORMAT.md).
+
+A lab names its own conditions in a ``[design]`` table of ``study.toml``
+(beside ``study.csv``, or in the TOML manifest itself)::
+
+    [design]
+    conditions = ["none", "adaptive", "fixed", "random"]   # presentation order
+    reference = "none"                                      # σ_ref comes from it
+    contrasts = ["adaptive vs none", "fixed vs none", "adaptive vs fixed"]
+
+``contrasts`` is optional: by default every other condition against the
+reference, then every pair of the others in the listed order — for the paper's
+three conditions exactly its contrasts (proposed vs reference, naive vs
+reference, proposed vs naive).  Without a ``[design]`` table the design is the
+paper's (:data:`PAPER_DESIGN`).  A manifest row whose condition the design does
+not know is an error listing the known labels (:func:`check_labels`): a typo
+must not silently drop a condition.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from phri_analysis.errors import StudyError
+
+__all__ = [
+    "DESIGN_KEYS",
+    "PAPER_DESIGN",
+    "StudyDesign",
+    "check_labels",
+    "default_contrasts",
+    "design_from_table",
+]
+
+DESIGN_KEYS: tuple[str, ...] = ("conditions", "reference", "contrasts")
+
+
+def default_contrasts(conditions: Sequence[str], reference: str) -> tuple[tuple[str, str], ...]:
+    """Every other condition vs the reference, then every pair of the others (listed order)."""
+    others = [c for c in conditions if c != reference]
+    pairs = [(c, reference) for c in others]
+    pairs += [(a, b) for i, a in enumerate(others) for b in others[i + 1 :]]
+    return tuple(pairs)
+
+
+@dataclass(frozen=True)
+class StudyDesign:
+    """What a study compares.
+
+    conditions : every condition label, in presentation order (reference first)
+    reference : the condition σ_ref and μ_ref come from (docs/MATH.md)
+    contrasts : (a, b) pairs tested as a − b
+    source : the file that declared it, or None for the paper's default
+    """
+
+    conditions: tuple[str, ...]
+    reference: str
+    contrasts: tuple[tuple[str, str], ...]
+    source: Path | None = None
+
+    def __post_init__(self) -> None:
+        where = f"{self.source} [design]" if self.source is not None else "study design"
+        if len(self.conditions) < 2:
+            msg = f"{where}: at least two conditions needed, got {list(self.conditions)}"
+            raise StudyError(msg)
+        dup = sorted({c for c in self.conditions if self.conditions.count(c) > 1})
+        if dup:
+            msg = f"{where}: condition(s) listed twice: {', '.join(dup)}"
+            raise StudyError(msg)
+        if self.reference not in self.conditions:
+            msg = (
+                f"{where}: reference {self.reference!r} is not one of the conditions "
+                f"({', '.join(self.conditions)})"
+            )
+            raise StudyError(msg)
+        for a, b in self.contrasts:
+            bad = [c for c in (a, b) if c not in self.conditions]
+            if bad:
+                msg = (
+                    f"{where}: contrast '{a} vs {b}' names unknown condition(s) "
+                    f"{', '.join(map(repr, bad))}; known: {', '.join(self.conditions)}"
+                )
+                raise StudyError(msg)
+            if a == b:
+                msg = f"{where}: contrast '{a} vs {b}' compares a condition with itself"
+                raise StudyError(msg)
+        # the reference first: tables, figures and σ_ref all start from it
+        order = (self.reference, *(c for c in self.conditions if c != self.reference))
+        object.__setattr__(self, "conditions", order)
+
+    @property
+    def is_default(self) -> bool:
+        return self.source is None
+
+    def rank(self, condition: str) -> tuple[int, str]:
+        """Sort key: the design's order, unknown labels last (alphabetical)."""
+        try:
+            return (self.conditions.index(condition), "")
+        except ValueError:
+            return (len(self.conditions), condition)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "conditions": list(self.conditions),
+            "reference": self.reference,
+            "contrasts": [f"{a} vs {b}" for a, b in self.contrasts],
+            "source": None if self.source is None else str(self.source),
+        }
+
+
+#: The paper's design (V-C): reference (tracking), proposed, naive.
+PAPER_DESIGN = StudyDesign(
+    conditions=("reference", "proposed", "naive"),
+    reference="reference",
+    contrasts=(("proposed", "reference"), ("naive", "reference"), ("proposed", "naive")),
+)
+
+
+def _labels(value: Any, where: str, key: str) -> tuple[str, ...]:
+    if not isinstance(value, list) or not all(isinstance(v, str) and v.strip() for v in value):
+        msg = f"{where}: {key!r} must be a list of non-empty strings, got {value!r}"
+        raise StudyError(msg)
+    return tuple(v.strip() for v in value)
+
+
+def _contrast(value: Any, where: str) -> tuple[str, str]:
+    if isinstance(value, str) and " vs " in value:
+        a, b = value.split(" vs ", 1)
+        return a.strip(), b.strip()
+    if isinstance(value, list) and len(value) == 2 and all(isinstance(v, str) for v in value):
+        return value[0].strip(), value[1].strip()
+    msg = f"{where}: a contrast is 'a vs b' or [a, b], got {value!r}"
+    raise StudyError(msg)
+
+
+def design_from_table(table: Mapping[str, Any], *, source: Path) -> StudyDesign:
+    """The design of a ``[design]`` TOML table (see the module docstring)."""
+    where = f"{source} [design]"
+    unknown = sorted(set(table) - set(DESIGN_KEYS))
+    if unknown:
+        msg = f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(DESIGN_KEYS)}"
+        raise StudyError(msg)
+    if "conditions" not in table:
+        msg = f"{where}: 'conditions' missing (the list of condition labels)"
+        raise StudyError(msg)
+    conditions = _labels(table["conditions"], where, "conditions")
+    reference = table.get("reference", "reference" if "reference" in conditions else None)
+    if not isinstance(reference, str):
+        msg = f"{where}: 'reference' missing (which of {', '.join(conditions)} is the reference)"
+        raise StudyError(msg)
+    reference = reference.strip()
+    if "contrasts" in table:
+        raw = table["contrasts"]
+        if not isinstance(raw, list) or not raw:
+            msg = f"{where}: 'contrasts' must be a non-empty list, got {raw!r}"
+            raise StudyError(msg)
+        contrasts = tuple(_contrast(v, where) for v in raw)
+    else:
+        ordered = (reference, *(c for c in conditions if c != reference))
+        contrasts = default_contrasts(ordered, reference) if reference in conditions else ()
+    return StudyDesign(conditions, reference, contrasts, source)
+
+
+def check_labels(
+    design: StudyDesign,
+    labels: Sequence[tuple[str, int]],
+    *,
+    where: str | Path,
+    unit: str = "line(s)",
+) -> None:
+    """Raise :class:`StudyError` if a (condition, line) names a condition the design lacks.
+
+    The message names the manifest, the line(s) of each unknown label, the
+    closest known label, and every known one.
+    """
+    unknown: dict[str, list[int]] = {}
+    for label, line in labels:
+        if label not in design.conditions:
+            unknown.setdefault(label, []).append(line)
+    if not unknown:
+        return
+    parts = []
+    for label, lines in unknown.items():
+        shown = ", ".join(map(str, lines[:5])) + (", …" if len(lines) > 5 else "")
+        near = difflib.get_close_matches(label, design.conditions, n=1, cutoff=0.6)
+        if not near:
+            near = [c for c in design.conditions if c.lower() == label.lower()]
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        parts.append(f"condition {label!r} at {unit} {shown}{hint}")
+    origin = (
+        f"the design of {design.source}"
+        if design.source is not None
+        else "the paper's default design (declare your own in study.toml [design])"
+    )
+    msg = (
+        f"{where}: {'; '.join(parts)} not in {origin}; "
+        f"known conditions: {', '.join(design.conditions)}"
+    )
+    raise StudyError(msg)
