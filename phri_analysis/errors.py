@@ -10,7 +10,6 @@ from __future__ import annotations
 
 __all__ = [
     "ConfigError",
-    "ConsistencyError",
     "EstimationError",
     "ExcitationError",
     "FormatError",
@@ -58,10 +57,6 @@ class EstimationError(PhriError, ValueError):
 
 class ExcitationError(EstimationError):
     """The recording does not excite the parameters that were asked for."""
-
-
-class ConsistencyError(EstimationError):
-    """Parameters that are not physically realisable where they must be."""
 
 
 class StudyError(PhriError, ValueError):

@@ -10,6 +10,12 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# No deadline: a timed assertion fails on a loaded CI machine, not on wrong code. The
+# examples are derandomised so that a failure reproduces, like the seeded generators.
+settings.register_profile("phri", deadline=None, derandomize=True)
+settings.load_profile("phri")
 
 #: Third-party recordings vendored in the repository (tests/data/PROVENANCE.md). A missing
 #: file is a failure, never a skip.

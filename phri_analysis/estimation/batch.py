@@ -23,7 +23,11 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 
-from phri_analysis.dynamics import pseudo_inertia, theta_from_pseudo_inertia
+from phri_analysis.dynamics import (
+    pseudo_inertia,
+    theta_from_pseudo_inertia,
+    vector_from_inertia,
+)
 from phri_analysis.errors import EstimationError
 from phri_analysis.estimation._common import (
     DEFAULT_RTOL,
@@ -35,6 +39,7 @@ from phri_analysis.estimation._common import (
     identifiability,
     parameter_names,
 )
+from phri_analysis.frames import skew
 
 __all__ = [
     "BatchFit",
@@ -589,9 +594,9 @@ def _reference_body(theta: Array, radius_m: float = 0.05) -> Array:
         raise EstimationError(msg)
     com = theta[1:4] / m
     sphere = 0.4 * m * radius_m**2 * np.eye(3)
-    S = np.array([[0.0, -com[2], com[1]], [com[2], 0.0, -com[0]], [-com[1], com[0], 0.0]])
+    S = skew(com)
     J = sphere - m * S @ S
-    return np.concatenate([[m], m * com, J[[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]])
+    return np.concatenate([[m], m * com, vector_from_inertia(J)])
 
 
 def fit_consistent(

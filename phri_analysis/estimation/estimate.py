@@ -26,6 +26,7 @@ from phri_analysis.dynamics import (
     check_consistency,
     inertia_from_vector,
     inertial_from_theta,
+    vector_from_inertia,
 )
 from phri_analysis.errors import ConfigError, EstimationError, ExcitationError
 from phri_analysis.estimation._common import DEFAULT_RTOL, OFFSET_NAMES
@@ -39,6 +40,7 @@ from phri_analysis.estimation.excitation import (
     scaled_information,
 )
 from phri_analysis.estimation.rls import ForgettingSchedule, RLSTrajectory, rls_replay
+from phri_analysis.frames import skew
 from phri_analysis.preprocess.signals import TrialSignals
 
 __all__ = ["ALL_METHODS", "PARAMETER_GROUPS", "Estimate", "estimate", "resolve_require"]
@@ -85,9 +87,9 @@ def _derived(theta: Array) -> Array:
     m = theta[0]
     h = theta[1:4]
     J = inertia_from_vector(theta[4:])
-    S = np.array([[0.0, -h[2], h[1]], [h[2], 0.0, -h[0]], [-h[1], h[0], 0.0]])
+    S = skew(h)
     Jc = J + S @ S / m
-    return np.concatenate([h / m, Jc[[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]])
+    return np.concatenate([h / m, vector_from_inertia(Jc)])
 
 
 def _derived_std(theta: Array, cov: Array, std: Array) -> Array:
@@ -251,7 +253,7 @@ def _sensor_weights(config: TrialConfig) -> Array:
     """
     s = config.sensors
     p = config.frames.array("p_r_h_m")
-    S = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+    S = skew(p)
     sf2, st2 = s.force_sigma_n**2, s.torque_sigma_nm**2
     C = np.zeros((6, 6))
     C[:3, :3] = 2.0 * sf2 * np.eye(3)

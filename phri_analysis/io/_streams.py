@@ -206,29 +206,12 @@ def message_values(msgtype: str, msg: Any) -> tuple[int, list[float], str, str |
     raise RecordingError(msg_)
 
 
-def json_values(msgtype: str, obj: Mapping[str, Any]) -> tuple[int, list[float], str, str | None]:
-    """Like :func:`message_values` for a JSON-decoded message (dicts)."""
-
-    class _A:
-        def __init__(self, d: Any) -> None:
-            self._d = d
-
-        def __getattr__(self, k: str) -> Any:
-            v = self._d[k] if isinstance(self._d, Mapping) and k in self._d else None
-            if v is None:
-                raise AttributeError(k)
-            return _A(v) if isinstance(v, Mapping) else v
-
-    return message_values(msgtype, _A(obj))
-
-
 @dataclass
 class _Parts:
     log: list[NDArray[np.int64]] = field(default_factory=list)
     stamp: list[NDArray[np.int64]] = field(default_factory=list)
     values: list[NDArray[np.float64]] = field(default_factory=list)
     frame_ids: set[str] = field(default_factory=set)
-    slow: int = 0
 
 
 class Accumulator:
@@ -319,15 +302,8 @@ class Accumulator:
         for r in reqs:
             self._one(r.name, log_ns, st, vals, frame)
 
-    def add_values(self, topic: str, log_ns: int, decoded: tuple[int, list[float], str]) -> None:
-        """Already-extracted values (JSON channels)."""
-        for r in self.by_topic.get(topic, []):
-            self._one(r.name, log_ns, decoded[0], decoded[1], decoded[2])
-
     def _one(self, name: str, log_ns: int, stamp: int, vals: list[float], frame: str) -> None:
-        p = self.parts[name]
-        p.slow += 1
-        p.frame_ids.add(frame)
+        self.parts[name].frame_ids.add(frame)
         self._pending.setdefault(name, []).append((log_ns, stamp, vals))
         if len(self._pending[name]) >= 65536:
             self._flush(name)

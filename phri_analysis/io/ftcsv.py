@@ -10,7 +10,7 @@ Default layout (docs/RECORDING_FORMAT.md), one folder per trial:
   ``markers.tsv``) gives ``markers/<name>`` streams.
 
 CSV streams share the ``csv`` clock.  Time text is parsed as a decimal
-(:func:`~phri_analysis.io.qualisys.seconds_text_to_ns`), so stamps keep every
+(:func:`~phri_analysis.io._timetext.seconds_text_to_ns`), so stamps keep every
 nanosecond the file prints; nothing is lost to float rounding.
 
 Other layouts are described by the ``[csv]`` section of the trial config::
@@ -72,19 +72,16 @@ from typing import Any, cast
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
-import pyarrow.compute as pc
 from numpy.typing import NDArray
 
 from phri_analysis._jsonutil import json_default_lenient
 from phri_analysis.config import TrialConfig
 from phri_analysis.errors import ConfigError, MissingStreamError, RecordingError
 from phri_analysis.fsutil import atomic_dir
+from phri_analysis.io._timetext import ns_to_seconds_text, seconds_text_to_ns, texts_to_ns
 from phri_analysis.io.qualisys import (
     cells_to_float_cut_last,
-    ns_to_seconds_text,
     read_qtm_tsv,
-    seconds_text_to_ns,
     write_qtm_3d,
     write_qtm_6d,
 )
@@ -380,29 +377,6 @@ def _line_list(lines: Sequence[int], limit: int = 5) -> str:
     return shown + (f" and {len(lines) - limit} more" if len(lines) > limit else "")
 
 
-def _times_to_ns(texts: pd.Series[Any], digits: int) -> NDArray[np.int64] | None:
-    """Vectorised exact decimal -> ns when every cell is ``[-]digits.digits`` with one
-    decimal count (what phri and most loggers write); None otherwise."""
-    arr = pa.array(texts.astype(str).to_numpy(dtype=object), type=pa.string())
-    if (
-        len(arr) == 0
-        or not pc.all(pc.match_substring_regex(arr, r"^-?\d{1,12}\.\d{1,9}$")).as_py()
-    ):
-        return None
-    neg = np.asarray(pc.starts_with(arr, "-").to_numpy(zero_copy_only=False), dtype=bool)
-    parts = pc.split_pattern(pc.utf8_ltrim(arr, "-"), ".", max_splits=1)
-    whole_t = pc.list_element(parts, 0)
-    frac_t = pc.list_element(parts, 1)
-    lengths = np.asarray(pc.utf8_length(frac_t).to_numpy(zero_copy_only=False))
-    dec = int(lengths[0])
-    if dec > digits or not bool(np.all(lengths == dec)):
-        return None
-    whole = np.asarray(pc.cast(whole_t, pa.int64()).to_numpy(zero_copy_only=False), np.int64)
-    frac = np.asarray(pc.cast(frac_t, pa.int64()).to_numpy(zero_copy_only=False), np.int64)
-    ns = whole * int(10**digits) + frac * int(10 ** (digits - dec))
-    return np.asarray(np.where(neg, -ns, ns), dtype=np.int64)
-
-
 def _fast_table(
     text: str,
     spec: CsvStreamSpec,
@@ -441,15 +415,10 @@ def _fast_table(
         return values, np.zeros(len(values), dtype=np.int64)
     if df[t_idx].isna().any():
         return None
-    stamps = _times_to_ns(df[t_idx], spec.time_digits)
-    if stamps is None:
-        try:
-            stamps = np.array(
-                [seconds_text_to_ns(c, digits=spec.time_digits) for c in df[t_idx]],
-                dtype=np.int64,
-            )
-        except ValueError:
-            return None
+    try:
+        stamps = texts_to_ns(df[t_idx].astype(str).tolist(), digits=spec.time_digits)
+    except ValueError:
+        return None
     return values, stamps
 
 

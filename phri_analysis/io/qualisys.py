@@ -54,6 +54,11 @@ from scipy.spatial.transform import Rotation
 from phri_analysis.errors import RecordingError
 from phri_analysis.frames import continuous_q_xyzw
 from phri_analysis.fsutil import atomic_path
+from phri_analysis.io._timetext import (
+    decimals,
+    ns_to_seconds_text,
+    texts_to_ns,
+)
 from phri_analysis.recording import MARKER_COLUMNS, POSE_COLUMNS, Stream
 
 __all__ = [
@@ -122,49 +127,6 @@ class QtmExport:
     header: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     events: tuple[tuple[str, ...], ...] = ()
     warnings: tuple[str, ...] = ()
-
-
-# --------------------------------------------------------------------------- decimal time text
-
-
-def seconds_text_to_ns(text: str, *, digits: int = 9) -> int:
-    """Decimal text of a time in units of ``10**-(9 - digits)`` ... -> integer ns.
-
-    ``digits`` is the number of decimal digits that make up one nanosecond
-    (9 for seconds, 6 for ms, 3 for µs, 0 for ns).  Plain decimal text is
-    converted exactly (rounded half up beyond the nanosecond); exponent
-    notation falls back to ``round(float(text) * 10**digits)``.
-    Raises ValueError for non-numeric text.
-    """
-    s = text.strip()
-    neg = s.startswith("-")
-    body = s[1:] if s[:1] in "+-" else s
-    ip, _, fp = body.partition(".")
-    if (ip.isdigit() or (ip == "" and fp != "")) and (fp == "" or fp.isdigit()):
-        scale: int = int(10**digits)
-        ns: int = int(ip or "0") * scale
-        if digits:
-            ns += int(fp[:digits].ljust(digits, "0"))
-        if len(fp) > digits and fp[digits] >= "5":
-            ns += 1
-        return -ns if neg else ns
-    value = float(s)
-    if not math.isfinite(value):
-        msg = f"not a finite time: {text!r}"
-        raise ValueError(msg)
-    return round(value * float(10**digits))
-
-
-def ns_to_seconds_text(ns: int) -> str:
-    """Integer nanoseconds -> seconds as text with exactly 9 decimals (exact)."""
-    sign = "-" if ns < 0 else ""
-    sec, frac = divmod(abs(int(ns)), 1_000_000_000)
-    return f"{sign}{sec}.{frac:09d}"
-
-
-def _decimals(text: str) -> int:
-    _, dot, fp = text.strip().partition(".")
-    return len(fp) if dot and fp.isdigit() else 0
 
 
 # --------------------------------------------------------------------------- numeric cells
@@ -416,7 +378,7 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
         if len(bad):
             msg = f"{p}:{line_nos[bad[0]]}: {label} is missing ({cells[bad[0]][c]!r})"
             raise RecordingError(msg)
-    stamp_ns = np.array([seconds_text_to_ns(r[1]) for r in cells], dtype=np.int64)
+    stamp_ns = texts_to_ns([r[1] for r in cells])
     if n_rows > 1:
         dt = np.diff(stamp_ns)
         bad = np.flatnonzero(dt <= 0)
@@ -427,13 +389,13 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
                 f"(previous row: {cells[k][1]})"
             )
             raise RecordingError(msg)
-        decimals = max(_decimals(r[1]) for r in cells)
-        if decimals < 6:
+        n_decimals = max(decimals(r[1]) for r in cells)
+        if n_decimals < 6:
             frame = values[:, 0]
             nominal = stamp_ns[0] + np.rint((frame - frame[0]) * (1e9 / frequency_hz)).astype(
                 np.int64
             )
-            half = 10 ** (9 - decimals) // 2 + 1
+            half = 10 ** (9 - n_decimals) // 2 + 1
             if np.all(np.abs(stamp_ns - nominal) <= half):
                 stamp_ns = nominal
 

@@ -220,7 +220,6 @@ def simulate_study_trial(
         rng=rng,
         rot=rot,
         p_w_r=p,
-        v_w_r=v,
         a_w_r=a,
         twist_cmd_w=cmd,
         f_human_w=f_h,

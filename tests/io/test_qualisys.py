@@ -14,7 +14,6 @@ from phri_analysis.errors import OutputExistsError, RecordingError
 from phri_analysis.io.qualisys import (
     LOST_STYLES,
     read_qtm_tsv,
-    seconds_text_to_ns,
     write_qtm_3d,
     write_qtm_6d,
 )
@@ -422,19 +421,3 @@ def test_write_3d_round_trip(tmp_path: Path, rng: np.random.Generator) -> None:
     np.testing.assert_array_equal(e.markers["m1"].stamp_ns, stamps[keep] - stamps[0])
     np.testing.assert_allclose(e.markers["m1"].values, v[keep], atol=1e-9)
     assert e.n_lost == {"m1": 2}
-
-
-@pytest.mark.parametrize(
-    ("text", "digits", "ns"),
-    [
-        ("1.5", 9, 1_500_000_000),
-        ("1700000000.123456789", 9, 1_700_000_000_123_456_789),
-        ("-0.000000001", 9, -1),
-        ("0.0000000015", 9, 2),
-        (".25", 9, 250_000_000),
-        ("12.5", 6, 12_500_000),
-        ("1e-3", 9, 1_000_000),
-    ],
-)
-def test_seconds_text_to_ns(text: str, digits: int, ns: int) -> None:
-    assert seconds_text_to_ns(text, digits=digits) == ns
