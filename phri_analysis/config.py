@@ -36,7 +36,16 @@ __all__ = [
 ]
 
 #: Sections owned by later stages; kept raw here and validated by their owners.
-STAGE_SECTIONS: tuple[str, ...] = ("preprocess", "estimation", "csv", "simulate", "study")
+STAGE_SECTIONS: tuple[str, ...] = (
+    "preprocess",
+    "estimation",
+    "csv",
+    "simulate",
+    "study",
+    "static",
+    "calibration",
+    "diagnosis",
+)
 
 
 def check_section_keys(

@@ -115,12 +115,14 @@ def identifiability(
     *,
     rtol: float = DEFAULT_RTOL,
     name_threshold: float = 0.1,
+    names: tuple[str, ...] | None = None,
 ) -> Identifiability:
     """Eigen-analysis of a scaled information matrix (e.g. ``Σ Φ_sᵀ Φ_s Δt``, (22)).
 
     A direction is unidentifiable when its eigenvalue is below ``rtol`` times the
     largest; a parameter is named when more than ``name_threshold`` of its unit
-    vector lies in the span of those directions.
+    vector lies in the span of those directions.  ``names`` : of the parameters
+    (default: the 10 inertial ones, then the 6 offsets).
     """
     M = np.asarray(info_scaled, dtype=np.float64)
     M = 0.5 * (M + M.T)
@@ -128,7 +130,8 @@ def identifiability(
     top = float(lam[-1])
     null = V if not np.isfinite(top) or top <= 0.0 else V[:, lam < rtol * top]
     frac = np.sum(null**2, axis=1)
-    names = parameter_names(M.shape[0])
+    if names is None:
+        names = parameter_names(M.shape[0])
     named = frac > name_threshold
     # every dropped direction names at least its dominant parameter
     named[np.argmax(np.abs(null), axis=0)] = True

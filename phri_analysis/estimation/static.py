@@ -1,0 +1,867 @@
+"""Static calibration sets: hold detection, hold means and the gravity model.
+
+A static set is a recording (or a table) of holds: the robot stops in K
+orientations, the sensor's readings are averaged per hold, and a gravity model
+gives the payload's mass, centre of mass and the sensor's six biases — and,
+when asked, the sensor's mounting rotation and the gravity direction (Bagge
+Carlson, "On the calibration of force/torque sensors in robotics", 2019;
+docs/MATH.md, "Static calibration").
+
+The model of hold k, in the sensor frame ``s`` (sign ``σ``: +1 when the sensor
+reports the wrench applied to the payload):
+
+    g_s,k = R_r_sᵀ R_w_r,kᵀ g_w          gravity in s
+    f_k   = σ (-m g_s,k) + b_f            the sensor holds the payload up
+    τ_k   = σ (g_s,k × h) + b_τ           h = m c_s, c_s the CoM in s
+
+It is linear in ``(m, h, b)``; the mounting rotation ``R_r_s = R_r_s0 Exp(δ)``
+and the gravity direction ``g_w = g₀ Exp(φ) u₀`` enter nonlinearly and are
+refined by Gauss–Newton from the linear (Procrustes) start.  Several sensors
+on one object are summed in r, which leaves only their combined offset (in r)
+identifiable.  Hold means are weighted by their sample count; force and torque
+noise levels are estimated from the residuals (two groups), so the standard
+errors carry the scatter actually seen.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import stats
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
+
+from phri_analysis.config import TrialConfig, check_section_keys
+from phri_analysis.errors import ConfigError, EstimationError, RecordingError
+from phri_analysis.estimation._common import identifiability
+from phri_analysis.frames import R_from_q_xyzw, skew
+from phri_analysis.io.holds import HoldTable
+from phri_analysis.recording import Recording, Stream
+
+__all__ = [
+    "BIAS_NAMES",
+    "G0_M_S2",
+    "HoldSet",
+    "HoldSettings",
+    "SensorMount",
+    "StaticFit",
+    "detect_holds",
+    "fit_static",
+    "hold_means",
+    "holds_from_recording",
+    "holds_from_table",
+    "is_static_recording",
+    "sensor_mounts",
+    "static_settings",
+]
+
+Array = NDArray[np.float64]
+
+#: Magnitude of gravity (m/s²), as preprocessing's ``G_W``.
+G0_M_S2 = 9.81
+#: Gravity direction in w when it is not estimated.
+_U0_W = np.array([0.0, 0.0, -1.0])
+#: Names of the six biases of a sensor, in its own frame (N, N m).
+BIAS_NAMES: tuple[str, ...] = ("b_fx", "b_fy", "b_fz", "b_tx", "b_ty", "b_tz")
+_BASE_NAMES = ("m", "h_x", "h_y", "h_z", *BIAS_NAMES)
+_ROT_NAMES = ("rot_x", "rot_y", "rot_z")
+_GRAV_NAMES = ("grav_1", "grav_2")
+
+
+@dataclass(frozen=True)
+class HoldSettings:
+    """How holds are found in a recording (``[static]`` of the config).
+
+    The pose is still where its speed over a ``window_s`` window stays below
+    ``max_speed_m_s`` and its angular rate below ``max_rate_rad_s``; both are
+    measured over time, not samples, so the defaults hold from 100 Hz to 1 kHz
+    (pose noise of 1e-4 rad gives ~2e-3 rad/s over 0.1 s).  A hold must last
+    ``min_duration_s``; ``trim_s`` is dropped at each end (settling, the clock).
+    A recording is a static set when it has ``min_holds`` holds that cover
+    ``min_still_fraction`` of it.  ``estimate_rotation`` / ``estimate_gravity``:
+    also fit the sensor's mounting rotation / the gravity direction.
+    ``outlier_p``: family-wise level of the outlier test of the holds.
+    """
+
+    max_speed_m_s: float = 0.005
+    max_rate_rad_s: float = 0.02
+    window_s: float = 0.1
+    min_duration_s: float = 0.5
+    trim_s: float = 0.2
+    min_holds: int = 3
+    min_still_fraction: float = 0.4
+    estimate_rotation: bool = False
+    estimate_gravity: bool = False
+    outlier_p: float = 0.01
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name.startswith("estimate_"):
+                if not isinstance(v, bool):
+                    msg = f"[static] {f.name}: expected true or false, got {v!r}"
+                    raise ConfigError(msg)
+                continue
+            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+                msg = f"[static] {f.name}: expected a number, got {v!r}"
+                raise ConfigError(msg)
+            if v < 0 or (f.name in ("max_speed_m_s", "max_rate_rad_s", "window_s") and v == 0):
+                msg = f"[static] {f.name}: must be positive, got {v!r}"
+                raise ConfigError(msg)
+        if not 0 < self.outlier_p < 1 or not 0 <= self.min_still_fraction <= 1:
+            msg = "[static] outlier_p must be in (0, 1) and min_still_fraction in [0, 1]"
+            raise ConfigError(msg)
+        object.__setattr__(self, "min_holds", int(self.min_holds))
+
+
+def static_settings(config: TrialConfig | None, **overrides: Any) -> HoldSettings:
+    """:class:`HoldSettings` from ``[static]`` of ``config`` and keyword overrides."""
+    sec: dict[str, Any] = dict(config.section("static")) if config is not None else {}
+    where = (config.source if config is not None else None) or "config"
+    check_section_keys(sec, {f.name for f in fields(HoldSettings)}, where=where, section="static")
+    sec.update({k: v for k, v in overrides.items() if v is not None})
+    try:
+        return HoldSettings(**sec)
+    except TypeError as err:  # pragma: no cover - keys are checked above
+        raise ConfigError(f"{where}: [static]: {err}") from err
+
+
+@dataclass(frozen=True)
+class SensorMount:
+    """A wrench sensor on the object: stream name, sign, pose of its frame in r.
+
+    R_r_s : (3, 3); p_r_s : (3,) m; sign : +1 when it reports the wrench applied
+    to the object (docs/MATH.md).
+    """
+
+    name: str
+    sign: int
+    R_r_s: Array = field(repr=False)
+    p_r_s: Array = field(repr=False)
+
+    def with_rotation(self, Q: ArrayLike) -> SensorMount:
+        """The same sensor mounted rotated by ``Q`` (R_r_s Q)."""
+        return replace(self, R_r_s=self.R_r_s @ np.asarray(Q, dtype=np.float64))
+
+
+def sensor_mounts(config: TrialConfig, names: Sequence[str]) -> tuple[SensorMount, ...]:
+    """The mounts of the wrench streams ``names`` from the config's frames and signs."""
+    fr, s = config.frames, config.sensors
+    R_r_h = R_from_q_xyzw(fr.array("q_r_h_xyzw"))
+    table = {
+        "ft_robot": (s.robot_sign, R_from_q_xyzw(fr.array("q_r_sr_xyzw")), fr.array("p_r_sr_m")),
+        "ft_human": (
+            s.human_sign,
+            R_r_h @ R_from_q_xyzw(fr.array("q_h_sh_xyzw")),
+            fr.array("p_r_h_m") + R_r_h @ fr.array("p_h_sh_m"),
+        ),
+    }
+    out = []
+    for n in names:
+        if n not in table:
+            msg = f"no mounting known for wrench stream {n!r}; known: {', '.join(table)}"
+            raise ConfigError(msg)
+        sign, R, p = table[n]
+        out.append(SensorMount(n, int(sign), np.asarray(R), np.asarray(p)))
+    return tuple(out)
+
+
+@dataclass(frozen=True, eq=False)
+class HoldSet:
+    """Averaged holds of a static set.
+
+    R_w_r : (K, 3, 3) orientation of r in w per hold; p_w_r : (K, 3) m
+    wrench : (K, S, 6) mean reading of each of S sensors in its own frame, as
+    reported (before sign and bias), N and N m; wrench_std : (K, S, 6) the
+    within-hold standard deviation (NaN when unknown); n_samples : (K,)
+    t_start_s, t_stop_s : (K,) span averaged (s, pose clock from its first
+    stamp; NaN for tables); sensors : the S stream names; source : where from.
+    """
+
+    R_w_r: Array = field(repr=False)
+    p_w_r: Array = field(repr=False)
+    wrench: Array = field(repr=False)
+    wrench_std: Array = field(repr=False)
+    n_samples: NDArray[np.int64] = field(repr=False)
+    t_start_s: Array = field(repr=False)
+    t_stop_s: Array = field(repr=False)
+    sensors: tuple[str, ...] = ("ft_robot",)
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        K = len(self.R_w_r)
+        S = len(self.sensors)
+        shapes = {
+            "R_w_r": (self.R_w_r, (K, 3, 3)),
+            "p_w_r": (self.p_w_r, (K, 3)),
+            "wrench": (self.wrench, (K, S, 6)),
+            "wrench_std": (self.wrench_std, (K, S, 6)),
+            "n_samples": (self.n_samples, (K,)),
+            "t_start_s": (self.t_start_s, (K,)),
+            "t_stop_s": (self.t_stop_s, (K,)),
+        }
+        for name, (arr, shape) in shapes.items():
+            if np.shape(arr) != shape:
+                msg = (
+                    f"{self.source or 'holds'}: {name} has shape {np.shape(arr)}, expected {shape}"
+                )
+                raise RecordingError(msg)
+        if not (np.all(np.isfinite(self.wrench)) and np.all(np.isfinite(self.R_w_r))):
+            msg = f"{self.source or 'holds'}: hold wrenches or orientations contain NaN or inf"
+            raise RecordingError(msg)
+
+    def __len__(self) -> int:
+        return len(self.R_w_r)
+
+    def subset(self, keep: ArrayLike) -> HoldSet:
+        """The holds selected by the boolean mask or indices ``keep``."""
+        k = np.asarray(keep)
+        return replace(
+            self,
+            R_w_r=self.R_w_r[k],
+            p_w_r=self.p_w_r[k],
+            wrench=self.wrench[k],
+            wrench_std=self.wrench_std[k],
+            n_samples=self.n_samples[k],
+            t_start_s=self.t_start_s[k],
+            t_stop_s=self.t_stop_s[k],
+        )
+
+    def with_poses(self, R_w_r: ArrayLike) -> HoldSet:
+        """A copy with other orientations (diagnosis: an inverted pose)."""
+        return replace(self, R_w_r=np.asarray(R_w_r, dtype=np.float64))
+
+
+def _windowed_rates(t_s: Array, p: Array, rot: Rotation, window_s: float) -> tuple[Array, Array]:
+    """Speed (m/s) and angular rate (rad/s) over a centred window of ``window_s``."""
+    lo = np.searchsorted(t_s, t_s - window_s / 2, side="left")
+    hi = np.searchsorted(t_s, t_s + window_s / 2, side="right") - 1
+    lo = np.clip(lo, 0, len(t_s) - 1)
+    hi = np.clip(hi, 0, len(t_s) - 1)
+    dt = t_s[hi] - t_s[lo]
+    ok = dt > 0
+    dt = np.where(ok, dt, 1.0)
+    speed = np.linalg.norm(p[hi] - p[lo], axis=1) / dt
+    angle = (rot[lo].inv() * rot[hi]).magnitude() / dt
+    return np.where(ok, speed, np.inf), np.where(ok, angle, np.inf)
+
+
+def detect_holds(
+    t_s: ArrayLike, p_w_r: ArrayLike, q_w_r_xyzw: ArrayLike, settings: HoldSettings
+) -> list[tuple[float, float]]:
+    """Still segments of a pose stream, each ``(start_s, stop_s)`` after trimming.
+
+    t_s : (N,) s, increasing; p_w_r : (N, 3) m; q_w_r_xyzw : (N, 4).
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    if len(t) < 3:
+        return []
+    rot = Rotation.from_quat(np.asarray(q_w_r_xyzw, dtype=np.float64))
+    speed, rate = _windowed_rates(t, np.asarray(p_w_r, dtype=np.float64), rot, settings.window_s)
+    still = (speed <= settings.max_speed_m_s) & (rate <= settings.max_rate_rad_s)
+    edges = np.diff(np.concatenate([[0], still.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    out = []
+    for a, b in zip(starts, stops, strict=True):
+        t0, t1 = t[a] + settings.trim_s, t[b] - settings.trim_s
+        if t1 - t0 >= settings.min_duration_s:
+            out.append((float(t0), float(t1)))
+    return out
+
+
+def hold_means(
+    pose: Stream,
+    wrenches: Mapping[str, Stream],
+    segments: Sequence[tuple[float, float]],
+    *,
+    pose_minus_ft_s: float = 0.0,
+    source: str = "",
+) -> HoldSet:
+    """Average the pose and every wrench stream over each segment (pose clock, s).
+
+    A wrench sample at stamp ``t`` belongs to the pose instant ``t + pose_minus_ft_s``.
+    Segments where a wrench stream has no sample are dropped.
+    """
+    t0_ns = int(pose.stamp_ns[0])
+    tp = (pose.stamp_ns - t0_ns) * 1e-9
+    names = tuple(wrenches)
+    rows: list[tuple[Array, Array, Array, Array, int, float, float]] = []
+    for a, b in segments:
+        sel = (tp >= a) & (tp <= b)
+        if not np.any(sel):
+            continue
+        R = Rotation.from_quat(pose.values[sel, 3:7]).mean().as_matrix()
+        p = pose.values[sel, :3].mean(axis=0)
+        means, stds, counts = [], [], []
+        for n in names:
+            w = wrenches[n]
+            tw = (w.stamp_ns - t0_ns) * 1e-9 + pose_minus_ft_s
+            ws = (tw >= a) & (tw <= b)
+            if not np.any(ws):
+                break
+            means.append(w.values[ws].mean(axis=0))
+            stds.append(w.values[ws].std(axis=0, ddof=1) if ws.sum() > 1 else np.full(6, np.nan))
+            counts.append(int(ws.sum()))
+        else:
+            rows.append((R, p, np.array(means), np.array(stds), min(counts), a, b))
+    K = len(rows)
+    return HoldSet(
+        R_w_r=np.array([r[0] for r in rows]).reshape(K, 3, 3),
+        p_w_r=np.array([r[1] for r in rows]).reshape(K, 3),
+        wrench=np.array([r[2] for r in rows]).reshape(K, len(names), 6),
+        wrench_std=np.array([r[3] for r in rows]).reshape(K, len(names), 6),
+        n_samples=np.array([r[4] for r in rows], dtype=np.int64).reshape(K),
+        t_start_s=np.array([r[5] for r in rows], dtype=np.float64).reshape(K),
+        t_stop_s=np.array([r[6] for r in rows], dtype=np.float64).reshape(K),
+        sensors=names,
+        source=source,
+    )
+
+
+def _wrench_names(recording: Recording) -> tuple[str, ...]:
+    names = tuple(n for n in ("ft_robot", "ft_human") if n in recording and len(recording[n]))
+    if not names:
+        src = recording.metadata.get("source_path", "recording")
+        msg = f"{src}: no wrench stream (ft_robot, ft_human) for a static fit"
+        raise RecordingError(msg)
+    return names
+
+
+def holds_from_recording(
+    recording: Recording, config: TrialConfig, settings: HoldSettings | None = None
+) -> HoldSet:
+    """Detect the holds of ``recording`` (its ``robot_pose``) and average every wrench stream."""
+    st = settings or static_settings(config)
+    pose = recording["robot_pose"]
+    names = _wrench_names(recording)
+    if len(pose) < 3:
+        msg = f"{pose.source or 'robot_pose'}: {len(pose)} pose samples, too few for holds"
+        raise RecordingError(msg)
+    t = (pose.stamp_ns - pose.stamp_ns[0]) * 1e-9
+    segs = detect_holds(t, pose.values[:, :3], pose.values[:, 3:7], st)
+    offset = config.clock.pose_minus_ft_s or 0.0
+    src = str(recording.metadata.get("source_path", ""))
+    return hold_means(
+        pose, {n: recording[n] for n in names}, segs, pose_minus_ft_s=offset, source=src
+    )
+
+
+def is_static_recording(
+    recording: Recording, config: TrialConfig, settings: HoldSettings | None = None
+) -> bool:
+    """True when the pose is still in at least ``min_holds`` holds covering enough of it."""
+    st = settings or static_settings(config)
+    if "robot_pose" not in recording or len(recording["robot_pose"]) < 3:
+        return False
+    pose = recording["robot_pose"]
+    t = (pose.stamp_ns - pose.stamp_ns[0]) * 1e-9
+    segs = detect_holds(t, pose.values[:, :3], pose.values[:, 3:7], st)
+    if len(segs) < st.min_holds or t[-1] <= 0:
+        return False
+    # the trimmed ends count as still too
+    covered = sum(b - a + 2 * st.trim_s for a, b in segs)
+    return bool(covered >= st.min_still_fraction * t[-1])
+
+
+# ----------------------------------------------------------------------------- the fit
+
+
+@dataclass(frozen=True, eq=False)
+class StaticFit:
+    """The gravity-model fit of a static set (SI units).
+
+    mass_kg, mass_std_kg; com_r_m, com_r_std_m : (3,) CoM in r; com_s_m : (3,)
+    CoM in the (first) sensor frame; bias, bias_std : (6,) the sensor's biases in
+    its own frame as it reports them (N, N m) — with several sensors, their
+    combined offset in r; R_r_s : (3, 3) mounting used (estimated or given);
+    rotation_deg, rotation_std_deg : change of the mounting the fit found (or
+    None); gravity_w : (3,) unit gravity direction used; gravity_deg,
+    gravity_std_deg : its angle from -z (or None); x, cov, names : the fitted
+    vector, its covariance and names; residual : (K, 6) hold residuals (N, N m);
+    hold_ratio : (K,) each hold's RMS residual over the configured noise;
+    residual_ratio : the set's; noise_sigma : (2,) force/torque scatter of hold
+    means the fit saw; outliers : indices of outlier holds; unidentifiable :
+    names the set does not determine; add_orientations : suggested gravity
+    directions in r (each (3,)) and roll-pitch-yaw of r in w (deg) to add;
+    sensors : names; n_holds; warnings.
+    """
+
+    mass_kg: float
+    mass_std_kg: float
+    com_r_m: Array = field(repr=False)
+    com_r_std_m: Array = field(repr=False)
+    com_s_m: Array = field(repr=False)
+    bias: Array = field(repr=False)
+    bias_std: Array = field(repr=False)
+    R_r_s: Array = field(repr=False)
+    rotation_deg: float | None
+    rotation_std_deg: float | None
+    gravity_w: Array = field(repr=False)
+    gravity_deg: float | None
+    gravity_std_deg: float | None
+    x: Array = field(repr=False)
+    cov: Array = field(repr=False)
+    names: tuple[str, ...]
+    residual: Array = field(repr=False)
+    hold_ratio: Array = field(repr=False)
+    residual_ratio: float
+    noise_sigma: Array = field(repr=False)
+    outliers: tuple[int, ...]
+    unidentifiable: tuple[str, ...]
+    add_orientations: tuple[tuple[Array, Array], ...] = field(repr=False)
+    sensors: tuple[str, ...]
+    n_holds: int
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def identifies_all(self) -> bool:
+        return not self.unidentifiable
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping (non-finite numbers become ``null``)."""
+
+        def fl(a: Any) -> Any:
+            arr = np.asarray(a, dtype=np.float64)
+            if arr.ndim == 0:
+                v = float(arr)
+                return v if np.isfinite(v) else None
+            return [fl(v) for v in arr]
+
+        return {
+            "mode": "static",
+            "sensors": list(self.sensors),
+            "holds": self.n_holds,
+            "mass_kg": fl(self.mass_kg),
+            "mass_std_kg": fl(self.mass_std_kg),
+            "com_m": fl(self.com_r_m),
+            "com_std_m": fl(self.com_r_std_m),
+            "com_sensor_m": fl(self.com_s_m),
+            "bias": fl(self.bias),
+            "bias_std": fl(self.bias_std),
+            "bias_names": list(BIAS_NAMES),
+            "R_r_s": fl(self.R_r_s),
+            "rotation_deg": self.rotation_deg,
+            "rotation_std_deg": self.rotation_std_deg,
+            "gravity_w": fl(self.gravity_w),
+            "gravity_deg": self.gravity_deg,
+            "gravity_std_deg": self.gravity_std_deg,
+            "parameter_names": list(self.names),
+            "x": fl(self.x),
+            "cov": fl(self.cov),
+            "hold_residual": fl(self.residual),
+            "hold_ratio": fl(self.hold_ratio),
+            "residual_ratio": fl(self.residual_ratio),
+            "noise_sigma": fl(self.noise_sigma),
+            "outlier_holds": list(self.outliers),
+            "unidentifiable": list(self.unidentifiable),
+            "add_orientations": [
+                {"gravity_r": fl(d), "rpy_w_r_deg": fl(rpy)} for d, rpy in self.add_orientations
+            ],
+            "warnings": list(self.warnings),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class _Problem:
+    """Hold data reduced to one (virtual) sensor frame s."""
+
+    w: Array  # (K, 6) readings in s
+    G: Array  # (K, 3, 3) R_w_r,kᵀ: w -> r
+    weight: Array  # (K,) sample counts
+    sign: int
+    R_r_s0: Array
+    p_r_s: Array
+    single: bool
+
+
+def _problem(holds: HoldSet, mounts: Sequence[SensorMount]) -> _Problem:
+    if len(mounts) != len(holds.sensors):
+        msg = f"{len(mounts)} sensor mounts for {len(holds.sensors)} sensors of the holds"
+        raise EstimationError(msg)
+    G = np.transpose(holds.R_w_r, (0, 2, 1))
+    n = np.maximum(holds.n_samples.astype(np.float64), 1.0)
+    if len(mounts) == 1:
+        m = mounts[0]
+        return _Problem(holds.wrench[:, 0], G, n, m.sign, m.R_r_s, m.p_r_s, True)
+    # several sensors on one object: the summed wrench in r (16), s = r
+    y = np.zeros((len(holds), 6))
+    for i, m in enumerate(mounts):
+        f = m.sign * holds.wrench[:, i, :3] @ m.R_r_s.T
+        tau = m.sign * holds.wrench[:, i, 3:] @ m.R_r_s.T + np.cross(m.p_r_s, f)
+        y += np.hstack([f, tau])
+    return _Problem(y, G, n, 1, np.eye(3), np.zeros(3), False)
+
+
+def _tangent_basis(u: Array) -> Array:
+    a = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(u, a)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(u, e1)], axis=1)  # (3, 2)
+
+
+@dataclass(frozen=True)
+class _Layout:
+    rot: bool
+    grav: bool
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return _BASE_NAMES + (_ROT_NAMES if self.rot else ()) + (_GRAV_NAMES if self.grav else ())
+
+    def split(self, x: Array) -> tuple[float, Array, Array, Array, Array]:
+        d = x[10:13] if self.rot else np.zeros(3)
+        phi = x[13 if self.rot else 10 :][:2] if self.grav else np.zeros(2)
+        return float(x[0]), x[1:4], x[4:10], d, phi
+
+
+def _gravity_w(phi: Array) -> Array:
+    B = _tangent_basis(_U0_W)
+    return np.asarray(Rotation.from_rotvec(B @ phi).apply(_U0_W) * G0_M_S2)
+
+
+def _predict(pr: _Problem, lay: _Layout, x: Array) -> Array:
+    m, h, b, d, phi = lay.split(x)
+    R_r_s = pr.R_r_s0 @ Rotation.from_rotvec(d).as_matrix()
+    g_r = np.einsum("kij,j->ki", pr.G, _gravity_w(phi))
+    g_s = g_r @ R_r_s  # R_r_sᵀ g_r, row-wise
+    f = pr.sign * (-m * g_s) + b[:3]
+    tau = pr.sign * np.cross(g_s, h) + b[3:]
+    return np.hstack([f, tau])
+
+
+def _linear_start(pr: _Problem, lay: _Layout, x_prev: Array | None = None) -> Array:
+    """(m, h, b) by weighted linear least squares at the rotation and gravity of ``x_prev``.
+
+    Without ``x_prev`` and with ``rot``: a Procrustes start for R_r_s.
+    """
+    K = len(pr.w)
+    R0 = pr.R_r_s0
+    d0 = np.zeros(3)
+    phi0 = np.zeros(2)
+    if x_prev is not None:
+        _m, _h, _b, d0, phi0 = lay.split(x_prev)
+    g_r = np.einsum("kij,j->ki", pr.G, _gravity_w(phi0))
+    if lay.rot and K >= 4 and x_prev is None:
+        # f_k = A g_r,k + b_f with A = -σ m R_r_sᵀ (Bagge Carlson 2019)
+        X = np.hstack([g_r, np.ones((K, 1))])
+        coef, *_ = np.linalg.lstsq(X, pr.w[:, :3], rcond=None)
+        A = coef[:3].T
+        U, sv, Vt = np.linalg.svd(-pr.sign * A)
+        D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+        Rt = U @ D @ Vt  # nearest rotation to R_r_sᵀ
+        if np.all(np.isfinite(Rt)) and sv.min() > 1e-9:
+            d0 = Rotation.from_matrix(R0.T @ Rt.T).as_rotvec()
+    R = R0 @ Rotation.from_rotvec(d0).as_matrix()
+    g_s = g_r @ R
+    A_f = np.zeros((K, 3, 10))
+    A_f[:, :, 0] = -pr.sign * g_s
+    A_f[:, :, 4:7] = np.eye(3)
+    A_t = np.zeros((K, 3, 10))
+    A_t[:, :, 1:4] = pr.sign * skew(g_s)  # σ g_s × h = σ [g_s]x h
+    A_t[:, :, 7:10] = np.eye(3)
+    sw = np.repeat(np.sqrt(pr.weight), 6)
+    A = np.concatenate([A_f, A_t], axis=1).reshape(-1, 10) * sw[:, None]
+    sol, *_ = np.linalg.lstsq(A, pr.w.reshape(-1) * sw, rcond=None)
+    x = np.concatenate([sol, d0 if lay.rot else [], phi0 if lay.grav else []])
+    return np.asarray(x, dtype=np.float64)
+
+
+def _scales(m: float, lay: _Layout) -> Array:
+    """Column scale ``c`` making each ``x_j / c_j`` a wrench (N or N m), for identifiability."""
+    mg = max(abs(m), 1e-3) * G0_M_S2
+    n_extra = (3 if lay.rot else 0) + (2 if lay.grav else 0)
+    return np.concatenate([np.full(4, 1 / G0_M_S2), np.ones(6), np.full(n_extra, 1 / mg)])
+
+
+def _wjac(pr: _Problem, lay: _Layout, x: Array, s2: Array) -> Array:
+    """Jacobian of the weighted model (6K, p): rows scaled by √n_k / σ_group."""
+    group = np.array([0, 0, 0, 1, 1, 1])
+    sw = (np.sqrt(pr.weight)[:, None] / np.sqrt(s2[group])[None, :]).ravel()
+    return np.asarray(_jacobian(lambda xx: _predict(pr, lay, xx).ravel(), x) * sw[:, None])
+
+
+def _sigma_channels(config: TrialConfig | None) -> Array:
+    s = (config or TrialConfig()).sensors
+    sf = s.force_sigma_n if s.force_sigma_n > 0 else 1.0
+    st = s.torque_sigma_nm if s.torque_sigma_nm > 0 else 1.0
+    return np.array([sf] * 3 + [st] * 3)
+
+
+def _candidates() -> Array:
+    """26 gravity directions: faces, edges and corners of the cube."""
+    d = np.array(
+        [
+            (i, j, k)
+            for i in (-1, 0, 1)
+            for j in (-1, 0, 1)
+            for k in (-1, 0, 1)
+            if (i, j, k) != (0, 0, 0)
+        ],
+        dtype=np.float64,
+    )
+    return np.asarray(d / np.linalg.norm(d, axis=1)[:, None], dtype=np.float64)
+
+
+def _jacobian(fun: Any, x: Array) -> Array:
+    eps = 1e-6 * np.maximum(1.0, np.abs(x))
+    cols = []
+    for j in range(len(x)):
+        dx = np.zeros_like(x)
+        dx[j] = eps[j]
+        cols.append((fun(x + dx) - fun(x - dx)) / (2 * eps[j]))
+    return np.stack(cols, axis=-1)
+
+
+def fit_static(
+    holds: HoldSet,
+    mounts: Sequence[SensorMount],
+    *,
+    config: TrialConfig | None = None,
+    estimate_rotation: bool | None = None,
+    estimate_gravity: bool | None = None,
+    settings: HoldSettings | None = None,
+    rtol: float = 1e-6,
+) -> StaticFit:
+    """Fit the gravity model to the holds (see the module docstring).
+
+    mounts : one :class:`SensorMount` per sensor of ``holds``; config : the
+    sensor noise (for the residual ratio) and ``[static]``; estimate_rotation,
+    estimate_gravity : override ``[static]``.  Raises EstimationError with
+    fewer equations than parameters.
+    """
+    st = settings or static_settings(config)
+    rot = st.estimate_rotation if estimate_rotation is None else estimate_rotation
+    grav = st.estimate_gravity if estimate_gravity is None else estimate_gravity
+    pr = _problem(holds, mounts)
+    if rot and not pr.single:
+        msg = "the mounting rotation is estimated for one sensor only, got " + ", ".join(
+            holds.sensors
+        )
+        raise EstimationError(msg)
+    lay = _Layout(rot, grav)
+    p = len(lay.names)
+    K = len(holds)
+    if p > 6 * K:
+        msg = (
+            f"{holds.source or 'holds'}: a static fit of {p} parameters needs at least "
+            f"{-(-p // 6)} holds (6 equations each), got {K}"
+        )
+        raise EstimationError(msg)
+    sigma = _sigma_channels(config)
+    x = _linear_start(pr, lay)
+    group = np.array([0, 0, 0, 1, 1, 1])
+    s2 = np.array([sigma[0] ** 2, sigma[3] ** 2])
+    sw = np.sqrt(pr.weight)[:, None]
+
+    def wres(xx: Array, s2_: Array) -> Array:
+        return np.asarray(((pr.w - _predict(pr, lay, xx)) * sw / np.sqrt(s2_[group])).ravel())
+
+    dof = max(6 * K - p, 0)
+    for _ in range(3):  # reweight the force / torque groups by the scatter they show
+        if rot or grav:
+            x = least_squares(wres, x, args=(s2,), method="lm", x_scale="jac").x
+        else:
+            x = _linear_start(pr, lay, x)  # linear in (m, h, b): exact
+        e = (pr.w - _predict(pr, lay, x)) * sw
+        if dof > 0:
+            s2_new = np.array(
+                [
+                    np.sum(e[:, :3] ** 2) / max(dof * 0.5, 1e-9),
+                    np.sum(e[:, 3:] ** 2) / max(dof * 0.5, 1e-9),
+                ]
+            )
+            s2 = np.maximum(s2_new, 1e-30)
+    J = _wjac(pr, lay, x, s2)
+    info = J.T @ J
+    scale = _scales(float(x[0]), lay)
+    ident = identifiability(info * np.outer(scale, scale), rtol=rtol, names=lay.names)
+    cov = np.asarray(np.linalg.pinv(info, rcond=1e-12), dtype=np.float64)
+    if dof == 0:
+        cov = np.full_like(cov, np.nan)
+    std = np.asarray(np.sqrt(np.maximum(np.diag(cov), 0.0)), dtype=np.float64)
+    bad = np.array([n in ident.unidentifiable for n in lay.names])
+    std[bad] = np.inf
+    return _result(holds, pr, lay, x, cov, std, J, s2, sigma, ident.unidentifiable, st, dof, rtol)
+
+
+def _derived(pr: _Problem, lay: _Layout, x: Array) -> Array:
+    """[c_r (3), c_s (3)] from the fitted vector."""
+    m, h, _b, d, _phi = lay.split(x)
+    R = pr.R_r_s0 @ Rotation.from_rotvec(d).as_matrix()
+    c_s = h / m
+    return np.concatenate([pr.p_r_s + R @ c_s, c_s])
+
+
+def _result(
+    holds: HoldSet,
+    pr: _Problem,
+    lay: _Layout,
+    x: Array,
+    cov: Array,
+    std: Array,
+    J: Array,
+    s2: Array,
+    sigma: Array,
+    unident: tuple[str, ...],
+    st: HoldSettings,
+    dof: int,
+    rtol: float,
+) -> StaticFit:
+    K = len(holds)
+    m, _h, b, d, phi = lay.split(x)
+    warnings: list[str] = []
+    if m == 0 or not np.isfinite(m):
+        msg = f"{holds.source or 'holds'}: the static fit's mass is zero or not finite"
+        raise EstimationError(msg)
+    D = _jacobian(lambda xx: _derived(pr, lay, xx), x)
+    c = _derived(pr, lay, x)
+    c_std = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", D, cov, D), 0.0))
+    touched = (
+        (np.abs(D[:, ~np.isfinite(std)]) > 1e-12).any(axis=1)
+        if np.any(~np.isfinite(std))
+        else np.zeros(6, bool)
+    )
+    c_std[touched] = np.inf
+    R_r_s = pr.R_r_s0 @ Rotation.from_rotvec(d).as_matrix()
+    rot_deg = rot_std = None
+    if lay.rot:
+        rot_deg = float(np.degrees(np.linalg.norm(d)))
+        rot_std = float(np.degrees(np.sqrt(np.trace(cov[10:13, 10:13]))))
+    g_w = _gravity_w(phi) / G0_M_S2
+    grav_deg = grav_std = None
+    if lay.grav:
+        i = 13 if lay.rot else 10
+        grav_deg = float(np.degrees(np.linalg.norm(phi)))
+        grav_std = float(np.degrees(np.sqrt(np.trace(cov[i : i + 2, i : i + 2]))))
+    resid = pr.w - _predict(pr, lay, x)
+    ratio_k = np.sqrt(np.mean((resid / sigma) ** 2, axis=1))
+    outliers = _outliers(J, resid, pr.weight, s2, dof, st.outlier_p)
+    if outliers:
+        warnings.append(
+            "outlier hold(s) "
+            + ", ".join(str(k) for k in outliers)
+            + " (their residual is far beyond the others'; check them or drop them)"
+        )
+    if not pr.single:
+        warnings.append(
+            "several sensors: only their combined offset in r is identifiable (bias in r)"
+        )
+    adds = _orientations_to_add(pr, lay, x, J.T @ J, s2, rtol) if unident else ()
+    return StaticFit(
+        mass_kg=m,
+        mass_std_kg=float(std[0]),
+        com_r_m=c[:3],
+        com_r_std_m=c_std[:3],
+        com_s_m=c[3:],
+        bias=np.asarray(b, dtype=np.float64),
+        bias_std=np.asarray(std[4:10], dtype=np.float64),
+        R_r_s=R_r_s,
+        rotation_deg=rot_deg,
+        rotation_std_deg=rot_std,
+        gravity_w=g_w,
+        gravity_deg=grav_deg,
+        gravity_std_deg=grav_std,
+        x=x,
+        cov=cov,
+        names=lay.names,
+        residual=resid,
+        hold_ratio=ratio_k,
+        residual_ratio=float(np.sqrt(np.mean((resid / sigma) ** 2))),
+        noise_sigma=np.sqrt(s2),
+        outliers=outliers,
+        unidentifiable=unident,
+        add_orientations=adds,
+        sensors=holds.sensors,
+        n_holds=K,
+        warnings=tuple(warnings),
+    )
+
+
+def _outliers(
+    J: Array, resid: Array, weight: Array, s2: Array, dof: int, p_level: float
+) -> tuple[int, ...]:
+    """Holds whose deleted residual fails an F test at the Bonferroni level."""
+    K = len(resid)
+    if dof - 6 <= 0 or K < 3:
+        return ()
+    group = np.array([0, 0, 0, 1, 1, 1])
+    e = (resid * np.sqrt(weight)[:, None] / np.sqrt(s2[group])).reshape(K, 6)
+    H = J @ np.linalg.pinv(J.T @ J, rcond=1e-12) @ J.T
+    rss = float(np.sum(e**2))
+    crit = stats.f.ppf(1 - p_level / K, 6, dof - 6)
+    out = []
+    for k in range(K):
+        idx = slice(6 * k, 6 * k + 6)
+        M = np.eye(6) - H[idx, idx]
+        try:
+            q = float(e[k] @ np.linalg.solve(M, e[k]))
+        except np.linalg.LinAlgError:
+            continue
+        s2_del = (rss - q) / (dof - 6)
+        if s2_del > 0 and q / 6 / s2_del > crit:
+            out.append(k)
+    return tuple(out)
+
+
+def _orientations_to_add(
+    pr: _Problem,
+    lay: _Layout,
+    x: Array,
+    info: Array,
+    s2: Array,
+    rtol: float,
+    n_max: int = 3,
+) -> tuple[tuple[Array, Array], ...]:
+    """Greedy E-optimal gravity directions in r (and an orientation of r) that fill the gaps."""
+    sc = _scales(float(x[0]), lay)
+    S = 1.0 / np.outer(sc, sc)
+    w_mean = float(np.mean(pr.weight))
+    chosen: list[tuple[Array, Array]] = []
+    cands = [(d, Rotation.align_vectors([d], [_U0_W])[0]) for d in _candidates()]
+    for _ in range(n_max):
+        best: tuple[Array, Rotation, Array] | None = None
+        best_val = -np.inf
+        for d, R_r_w in cands:
+            one = replace(pr, w=pr.w[:1], G=R_r_w.as_matrix()[None], weight=np.array([w_mean]))
+            Jc = _wjac(one, lay, x, s2)
+            M = info + Jc.T @ Jc
+            val = float(np.linalg.eigvalsh(M / S)[0])
+            if val > best_val:
+                best, best_val = (d, R_r_w, M), val
+        if best is None:  # pragma: no cover - there are always candidates
+            break
+        d, R_r_w, info = best
+        chosen.append((d.copy(), R_r_w.inv().as_euler("xyz", degrees=True)))
+        if not identifiability(info / S, rtol=rtol, names=lay.names).unidentifiable:
+            break
+    return tuple(chosen)
+
+
+def holds_from_table(table: HoldTable, *, sensor: str = "ft_robot") -> HoldSet:
+    """A :class:`HoldSet` of one sensor from a table of holds (io.holds).
+
+    Joint-angle tables need the robot's forward kinematics first.
+    """
+    if table.R_w_r is None:
+        msg = (
+            f"{table.source}: the table gives joint angles; the orientation needs the "
+            "robot's URDF (forward kinematics), which is not configured"
+        )
+        raise ConfigError(msg)
+    K = len(table)
+    nan = np.full(K, np.nan)
+    return HoldSet(
+        R_w_r=np.asarray(table.R_w_r, dtype=np.float64),
+        p_w_r=np.zeros((K, 3)),
+        wrench=np.asarray(table.wrench, dtype=np.float64)[:, None, :],
+        wrench_std=np.full((K, 1, 6), np.nan),
+        n_samples=np.asarray(table.n_samples, dtype=np.int64),
+        t_start_s=nan,
+        t_stop_s=nan.copy(),
+        sensors=(sensor,),
+        source=table.source,
+    )

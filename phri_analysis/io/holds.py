@@ -1,0 +1,225 @@
+"""Tables of holds: one CSV row per static pose, as calibration scripts write them.
+
+Columns (header names, any order, case-insensitive):
+
+* the wrench ``fx, fy, fz, tx, ty, tz`` (N, N m), the sensor's mean reading;
+* the orientation of r in w, one of: a quaternion ``qx, qy, qz, qw``; a
+  rotation matrix ``r11 … r33`` (row-major); roll-pitch-yaw ``roll, pitch,
+  yaw`` in rad or ``roll_deg, pitch_deg, yaw_deg`` (URDF/ROS convention,
+  ``R = Rz(yaw) Ry(pitch) Rx(roll)``); or joint angles ``q1 … qn`` (rad) with
+  the robot's URDF;
+* optionally ``n`` (samples averaged) and ``label``.
+
+Lines starting with ``#`` are comments.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from phri_analysis.errors import FormatError, RecordingError
+
+__all__ = ["HoldTable", "is_hold_table", "read_hold_table"]
+
+Array = NDArray[np.float64]
+
+_WRENCH = ("fx", "fy", "fz", "tx", "ty", "tz")
+_QUAT = ("qx", "qy", "qz", "qw")
+_MATRIX = tuple(f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3))
+_RPY = ("roll", "pitch", "yaw")
+_RPY_DEG = ("roll_deg", "pitch_deg", "yaw_deg")
+
+
+@dataclass(frozen=True, eq=False)
+class HoldTable:
+    """The holds of a table: wrench (K, 6) N, N m; R_w_r (K, 3, 3) or None when
+    the orientation is given as joints (K, J) rad; n_samples (K,); labels; the
+    orientation form (``quaternion``, ``matrix``, ``rpy``, ``joints``); source."""
+
+    wrench: Array = field(repr=False)
+    R_w_r: Array | None = field(repr=False)
+    joints: Array | None = field(repr=False)
+    n_samples: NDArray[np.int64] = field(repr=False)
+    labels: tuple[str, ...]
+    orientation: str
+    source: str
+
+    def __len__(self) -> int:
+        return len(self.wrench)
+
+
+def _header(path: Path) -> list[str]:
+    try:
+        with path.open(encoding="utf-8", newline="") as fh:
+            for line in fh:
+                if line.strip() and not line.lstrip().startswith("#"):
+                    return [c.strip().lower() for c in next(csv.reader([line]))]
+    except (OSError, UnicodeDecodeError) as err:
+        msg = f"{path}: cannot read: {err}"
+        raise RecordingError(msg) from err
+    return []
+
+
+def _joint_columns(cols: list[str]) -> list[str]:
+    js = [c for c in cols if c[:1] == "q" and c[1:].isdigit()]
+    return sorted(js, key=lambda c: int(c[1:]))
+
+
+def is_hold_table(path: str | os.PathLike[str]) -> bool:
+    """True for a CSV file whose header has the wrench and an orientation, no time."""
+    p = Path(path)
+    if not p.is_file() or p.suffix.lower() != ".csv":
+        return False
+    cols = _header(p)
+    has_orientation = (
+        set(_QUAT) <= set(cols)
+        or set(_MATRIX) <= set(cols)
+        or set(_RPY) <= set(cols)
+        or set(_RPY_DEG) <= set(cols)
+        or bool(_joint_columns(cols))
+    )
+    return set(_WRENCH) <= set(cols) and has_orientation
+
+
+def _numbers(path: Path, rows: list[dict[str, str]], names: tuple[str, ...]) -> Array:
+    out = np.empty((len(rows), len(names)))
+    for i, row in enumerate(rows):
+        for j, n in enumerate(names):
+            raw = (row.get(n) or "").strip()
+            try:
+                out[i, j] = float(raw)
+            except ValueError:
+                msg = f"{path}: row {i + 1}, column {n!r}: expected a number, got {raw!r}"
+                raise RecordingError(msg) from None
+            if not np.isfinite(out[i, j]):
+                msg = f"{path}: row {i + 1}, column {n!r}: value {raw!r} is not finite"
+                raise RecordingError(msg)
+    return out
+
+
+def _orientation(path: Path, rows: list[dict[str, str]], cols: set[str]) -> tuple[str, Array]:
+    if set(_QUAT) <= cols:
+        q = _numbers(path, rows, _QUAT)
+        norms = np.linalg.norm(q, axis=1)
+        bad = np.flatnonzero(np.abs(norms - 1.0) > 1e-3)
+        if len(bad):
+            msg = (
+                f"{path}: row {bad[0] + 1}: quaternion (qx, qy, qz, qw) has norm "
+                f"{norms[bad[0]]:.6g}, expected 1"
+            )
+            raise RecordingError(msg)
+        return "quaternion", np.asarray(Rotation.from_quat(q / norms[:, None]).as_matrix())
+    if set(_MATRIX) <= cols:
+        R = _numbers(path, rows, _MATRIX).reshape(-1, 3, 3)
+        err = np.abs(np.einsum("kji,kjl->kil", R, R) - np.eye(3)).max(axis=(1, 2))
+        bad = np.flatnonzero((err > 1e-3) | (np.linalg.det(R) < 0))
+        if len(bad):
+            msg = (
+                f"{path}: row {bad[0] + 1}: r11..r33 is not a rotation matrix "
+                f"(|RᵀR - I| = {err[bad[0]]:.3g}, det {np.linalg.det(R[bad[0]]):.3g})"
+            )
+            raise RecordingError(msg)
+        return "matrix", np.asarray(Rotation.from_matrix(R).as_matrix())
+    if set(_RPY_DEG) <= cols:
+        rpy = np.radians(_numbers(path, rows, _RPY_DEG))
+    else:
+        rpy = _numbers(path, rows, _RPY)
+        if np.abs(rpy).max(initial=0.0) > 2 * np.pi + 1e-9:
+            msg = (
+                f"{path}: roll/pitch/yaw up to {np.abs(rpy).max():.4g}, beyond 2π: these look "
+                "like degrees; name the columns roll_deg, pitch_deg, yaw_deg"
+            )
+            raise RecordingError(msg)
+    # ROS/URDF rpy: extrinsic x, y, z = Rz(yaw) Ry(pitch) Rx(roll)
+    return "rpy", np.asarray(Rotation.from_euler("xyz", rpy).as_matrix())
+
+
+def read_hold_table(path: str | os.PathLike[str]) -> HoldTable:
+    """Read a table of holds (see the module docstring).
+
+    Raises FormatError when the header lacks the wrench or an orientation and
+    RecordingError for a bad value (naming the row and column).
+    """
+    p = Path(path)
+    if not p.is_file():
+        msg = f"{p}: table of holds not found"
+        raise RecordingError(msg)
+    cols = _header(p)
+    missing = [c for c in _WRENCH if c not in cols]
+    if missing:
+        msg = (
+            f"{p}: a table of holds needs the columns {', '.join(_WRENCH)}; "
+            f"missing {', '.join(missing)}"
+        )
+        raise FormatError(msg)
+    if not is_hold_table(p):
+        msg = (
+            f"{p}: no orientation columns; expected qx,qy,qz,qw or r11..r33 or roll,pitch,yaw "
+            "(rad) or roll_deg,pitch_deg,yaw_deg or joint angles q1..qn; columns: "
+            + ", ".join(cols)
+        )
+        raise FormatError(msg)
+    with p.open(encoding="utf-8", newline="") as fh:
+        lines = [ln for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
+    reader = csv.DictReader(lines)
+    rows = [{(k or "").strip().lower(): v for k, v in r.items()} for r in reader]
+    if not rows:
+        msg = f"{p}: the table of holds has a header but no rows"
+        raise RecordingError(msg)
+    wrench = _numbers(p, rows, _WRENCH)
+    cs = set(cols)
+    joints: Array | None = None
+    R: Array | None = None
+    if any(set(x) <= cs for x in (_QUAT, _MATRIX, _RPY, _RPY_DEG)):
+        form, R = _orientation(p, rows, cs)
+    else:
+        form, joints = "joints", _numbers(p, rows, tuple(_joint_columns(cols)))
+    n = (
+        _numbers(p, rows, ("n",)).reshape(-1).astype(np.int64)
+        if "n" in cs
+        else np.ones(len(rows), dtype=np.int64)
+    )
+    labels = tuple((r.get("label") or str(i)).strip() for i, r in enumerate(rows))
+    return HoldTable(wrench, R, joints, n, labels, form, str(p))
+
+
+def write_hold_table(
+    path: str | os.PathLike[str],
+    wrench: Array,
+    R_w_r: Array,
+    *,
+    n_samples: NDArray[np.int64] | None = None,
+    orientation: str = "quaternion",
+    force: bool = False,
+) -> Path:
+    """Write holds as a table: wrench (K, 6), R_w_r (K, 3, 3); orientation
+    ``quaternion``, ``matrix``, ``rpy`` or ``rpy_deg``.  Atomic; never overwrites
+    without ``force``."""
+    from phri_analysis.fsutil import write_text_atomic
+
+    rot = Rotation.from_matrix(np.asarray(R_w_r, dtype=np.float64))
+    forms: dict[str, tuple[tuple[str, ...], Array]] = {
+        "quaternion": (_QUAT, rot.as_quat()),
+        "matrix": (_MATRIX, rot.as_matrix().reshape(-1, 9)),
+        "rpy": (_RPY, rot.as_euler("xyz")),
+        "rpy_deg": (_RPY_DEG, rot.as_euler("xyz", degrees=True)),
+    }
+    if orientation not in forms:
+        msg = f"orientation: expected one of {', '.join(forms)}, got {orientation!r}"
+        raise FormatError(msg)
+    names, values = forms[orientation]
+    n = np.ones(len(wrench), dtype=np.int64) if n_samples is None else n_samples
+    data = np.hstack([np.asarray(wrench, dtype=np.float64), values])
+    lines = [",".join([*_WRENCH, *names, "n"])]
+    lines += [
+        ",".join([*(repr(float(v)) for v in row), str(int(k))])
+        for row, k in zip(data, n, strict=True)
+    ]
+    return write_text_atomic(Path(path), "\n".join(lines) + "\n", force=force)
