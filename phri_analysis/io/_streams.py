@@ -1,6 +1,6 @@
 """Shared by the ROS importers and writers: topic <-> stream, decoding, assembly.
 
-Stream names and topics follow INTERFACES.md: ``ft_robot``, ``ft_human``,
+Stream names and topics follow docs/RECORDING_FORMAT.md: ``ft_robot``, ``ft_human``,
 ``robot_pose``, ``robot_twist_cmd`` from ``config.streams``; every
 ``/qualisys/<body>/pose`` topic is the stream ``mocap/<body>``; a
 ``tf2_msgs/TFMessage`` topic gives one pose stream per

@@ -1,7 +1,7 @@
 """Clock alignment: the pose-vs-wrench offset that minimises the model residual.
 
 docs/MATH.md: a few milliseconds between the wrench and the pose streams bias the
-inertia terms.  Convention (INTERFACES.md): a pose sample of true time ``t``
+inertia terms.  Convention (docs/MATH.md, "Clocks"): a pose sample of true time ``t``
 carries stamp ``t + offset``.  With kinematics computed as if the offset were
 zero, the true kinematics at ``t`` are the computed ones at ``t + offset``;
 so for each candidate ``τ`` we shift the (filtered, smooth) kinematics by

@@ -2,7 +2,7 @@
 
 Physics from first principles (Newton–Euler in the world frame, exact
 integration of a lagging robot under ramped setpoints); sensor streams as
-INTERFACES.md names them; ground truth beside every recording.
+docs/RECORDING_FORMAT.md names them; ground truth beside every recording.
 
 * :func:`simulate_identification` — the identification run (V-B)
 * :func:`simulate_study_trial` — one trial of the user study (V-C)

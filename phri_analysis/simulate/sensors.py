@@ -1,6 +1,6 @@
 """Simulated sensors: F/T (1 kHz), robot pose (1 kHz), Qualisys (100 Hz), twist command.
 
-Streams follow INTERFACES.md: ``ft_robot`` (frame ``s_r``), ``ft_human`` (``s_h``),
+Streams follow docs/RECORDING_FORMAT.md: ``ft_robot`` (frame ``s_r``), ``ft_human`` (``s_h``),
 ``robot_pose`` and ``robot_twist_cmd`` (``w``), ``mocap/human`` (the handle
 frame ``h`` in the mocap world, clock ``mocap``).  A sensor with config sign
 ``-1`` reports the negative of the wrench on the object; constant offsets are

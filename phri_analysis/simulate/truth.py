@@ -131,7 +131,7 @@ class Truth:
     sensor offsets add to ``y`` (in r, about r, after the config signs), i.e.
     what ``estimate(..., offsets=True)`` should find; sensor_offsets_robot,
     sensor_offsets_human : (6,) the offsets as each sensor reports them, in its
-    own frame.  clock_offset_s : pose stamps minus wrench stamps (INTERFACES.md).
+    own frame.  clock_offset_s : pose stamps minus wrench stamps (docs/MATH.md, "Clocks").
     stamp0_ns : the wrench stamp of ``t_s = 0``.
     Time series on the F/T time base (``t_s``, (N,), s from stamp0_ns):
     a_r, g_r, omega_r, omega_dot_r (N, 3) in r; p_w_r (N, 3), q_w_r_xyzw (N, 4);

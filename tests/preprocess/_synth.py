@@ -143,7 +143,7 @@ def synthetic_trial(
         sig = np.array([s.force_sigma_n] * 3 + [s.torque_sigma_nm] * 3)
         w_robot = w_robot + rng.standard_normal(w_robot.shape) * sig
         w_human = w_human + rng.standard_normal(w_human.shape) * sig
-    # pose: true time t_p, stamped t_p + offset (INTERFACES.md)
+    # pose: true time t_p, stamped t_p + offset (docs/MATH.md, "Clocks")
     pr = pose_rate_hz or rate_hz
     t_p = np.arange(round(duration_s * pr) + 1) / pr
     p = _position(t_p)
