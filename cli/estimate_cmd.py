@@ -136,8 +136,8 @@ def register(app: typer.Typer) -> None:
         from phri_analysis.errors import EstimationError
         from phri_analysis.estimation import estimate
         from phri_analysis.fsutil import check_output
-        from phri_analysis.io import read_recording
         from phri_analysis.preprocess import preprocess
+        from phri_analysis.sources import read_trial
 
         if method is not None and method not in _METHODS:
             msg = f"--method: expected one of {', '.join(_METHODS)}, got {method!r}"
@@ -146,7 +146,7 @@ def register(app: typer.Typer) -> None:
             if out is not None and str(out) != "-":
                 check_output(out, force=force)
         cfg = load_config(config)
-        rec = read_recording(recording, cfg)
+        rec = read_trial(recording, cfg, method=method)
         signals = preprocess(rec, cfg, mode="causal" if causal else "smoothed")
         est = estimate(signals, method=method, offsets=offsets, config=cfg, require=require)
         if json_out != "-":
@@ -176,13 +176,13 @@ def register(app: typer.Typer) -> None:
         from phri_analysis.config import load_config
         from phri_analysis.estimation import excitation_analysis
         from phri_analysis.fsutil import check_output
-        from phri_analysis.io import read_recording
         from phri_analysis.preprocess import preprocess
+        from phri_analysis.sources import read_trial
 
         if json_out is not None and json_out != "-":
             check_output(json_out, force=force)
         cfg = load_config(config)
-        signals = preprocess(read_recording(recording, cfg), cfg)
+        signals = preprocess(read_trial(recording, cfg), cfg)
         rep = excitation_analysis(signals, window_s=window)
         if json_out != "-":
             s = rep.summary

@@ -96,6 +96,34 @@ def register(app: typer.Typer) -> None:
         )
         typer.echo(f"wrote {truth_path}")
 
+    @sim.command("setup")
+    @handle_errors
+    def setup(
+        name: str = typer.Argument(..., help="paper, wrist (see docs/YOUR_LAB.md)."),
+        out_dir: Path = typer.Argument(..., help="Folder to create: trial, setup.toml, truth."),
+        seed: int = typer.Option(0, "--seed", help="Random seed."),
+        duration: float = typer.Option(30.0, "--duration", help="Seconds."),
+        fmt: str = typer.Option("mcap", "--format", help="mcap, rosbag2, db3 or bag."),
+        force: bool = typer.Option(False, "--force", help="Replace an existing folder."),
+    ) -> None:
+        """Simulate the identification run on one sensor setup / pose source, with truth."""
+        import numpy as np
+
+        from phri_analysis.simulate.setups import simulate_setup
+
+        written = simulate_setup(
+            name,
+            out_dir,
+            rng=np.random.default_rng(seed),
+            fmt=fmt,
+            duration_s=duration,
+            seed=seed,
+            force=force,
+        )
+        typer.echo(
+            f"wrote {written.folder} ({', '.join(sorted(p.name for p in written.folder.iterdir()))})"
+        )
+
     @sim.command("study")
     @handle_errors
     def study(

@@ -22,11 +22,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from phri_analysis.errors import ConfigError, PhriError
+from phri_analysis.frames import R_from_q_xyzw, q_xyzw_from_R
 
 __all__ = [
+    "POSE_SOURCES",
     "STAGE_SECTIONS",
     "ClockConfig",
     "FramesConfig",
+    "FtSensorConfig",
+    "PoseConfig",
     "SensorsConfig",
     "StreamsConfig",
     "TrialConfig",
@@ -222,6 +226,118 @@ class ClockConfig:
 
 
 @dataclass(frozen=True)
+class FtSensorConfig:
+    """One F/T sensor on the object (docs/MATH.md (16), "Setups").
+
+    name : its stream name in the recording (``ft_robot``, ``ft_wrist``, ...)
+    topic : its topic (bags, MCAP) or file stem (CSV folders)
+    sign : +1 when it reports the wrench applied to the object, -1 for the reaction
+    p_r_s_m, q_r_s_xyzw : the sensor frame s in r (m, quaternion x, y, z, w)
+    """
+
+    name: str
+    topic: str
+    sign: int = 1
+    p_r_s_m: tuple[float, ...] = _ZERO3
+    q_r_s_xyzw: tuple[float, ...] = _IDENTITY_Q
+
+    def __post_init__(self) -> None:
+        where = f"[ft_sensors.{self.name}]"
+        for key in ("name", "topic"):
+            value = getattr(self, key)
+            if not isinstance(value, str) or not value:
+                msg = f"{where} {key}: expected a non-empty string, got {value!r}"
+                raise ConfigError(msg)
+        # bool is an int in Python: true must not pass as +1
+        if type(self.sign) is not int or self.sign not in (1, -1):
+            msg = f"{where} sign: expected 1 or -1, got {self.sign!r}"
+            raise ConfigError(msg)
+        object.__setattr__(self, "p_r_s_m", _vec(self.p_r_s_m, 3, f"{where} p_r_s_m"))
+        object.__setattr__(self, "q_r_s_xyzw", _unit_q(self.q_r_s_xyzw, f"{where} q_r_s_xyzw"))
+
+    def array(self, name: str) -> NDArray[np.float64]:
+        """``p_r_s_m`` or ``q_r_s_xyzw`` as a numpy array."""
+        return np.asarray(getattr(self, name), dtype=np.float64)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The TOML table of this sensor (without its name, the table's key)."""
+        return {
+            "topic": self.topic,
+            "sign": self.sign,
+            "p_r_s_m": list(self.p_r_s_m),
+            "q_r_s_xyzw": list(self.q_r_s_xyzw),
+        }
+
+
+#: Where the pose of r in w comes from (``[pose] source``).
+POSE_SOURCES: tuple[str, ...] = ("topic", "tf", "joints")
+
+
+@dataclass(frozen=True)
+class PoseConfig:
+    """Where the robot (grasp frame r) pose comes from (docs/YOUR_LAB.md).
+
+    source : ``topic`` — PoseStamped, TransformStamped, Odometry or header-less
+        Pose on ``[streams] robot_pose``; ``tf`` — the chain of ``/tf`` and
+        ``/tf_static`` from ``parent_frame`` to ``child_frame``; ``joints`` —
+        forward kinematics of ``urdf`` on the JointState ``topic`` from the link
+        ``parent_frame`` to the link ``child_frame``.
+    parent_frame : the world frame w (z up; gravity is -z), child_frame : r
+    topic : the JointState topic (``joints``; default ``/joint_states``)
+    urdf : the URDF file (``joints``), relative to the config file
+    """
+
+    source: str = "topic"
+    parent_frame: str = ""
+    child_frame: str = ""
+    topic: str = ""
+    urdf: str = ""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not isinstance(value, str):
+                msg = f"[pose] {f.name}: expected a string, got {value!r}"
+                raise ConfigError(msg)
+        if self.source not in POSE_SOURCES:
+            msg = f"[pose] source: expected one of {', '.join(POSE_SOURCES)}, got {self.source!r}"
+            raise ConfigError(msg)
+        if self.source in ("tf", "joints"):
+            for key in ("parent_frame", "child_frame"):
+                if not getattr(self, key):
+                    msg = f"[pose] {key}: required with source = {self.source!r}"
+                    raise ConfigError(msg)
+        if self.source == "joints" and not self.urdf:
+            msg = "[pose] urdf: required with source = 'joints' (the robot's URDF file)"
+            raise ConfigError(msg)
+
+
+def _ft_sensors_from_mapping(value: Any, where: str) -> tuple[FtSensorConfig, ...]:
+    """``[ft_sensors.<name>]`` tables -> sensors; topics default to ``[streams]``."""
+    if not isinstance(value, Mapping) or not value:
+        msg = f"{where}: [ft_sensors] must hold at least one [ft_sensors.<stream name>] table"
+        raise ConfigError(msg)
+    known = {f.name for f in fields(FtSensorConfig)} - {"name"}
+    out = []
+    for name, table in value.items():
+        if not isinstance(table, Mapping):
+            msg = f"{where}: [ft_sensors.{name}] must be a table, got {table!r}"
+            raise ConfigError(msg)
+        check_section_keys(table, known, where=where, section=f"ft_sensors.{name}")
+        kw = dict(table)
+        if "topic" not in kw:
+            if name not in ("ft_robot", "ft_human"):
+                msg = f"{where}: [ft_sensors.{name}] topic: required (the sensor's topic)"
+                raise ConfigError(msg)
+            kw["topic"] = getattr(StreamsConfig(), name)
+        try:
+            out.append(FtSensorConfig(name=str(name), **kw))
+        except ConfigError as err:
+            raise ConfigError(f"{where}: {err}") from err
+    return tuple(out)
+
+
+@dataclass(frozen=True)
 class TrialConfig:
     """A trial's configuration: frames, topics, sensors, clocks, stage sections."""
 
@@ -231,9 +347,49 @@ class TrialConfig:
     clock: ClockConfig = field(default_factory=ClockConfig)
     sections: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     source: str | None = None
+    #: The F/T sensors whose sum is the object's wrench; () means the paper's two.
+    ft_sensors: tuple[FtSensorConfig, ...] = ()
+    pose: PoseConfig = field(default_factory=PoseConfig)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "sections", {k: dict(v) for k, v in self.sections.items()})
+        object.__setattr__(self, "ft_sensors", tuple(self.ft_sensors))
+
+    def setup_name(self) -> str:
+        """``one-sensor setup (ft_wrist)``, ``paper's two-sensor setup (...)``, ..."""
+        names = [s.name for s in self.wrench_sensors()]
+        count = {1: "one", 2: "two", 3: "three"}.get(len(names), str(len(names)))
+        paper = "paper's " if not self.ft_sensors else ""
+        return f"{paper}{count}-sensor setup ({' + '.join(names)})"
+
+    def wrench_sensors(self) -> tuple[FtSensorConfig, ...]:
+        """Every F/T sensor of the setup, the paper's two when ``[ft_sensors]`` is absent.
+
+        The paper's robot sensor sits at ``T_r_sr``, its human sensor at
+        ``T_r_h T_h_sh``; signs from ``[sensors]``, topics from ``[streams]``.
+        """
+        if self.ft_sensors:
+            return self.ft_sensors
+        fr = self.frames
+        R_r_h = R_from_q_xyzw(fr.array("q_r_h_xyzw"))
+        p_r_sh = fr.array("p_r_h_m") + R_r_h @ fr.array("p_h_sh_m")
+        q_r_sh = q_xyzw_from_R(R_r_h @ R_from_q_xyzw(fr.array("q_h_sh_xyzw")))
+        return (
+            FtSensorConfig(
+                "ft_robot",
+                self.streams.ft_robot,
+                self.sensors.robot_sign,
+                fr.p_r_sr_m,
+                fr.q_r_sr_xyzw,
+            ),
+            FtSensorConfig(
+                "ft_human",
+                self.streams.ft_human,
+                self.sensors.human_sign,
+                tuple(p_r_sh),
+                tuple(q_r_sh),
+            ),
+        )
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], *, source: str | None = None) -> TrialConfig:
@@ -242,8 +398,12 @@ class TrialConfig:
         core: dict[str, Any] = {}
         sections: dict[str, Mapping[str, Any]] = {}
         typed = {"frames": FramesConfig, "streams": StreamsConfig, "sensors": SensorsConfig}
-        typed_clock = {"clock": ClockConfig}
+        typed_clock = {"clock": ClockConfig, "pose": PoseConfig}
+        extra: dict[str, Any] = {}
         for key, value in data.items():
+            if key == "ft_sensors":
+                extra["ft_sensors"] = _ft_sensors_from_mapping(value, where)
+                continue
             if not isinstance(value, Mapping):
                 msg = f"{where}: [{key}] must be a table, got {value!r}"
                 raise ConfigError(msg)
@@ -258,10 +418,10 @@ class TrialConfig:
             elif key in STAGE_SECTIONS:
                 sections[key] = dict(value)
             else:
-                known_sections = ", ".join([*typed, *typed_clock, *STAGE_SECTIONS])
+                known_sections = ", ".join([*typed, *typed_clock, "ft_sensors", *STAGE_SECTIONS])
                 msg = f"{where}: unknown section [{key}]; known: {known_sections}"
                 raise ConfigError(msg)
-        return cls(**core, sections=sections, source=source)
+        return cls(**core, **extra, sections=sections, source=source)
 
     def section(self, name: str) -> Mapping[str, Any]:
         """The raw mapping of a stage section (empty when absent)."""
@@ -285,6 +445,11 @@ class TrialConfig:
                 d["tf_child_frames"] = dict(getattr(self, name).tf_child_frames)
             out[name] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
             out[name] = {k: v for k, v in out[name].items() if v is not None}
+        # written only when not the defaults, so the paper's configs keep their digests
+        if self.ft_sensors:
+            out["ft_sensors"] = {s.name: s.to_dict() for s in self.ft_sensors}
+        if self.pose != PoseConfig():
+            out["pose"] = {k: v for k, v in asdict(self.pose).items() if v}
         for name, sec in self.sections.items():
             out[name] = dict(sec)
         return out

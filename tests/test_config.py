@@ -63,3 +63,54 @@ def test_missing_and_broken_files(tmp_path: Path) -> None:
     bad.write_text("[frames\n")
     with pytest.raises(ConfigError, match="invalid TOML"):
         load_config(bad)
+
+
+def test_ft_sensors_parse_default_topics_and_round_trip(tmp_path: Path) -> None:
+    cfg = TrialConfig.from_mapping(
+        {
+            "ft_sensors": {
+                "ft_robot": {"p_r_s_m": [0, 0, 0.04]},
+                "ft_wrist2": {"topic": "/w2", "sign": -1},
+            }
+        }
+    )
+    robot, wrist2 = cfg.wrench_sensors()
+    assert (robot.name, robot.topic, robot.p_r_s_m) == ("ft_robot", "/ft/robot", (0.0, 0.0, 0.04))
+    assert (wrist2.topic, wrist2.sign, wrist2.q_r_s_xyzw) == ("/w2", -1, (0.0, 0.0, 0.0, 1.0))
+    assert cfg.setup_name() == "two-sensor setup (ft_robot + ft_wrist2)"
+    path = tmp_path / "c.toml"
+    path.write_text(cfg.to_toml())
+    assert load_config(path).wrench_sensors() == cfg.wrench_sensors()
+
+
+def test_paper_configs_keep_their_digest_and_two_sensors() -> None:
+    """Backwards compatible: no [ft_sensors] -> the paper's two, unchanged to_dict."""
+    cfg = load_config(REPO / "data" / "configs" / "paper_setup.toml")
+    assert "ft_sensors" not in cfg.to_dict()
+    assert "pose" not in cfg.to_dict()
+    robot, human = cfg.wrench_sensors()
+    assert (robot.name, human.name) == ("ft_robot", "ft_human")
+    np.testing.assert_allclose(human.p_r_s_m, [0.775, 0.0, 0.0])
+    np.testing.assert_allclose(np.abs(human.q_r_s_xyzw), [0.0, 0.0, 1.0, 0.0])
+    wrist = load_config(REPO / "data" / "configs" / "wrist_setup.toml")
+    assert [s.name for s in wrist.wrench_sensors()] == ["ft_wrist"]
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ({"ft_sensors": {}}, "at least one"),
+        ({"ft_sensors": {"ft_x": {}}}, r"\[ft_sensors.ft_x\] topic: required"),
+        ({"ft_sensors": {"ft_robot": {"sign": True}}}, r"sign: expected 1 or -1, got True"),
+        ({"ft_sensors": {"ft_robot": {"sign": 0}}}, "sign"),
+        ({"ft_sensors": {"ft_robot": {"p_r_s": [0, 0, 0]}}}, r"unknown key\(s\).*p_r_s"),
+        ({"ft_sensors": {"ft_robot": {"q_r_s_xyzw": [0, 0, 0, 2]}}}, "unit norm"),
+        ({"ft_sensors": {"ft_robot": 3}}, "must be a table"),
+        ({"pose": {"source": "gps"}}, r"\[pose\] source: expected one of topic, tf, joints"),
+        ({"pose": {"source": "tf", "parent_frame": "base"}}, "child_frame: required"),
+        ({"pose": {"source": "joints", "parent_frame": "a", "child_frame": "b"}}, "urdf"),
+    ],
+)
+def test_invalid_setup_is_named(data: dict, match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        TrialConfig.from_mapping(data)

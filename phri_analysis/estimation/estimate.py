@@ -248,18 +248,19 @@ def _options(config: TrialConfig | None) -> dict[str, Any]:
 def _sensor_weights(config: TrialConfig) -> Array:
     """W = Σ⁻¹ (6, 6) of the summed wrench in r (16) from the config's sensor noise.
 
-    Both sensors add isotropic force and torque noise; the human sensor's force
-    noise also enters the torque through ``p_r_h ×``, which correlates the channels.
+    Every sensor of the setup adds isotropic force and torque noise; a sensor
+    at ``p_r_s`` also puts its force noise into the torque through ``p_r_s ×``,
+    which correlates the channels.
     """
     s = config.sensors
-    p = config.frames.array("p_r_h_m")
-    S = skew(p)
     sf2, st2 = s.force_sigma_n**2, s.torque_sigma_nm**2
     C = np.zeros((6, 6))
-    C[:3, :3] = 2.0 * sf2 * np.eye(3)
-    C[:3, 3:] = sf2 * S.T
-    C[3:, :3] = sf2 * S
-    C[3:, 3:] = 2.0 * st2 * np.eye(3) + sf2 * S @ S.T
+    for sensor in config.wrench_sensors():
+        S = skew(sensor.array("p_r_s_m"))
+        C[:3, :3] += sf2 * np.eye(3)
+        C[:3, 3:] += sf2 * S.T
+        C[3:, :3] += sf2 * S
+        C[3:, 3:] += st2 * np.eye(3) + sf2 * S @ S.T
     return np.asarray(np.linalg.inv(C))
 
 

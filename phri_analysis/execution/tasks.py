@@ -55,12 +55,12 @@ def jsonable(value: Any) -> Any:
 
 
 def estimate_recording(task: EstimateTask) -> dict[str, Any]:
-    """read_recording -> preprocess -> estimate -> ``Estimate.to_dict()`` (JSON types)."""
+    """read_trial -> preprocess -> estimate -> ``Estimate.to_dict()`` (JSON types)."""
     from phri_analysis.estimation import estimate
-    from phri_analysis.io import read_recording
     from phri_analysis.preprocess import preprocess
+    from phri_analysis.sources import read_trial
 
-    recording = read_recording(task.path, task.config)
+    recording = read_trial(task.path, task.config, method=task.method)
     signals = preprocess(recording, task.config, mode=task.mode)
     est = estimate(signals, method=task.method, offsets=task.offsets, config=task.config)
     out: dict[str, Any] = jsonable(est.to_dict())

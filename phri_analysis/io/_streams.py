@@ -66,8 +66,10 @@ _DEFAULT_FRAMES = {"ft_robot": "s_r", "ft_human": "s_h"}
 
 
 def default_frame(name: str) -> str:
-    """The phri frame of a stream read from a ROS file (``s_r``, ``s_h``, ``w``)."""
-    return _DEFAULT_FRAMES.get(name, "w")
+    """The phri frame of a stream read from a ROS file (``s_r``, ``s_h``, ``s_wrist``, ``w``)."""
+    if name in _DEFAULT_FRAMES:
+        return _DEFAULT_FRAMES[name]
+    return f"s_{name[3:]}" if name.startswith("ft_") and len(name) > 3 else "w"
 
 
 def _body_of(topic: str) -> str | None:
@@ -76,16 +78,22 @@ def _body_of(topic: str) -> str | None:
 
 
 def stream_topics(config: TrialConfig) -> dict[str, str]:
-    """Stream name -> topic for the configured streams (not the extra mocap bodies)."""
+    """Stream name -> topic for the configured streams (not the extra mocap bodies).
+
+    The F/T sensors of ``[ft_sensors]`` (every setup, docs/MATH.md "Setups")
+    come with their own topics.
+    """
     s = config.streams
     body = _body_of(s.mocap_human) or "human"
-    return {
+    out = {
         "ft_robot": s.ft_robot,
         "ft_human": s.ft_human,
         "robot_pose": s.robot_pose,
         f"mocap/{body}": s.mocap_human,
         "robot_twist_cmd": s.robot_twist_cmd,
     }
+    out.update({sensor.name: sensor.topic for sensor in config.ft_sensors})
+    return out
 
 
 def topic_for_stream(name: str, config: TrialConfig) -> str:

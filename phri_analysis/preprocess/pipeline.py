@@ -29,7 +29,7 @@ from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
 from phri_analysis.config import TrialConfig, paper_setup
-from phri_analysis.errors import PreprocessError
+from phri_analysis.errors import MissingStreamError, PreprocessError
 from phri_analysis.frames import R_from_q_xyzw, continuous_q_xyzw, transform_wrench
 from phri_analysis.preprocess.align import estimate_mocap_offset, estimate_pose_offset
 from phri_analysis.preprocess.filtering import make_signal_filter
@@ -83,15 +83,32 @@ class _Loaded:
     notes: tuple[str, ...]
 
 
+def _check_present(recording: Recording, config: TrialConfig, names: tuple[str, ...]) -> None:
+    """MissingStreamError naming the missing stream's role in the setup."""
+    missing = [n for n in names if n not in recording]
+    if not missing:
+        return
+    src = recording.metadata.get("source_path", "recording")
+    roles = [
+        f"{n} ({'the robot pose' if n == 'robot_pose' else 'an F/T sensor'} of the "
+        f"{config.setup_name()})"
+        for n in missing
+    ]
+    msg = (
+        f"{src}: stream {', '.join(roles)} not found; streams present: "
+        f"{', '.join(sorted(recording.streams)) or '(none)'}"
+    )
+    raise MissingStreamError(msg)
+
+
 def _load(recording: Recording, settings: PreprocessSettings, names: tuple[str, ...]) -> _Loaded:
     # the trial time base is the robot F/T clock (zero at its first sample) when present
-    ref_name = "ft_robot" if "ft_robot" in recording else names[0]
+    ref_name = "ft_robot" if "ft_robot" in names else names[0]
     ref = recording[ref_name]
     if len(ref) == 0:
         msg = f"{ref.source or 'recording'}: stream {ref_name!r} is empty"
         raise PreprocessError(msg)
     t_ref_ns = int(np.min(ref.stamp_ns))
-    kinds = {"ft_robot": "wrench", "ft_human": "wrench", "robot_pose": "pose"}
     streams: dict[str, TimedStream] = {}
     notes: list[str] = []
     clock = ref.clock
@@ -100,7 +117,9 @@ def _load(recording: Recording, settings: PreprocessSettings, names: tuple[str, 
         if len(st) == 0:
             msg = f"{st.source or 'recording'}: stream {name!r} is empty"
             raise PreprocessError(msg)
-        ts = timed_stream(name, st, kind=kinds[name], t_ref_ns=t_ref_ns)
+        ts = timed_stream(
+            name, st, kind="pose" if name == "robot_pose" else "wrench", t_ref_ns=t_ref_ns
+        )
         if name == "robot_pose":
             q = continuous_q_xyzw(ts.values[:, 3:7])
             norms = np.linalg.norm(q, axis=1)
@@ -188,13 +207,7 @@ def _pose_on_grid(ts: TimedStream, grid: Array, shift_s: float) -> tuple[Array, 
 
 def _frames(config: TrialConfig) -> dict[str, Array]:
     fr = config.frames
-    R_r_h = R_from_q_xyzw(fr.array("q_r_h_xyzw"))
-    R_h_sh = R_from_q_xyzw(fr.array("q_h_sh_xyzw"))
     return {
-        "R_r_sr": R_from_q_xyzw(fr.array("q_r_sr_xyzw")),
-        "p_r_sr": fr.array("p_r_sr_m"),
-        "R_r_sh": R_r_h @ R_h_sh,
-        "p_r_sh": fr.array("p_r_h_m") + R_r_h @ fr.array("p_h_sh_m"),
         "R_w_mocap": R_from_q_xyzw(fr.array("q_w_mocap_xyzw")),
         "p_w_mocap": fr.array("p_w_mocap_m"),
     }
@@ -256,32 +269,31 @@ def _raw(
     shifts = {"robot_pose": offset_s}
     grid, gaps, notes = _grid(loaded, settings, shifts)
     dt = float(grid[1] - grid[0])
-    fr = _frames(config)
-    sens = config.sensors
-    wr = (
-        interp_linear(loaded.streams["ft_robot"].t_s, loaded.streams["ft_robot"].values, grid)
-        if "ft_robot" in loaded.streams
-        else None
-    )
-    wh = interp_linear(loaded.streams["ft_human"].t_s, loaded.streams["ft_human"].values, grid)
+    n = len(grid)
+    # (16): each sensor's wrench, sign applied, moved to r; the human's apart (the
+    # study's force), every other sensor summed into u_robot_r.  y is their sum.
+    u_robot, u_human, f_sh = np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 3))
+    for sensor in config.wrench_sensors():
+        if sensor.name not in loaded.streams:
+            continue
+        ts = loaded.streams[sensor.name]
+        w = sensor.sign * interp_linear(ts.t_s, ts.values, grid)
+        f_r, tau_r = transform_wrench(
+            w[:, :3], w[:, 3:], R_from_q_xyzw(sensor.array("q_r_s_xyzw")), sensor.array("p_r_s_m")
+        )
+        if sensor.name == "ft_human":
+            u_human, f_sh = np.hstack([f_r, tau_r]), w[:, :3]
+        else:
+            u_robot = u_robot + np.hstack([f_r, tau_r])
     p, q, interp = _pose_on_grid(loaded.streams["robot_pose"], grid, offset_s)
     R_w_r = R_from_q_xyzw(q)
-    f_sh = sens.human_sign * wh[:, :3]
-    tau_sh = sens.human_sign * wh[:, 3:]
-    f_hr, tau_hr = transform_wrench(f_sh, tau_sh, fr["R_r_sh"], fr["p_r_sh"])  # (16)
-    f_h_w = np.einsum("nij,nj->ni", R_w_r, f_hr)  # R_w_h f_h = R_w_r R_r_sh f_sh
+    f_h_w = np.einsum("nij,nj->ni", R_w_r, u_human[:, :3])  # R_w_h f_h = R_w_r R_r_sh f_sh
     cols: list[Array] = []
     if kinematics:
-        if wr is None:  # pragma: no cover - ft_robot is required with kinematics
-            msg = "ft_robot is required"
-            raise PreprocessError(msg)
-        f_rr, tau_rr = transform_wrench(
-            sens.robot_sign * wr[:, :3], sens.robot_sign * wr[:, 3:], fr["R_r_sr"], fr["p_r_sr"]
-        )
         a_raw = np.einsum("nji,nj->ni", R_w_r, second_difference(p, dt))  # a = R_w_rᵀ p̈_w_r
         g_raw = np.einsum("nji,j->ni", R_w_r, G_W)  # g = R_w_rᵀ g_w
         omega_raw, omega_dot_raw = body_rates(q, dt)
-        cols = [a_raw, g_raw, omega_raw, omega_dot_raw, f_rr, tau_rr, f_hr, tau_hr]
+        cols = [a_raw, g_raw, omega_raw, omega_dot_raw, u_robot, u_human]
     cols += [f_h_w, f_sh]
     return _Raw(grid, p, q, np.hstack(cols), gaps, notes, interp)
 
@@ -320,7 +332,9 @@ def preprocess(
     """
     cfg = config or paper_setup()
     settings = settings_from_config(cfg, mode=mode)
-    loaded = _load(recording, settings, ("ft_robot", "ft_human", "robot_pose"))
+    names = (*(sensor.name for sensor in cfg.wrench_sensors()), "robot_pose")
+    _check_present(recording, cfg, names)
+    loaded = _load(recording, settings, names)
     notes = list(loaded.notes)
     offset, source = _resolve_offset("clock_offset_s", clock_offset_s, cfg.clock.pose_minus_ft_s)
     if offset is None and align and settings.align:
@@ -359,6 +373,10 @@ def preprocess(
     raw = _raw(loaded, cfg, settings, offset)
     fl = _filter_raw(loaded, cfg, settings, raw, notes, align=align)
     out, p_mocap, n_edge = fl.out, fl.p_mocap, fl.n_edge
+    if "ft_human" not in loaded.streams:
+        # no human sensor in this setup: its force is unknown, not zero
+        out[:, 24:30] = np.nan
+        notes.append(f"{cfg.setup_name()}: no ft_human sensor, the human force is NaN")
     log = ProcessingLog(
         mode=settings.mode,
         filters={
@@ -523,6 +541,13 @@ def preprocess_human_force(
     """
     cfg = config or paper_setup()
     settings = settings_from_config(cfg, mode=mode)
+    if "ft_human" not in {sensor.name for sensor in cfg.wrench_sensors()}:
+        msg = (
+            f"{cfg.source or 'config'}: the study's human force needs an ft_human sensor; "
+            f"the {cfg.setup_name()} has none ([ft_sensors])"
+        )
+        raise PreprocessError(msg)
+    _check_present(recording, cfg, ("ft_human", "robot_pose"))
     loaded = _load(recording, settings, ("ft_human", "robot_pose"))
     offset, source = _resolve_offset("clock_offset_s", clock_offset_s, cfg.clock.pose_minus_ft_s)
     off = 0.0 if offset is None else offset

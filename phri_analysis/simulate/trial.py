@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
-from phri_analysis.config import TrialConfig, paper_setup
+from phri_analysis.config import FtSensorConfig, TrialConfig, paper_setup
 from phri_analysis.dynamics import InertialParameters
 from phri_analysis.errors import ConfigError
 from phri_analysis.frames import transform_wrench
@@ -20,7 +20,7 @@ from phri_analysis.motion import (
     identification_twist,
     proposed_command,
 )
-from phri_analysis.recording import Recording
+from phri_analysis.recording import Recording, Stream
 from phri_analysis.simulate.bodies import paper_plate
 from phri_analysis.simulate.models import RobotModel, SubjectModel, tremor
 from phri_analysis.simulate.physics import (
@@ -189,62 +189,39 @@ def assemble(
     )
     u_robot_r = y_r - u_human_r  # the robot supplies the rest (4)
     R_w_h = np.einsum("nij,jk->nik", R, setup.R_r_h)
-    u_human_h = np.concatenate(
-        [np.einsum("nji,nj->ni", R_w_h, f_human_w), np.einsum("nji,nj->ni", R_w_h, tau_human_w)],
-        axis=1,
-    )
-    fr = cfg.frames
-    R_r_sr = Rotation.from_quat(fr.array("q_r_sr_xyzw")).as_matrix()
-    R_h_sh = Rotation.from_quat(fr.array("q_h_sh_xyzw")).as_matrix()
-    u_sr = wrench_to_sensor(u_robot_r, R_r_sr, fr.array("p_r_sr_m"))
-    u_sh = wrench_to_sensor(u_human_h, R_h_sh, fr.array("p_h_sh_m"))
+    sensors = cfg.wrench_sensors()
+    u_r = _sensor_shares(sensors, y_r, u_robot_r, u_human_r)
 
     dt_ns = round(1e9 / setup.rate_hz)
     ft_ns = setup.start_ns + np.arange(setup.n, dtype=np.int64) * dt_ns
     pose_ns = ft_ns + round(clock_offset_s * 1e9)
-    sig = cfg.sensors
     noise = setup.noise
-    streams = {
-        "ft_robot": wrench_stream(
-            "ft_robot",
+    streams: dict[str, Stream] = {}
+    b_r = np.zeros(6)  # the constant bias the offsets add to y, in r (docs/MATH.md)
+    for sensor in sensors:
+        R_r_s = Rotation.from_quat(sensor.array("q_r_s_xyzw")).as_matrix()
+        p_r_s = sensor.array("p_r_s_m")
+        off = setup.off_human if sensor.name == "ft_human" else setup.off_robot
+        streams[sensor.name] = wrench_stream(
+            sensor.name,
             ft_ns,
-            u_sr,
-            sign=sig.robot_sign,
-            offset=setup.off_robot,
+            wrench_to_sensor(u_r[sensor.name], R_r_s, p_r_s),
+            sign=sensor.sign,
+            offset=off,
             noise=noise,
             rng=rng,
-            frame="s_r",
-        ),
-        "ft_human": wrench_stream(
-            "ft_human",
-            ft_ns,
-            u_sh,
-            sign=sig.human_sign,
-            offset=setup.off_human,
-            noise=noise,
-            rng=rng,
-            frame="s_h",
-        ),
-        "robot_pose": pose_stream(pose_ns, p_w_r, R, noise=noise, rng=rng),
-        "robot_twist_cmd": twist_stream(pose_ns, twist_cmd_w),
-    }
-    m_idx = np.arange(0, setup.n, setup.mocap_every)
-    p_w_h = p_w_r + lever_w
-    streams[f"mocap/{MOCAP_BODY}"] = mocap_stream(
-        ft_ns[m_idx], p_w_h[m_idx], R_w_h[m_idx], mocap_noise, cfg
-    )
-    # the constant bias the offsets add to y, in r (docs/MATH.md "Sensor offsets")
-    b_f_r, b_t_r = transform_wrench(
-        sig.robot_sign * setup.off_robot[:3],
-        sig.robot_sign * setup.off_robot[3:],
-        R_r_sr,
-        fr.array("p_r_sr_m"),
-    )
-    R_r_sh = setup.R_r_h @ R_h_sh
-    p_r_sh = setup.p_r_h + setup.R_r_h @ fr.array("p_h_sh_m")
-    h_f_r, h_t_r = transform_wrench(
-        sig.human_sign * setup.off_human[:3], sig.human_sign * setup.off_human[3:], R_r_sh, p_r_sh
-    )
+            frame=default_sensor_frame(sensor.name),
+        )
+        b_f, b_t = transform_wrench(sensor.sign * off[:3], sensor.sign * off[3:], R_r_s, p_r_s)
+        b_r += np.concatenate([b_f, b_t])
+    streams["robot_pose"] = pose_stream(pose_ns, p_w_r, R, noise=noise, rng=rng)
+    streams["robot_twist_cmd"] = twist_stream(pose_ns, twist_cmd_w)
+    if "ft_human" in u_r:  # mocap tracks the human's handle: no human, no mocap
+        m_idx = np.arange(0, setup.n, setup.mocap_every)
+        p_w_h = p_w_r + lever_w
+        streams[f"mocap/{MOCAP_BODY}"] = mocap_stream(
+            ft_ns[m_idx], p_w_h[m_idx], R_w_h[m_idx], mocap_noise, cfg
+        )
     t_s = np.arange(setup.n) / setup.rate_hz
     truth = Truth(
         theta=body.theta,
@@ -255,7 +232,7 @@ def assemble(
         subject=str(metadata.get("subject", "")),
         trial=int(metadata.get("trial", 0)),
         noise=noise,
-        offsets=np.concatenate([b_f_r + h_f_r, b_t_r + h_t_r]),
+        offsets=b_r,
         sensor_offsets_robot=setup.off_robot,
         sensor_offsets_human=setup.off_human,
         clock_offset_s=float(clock_offset_s),
@@ -281,6 +258,36 @@ def assemble(
         **dict(metadata),
     }
     return SimulatedTrial(Recording(streams, meta), truth)
+
+
+def default_sensor_frame(name: str) -> str:
+    """``s_r``, ``s_h`` for the paper's sensors, ``s_<x>`` for ``ft_<x>``."""
+    return {"ft_robot": "s_r", "ft_human": "s_h"}.get(name, f"s_{name.removeprefix('ft_')}")
+
+
+def _sensor_shares(
+    sensors: tuple[FtSensorConfig, ...], y_r: Array, u_robot_r: Array, u_human_r: Array
+) -> dict[str, Array]:
+    """Each sensor's wrench on the object in r: the paper's split, or one sensor takes all."""
+    names = [s.name for s in sensors]
+    if sorted(names) == ["ft_human", "ft_robot"]:
+        return {"ft_robot": u_robot_r, "ft_human": u_human_r}
+    if len(names) == 1 and names[0] != "ft_human":
+        if np.any(u_human_r):
+            msg = f"{names[0]}: the one-sensor setup has no human, but a human wrench was given"
+            raise ConfigError(msg)
+        return {names[0]: y_r}
+    msg = (
+        "the simulator writes the paper's two sensors (ft_robot, ft_human) or one sensor "
+        f"on the robot; [ft_sensors] declares {', '.join(names)}"
+    )
+    raise ConfigError(msg)
+
+
+def is_one_sensor(config: TrialConfig) -> bool:
+    """Whether the config's setup is one F/T sensor on the robot, no human (the wrist setup)."""
+    names = [s.name for s in config.wrench_sensors()]
+    return len(names) == 1 and names[0] != "ft_human"
 
 
 def human_wrench_w(
@@ -398,6 +405,9 @@ def simulate_identification(
         R_w_h_d=R_w_h[0],
         omega_w=rot.omega_w,
     )
+    if is_one_sensor(setup.config):
+        # the wrist setup: the robot carries the object alone, on the same motion
+        f_h, tau_h = np.zeros_like(f_h), np.zeros_like(tau_h)
     meta = {
         "scenario": "identification",
         "condition": "identification",
