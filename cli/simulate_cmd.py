@@ -120,9 +120,8 @@ def register(app: typer.Typer) -> None:
             seed=seed,
             force=force,
         )
-        typer.echo(
-            f"wrote {written.folder} ({', '.join(sorted(p.name for p in written.folder.iterdir()))})"
-        )
+        files = ", ".join(sorted(p.name for p in written.folder.iterdir()))
+        typer.echo(f"wrote {written.folder} ({files})")
 
     @sim.command("study")
     @handle_errors
