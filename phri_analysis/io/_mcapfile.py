@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
 from phri_analysis.errors import FormatError, RecordingError
@@ -497,7 +498,7 @@ def _gather(
             col.add(cid, logs[m], np.zeros((int(m.sum()), 0), np.uint8))
             continue
         # rows of a strided window view: copies n*length bytes, no n*length index array
-        windows = np.lib.stride_tricks.sliding_window_view(arr, int(length))
+        windows = sliding_window_view(arr, int(length))
         col.add(cid, logs[m], windows[data_off[m]])
 
 
@@ -530,7 +531,7 @@ def _chunk(
         return
     # the u64 record length after each opcode, read through a strided window view
     lens_all = (
-        np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(arr, 8)[all_off + 1])
+        np.ascontiguousarray(sliding_window_view(arr, 8)[all_off + 1])
         .view("<u8")[:, 0]
         .astype(np.int64)
     )
