@@ -43,6 +43,7 @@ __all__ = [
 STAGE_SECTIONS: tuple[str, ...] = (
     "preprocess",
     "estimation",
+    "online",
     "csv",
     "simulate",
     "study",

@@ -21,6 +21,14 @@ difference, gravity and the wrenches are all filtered by the *same* Kalman
 filter.  Its frequency response is ``W(ω) = 1/(1 + (ω/ω_c)^(2n))`` (zero
 phase) for the smoother and a minimum-phase low-pass with unit DC gain for the
 causal filter.
+
+Causal mode uses nothing after t.  The signal is integrated twice before the
+filter, so the forward filter's output at sample k depends on the raw signal
+up to k-1 only (a one-sample delay, the same for every signal); the centred
+differences that make the raw ``a``, ``ω``, ``ω̇`` at k-1 read the pose at k, not
+later.  The constant removed before filtering is the first sample (the smoother
+uses a short start-up mean), and the pipeline holds the latest sample of each
+stream instead of interpolating between ticks (tests/preprocess/test_causal.py).
 """
 
 from __future__ import annotations
@@ -83,8 +91,9 @@ class SignalFilter:
         dt = self.model.dt_s
         # a constant is tracked exactly from the prior x0 = 0 once it is removed, so
         # subtract a short start-up mean (linear in the data: still one operator)
+        # (causal mode: the first sample alone, so nothing after t enters the output at t)
         n0 = max(1, min(len(flat), round(1.0 / (2 * np.pi * self.model.cutoff_hz() * dt))))
-        c = flat[:n0].mean(axis=0)
+        c = flat[0] if self.mode == "causal" else flat[:n0].mean(axis=0)
         s0 = flat - c
         # Y2 with centred second difference (Y2[k+1] - 2 Y2[k] + Y2[k-1]) / dt² = s0[k]
         v = np.cumsum(s0, axis=0) * dt

@@ -37,6 +37,7 @@ from phri_analysis.preprocess.resample import (
     TimedStream,
     common_window,
     find_gaps,
+    interp_hold,
     interp_linear,
     longest_clean_stretch,
     timed_stream,
@@ -188,8 +189,14 @@ def _grid(
     return grid, gaps, notes
 
 
-def _pose_on_grid(ts: TimedStream, grid: Array, shift_s: float) -> tuple[Array, Array, str]:
+def _pose_on_grid(
+    ts: TimedStream, grid: Array, shift_s: float, *, causal: bool = False
+) -> tuple[Array, Array, str]:
     t = ts.t_s - shift_s
+    if causal:  # what a controller reads at each tick: the latest pose, nothing later
+        p = interp_hold(t, ts.values[:, :3], grid)
+        q = continuous_q_xyzw(interp_hold(t, ts.values[:, 3:7], grid))
+        return p, q, "zero-order hold (causal)"
     dt_grid = float(grid[1] - grid[0])
     if ts.nominal_dt_s > 1.5 * dt_grid:
         # slower than the grid: C2 interpolants, so second differences stay meaningful
@@ -227,7 +234,8 @@ def _mocap_on_grid(
     inside = (grid >= t[0]) & (grid <= t[-1])
     notes: list[str] = []
     if np.any(inside):
-        out[inside] = interp_linear(t, p_w, grid[inside])
+        interp = interp_hold if settings.mode == "causal" else interp_linear
+        out[inside] = interp(t, p_w, grid[inside])
     if not np.all(inside):
         notes.append(
             f"{_MOCAP_HUMAN}: {int((~inside).sum())} grid sample(s) outside the mocap span "
@@ -270,6 +278,9 @@ def _raw(
     grid, gaps, notes = _grid(loaded, settings, shifts)
     dt = float(grid[1] - grid[0])
     n = len(grid)
+    causal = settings.mode == "causal"
+    # causal mode holds the latest sample (nothing stamped after the tick)
+    on_grid = interp_hold if causal else interp_linear
     # (16): each sensor's wrench, sign applied, moved to r; the human's apart (the
     # study's force), every other sensor summed into u_robot_r.  y is their sum.
     u_robot, u_human, f_sh = np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 3))
@@ -277,7 +288,7 @@ def _raw(
         if sensor.name not in loaded.streams:
             continue
         ts = loaded.streams[sensor.name]
-        w = sensor.sign * interp_linear(ts.t_s, ts.values, grid)
+        w = sensor.sign * on_grid(ts.t_s, ts.values, grid)
         f_r, tau_r = transform_wrench(
             w[:, :3], w[:, 3:], R_from_q_xyzw(sensor.array("q_r_s_xyzw")), sensor.array("p_r_s_m")
         )
@@ -285,7 +296,7 @@ def _raw(
             u_human, f_sh = np.hstack([f_r, tau_r]), w[:, :3]
         else:
             u_robot = u_robot + np.hstack([f_r, tau_r])
-    p, q, interp = _pose_on_grid(loaded.streams["robot_pose"], grid, offset_s)
+    p, q, interp = _pose_on_grid(loaded.streams["robot_pose"], grid, offset_s, causal=causal)
     R_w_r = R_from_q_xyzw(q)
     f_h_w = np.einsum("nij,nj->ni", R_w_r, u_human[:, :3])  # R_w_h f_h = R_w_r R_r_sh f_sh
     cols: list[Array] = []
@@ -382,7 +393,7 @@ def preprocess(
         filters={
             "all": fl.filter_description,
             "pose_interpolation": raw.interp,
-            "wrench_interpolation": "linear",
+            "wrench_interpolation": "zero-order hold" if settings.mode == "causal" else "linear",
         },
         clock_offset_s=float(offset),
         clock_offset_source=source,

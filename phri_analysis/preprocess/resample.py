@@ -22,6 +22,7 @@ __all__ = [
     "TimedStream",
     "common_window",
     "find_gaps",
+    "interp_hold",
     "interp_linear",
     "longest_clean_stretch",
     "timed_stream",
@@ -204,3 +205,23 @@ def interp_linear(t_s: ArrayLike, values: ArrayLike, t_new_s: ArrayLike) -> Arra
     idx = np.clip(np.searchsorted(t, tn, side="right") - 1, 0, len(t) - 2)
     w = ((tn - t[idx]) / (t[idx + 1] - t[idx]))[:, None]
     return np.asarray((1.0 - w) * v[idx] + w * v[idx + 1])
+
+
+def interp_hold(t_s: ArrayLike, values: ArrayLike, t_new_s: ArrayLike) -> Array:
+    """Zero-order hold: at each new time the latest sample at or before it (causal mode).
+
+    What a real-time controller reads at a tick: nothing stamped after ``t_new_s``
+    (1 ns of tolerance for the float time base).  ``t_new_s`` must lie inside ``t_s``.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    tn = np.asarray(t_new_s, dtype=np.float64)
+    tol = 1e-9
+    if len(tn) and (tn[0] < t[0] - tol or tn[-1] > t[-1] + tol):
+        msg = (
+            f"interpolation outside the samples: [{tn[0]:.6f}, {tn[-1]:.6f}] s "
+            f"vs [{t[0]:.6f}, {t[-1]:.6f}] s"
+        )
+        raise PreprocessError(msg)
+    idx = np.clip(np.searchsorted(t, tn + tol, side="right") - 1, 0, len(t) - 1)
+    return np.asarray(v[idx])

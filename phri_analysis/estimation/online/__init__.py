@@ -1,0 +1,38 @@
+"""Online (causal) estimators of the ten inertial parameters, replayed over recordings.
+
+Each returns θ(t) and its standard error as a real-time controller would have had
+them (docs/MATH.md, "Online estimation"): :func:`replay_online` runs one,
+:data:`ONLINE_METHODS` lists them.
+"""
+
+from phri_analysis.estimation.online._common import (
+    NoiseScale,
+    OnlineProblem,
+    OnlineTrajectory,
+    noise_scale,
+    online_problem,
+    realisable,
+)
+from phri_analysis.estimation.online.forgetting import EFRASettings, PaperRLSSettings
+from phri_analysis.estimation.online.kalman import KalmanSettings, WindowSettings
+from phri_analysis.estimation.online.replay import (
+    DEFAULT_PRIOR_THETA,
+    ONLINE_METHODS,
+    replay_online,
+)
+
+__all__ = [
+    "DEFAULT_PRIOR_THETA",
+    "ONLINE_METHODS",
+    "EFRASettings",
+    "KalmanSettings",
+    "NoiseScale",
+    "OnlineProblem",
+    "OnlineTrajectory",
+    "PaperRLSSettings",
+    "WindowSettings",
+    "noise_scale",
+    "online_problem",
+    "realisable",
+    "replay_online",
+]

@@ -1,0 +1,275 @@
+"""What every online estimator shares: the scaled, whitened problem, the trajectory type,
+the causal noise scale of the standard errors, and a vectorised realisability check.
+
+Coordinates.  Each estimator works on ``Φ_w = W^½ Φ diag(c)`` and ``y_w = W^½ y``:
+``W`` is the inverse noise covariance of the summed wrench from the config's
+sensors (the batch WLS weights, docs/MATH.md (16)), ``c`` the physical column scale
+of :func:`phri_analysis.estimation.column_scale`, so the scaled parameters
+``θ_s = θ / c`` are all wrenches and one process-noise level or prior fits all ten.
+
+Standard errors.  An estimator returns ``C_k``, the covariance of ``θ_s`` at
+sample k for a unit noise level (its ``P`` for a least-squares estimator, its
+sandwich for a weighted one).  The noise actually seen is larger and coloured:
+the residual carries the kinematics noise (errors in variables), and the
+preprocessing filter makes it correlated over tens of samples.  So
+``Cov θ_s(k) = s²_k κ_k C_k`` with ``s²_k`` an exponentially weighted mean of
+the whitened residual power ``|e_w|² / 6`` (time constant ``tau_s``) and
+``κ_k = 1 + 2 Σ_{l ≤ L} (1 - l/(L+1)) ρ_l(k)`` the Bartlett-weighted sum of the
+residual autocorrelations up to ``L`` lags, each an exponentially weighted
+mean too: everything from samples at or before k.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.signal import lfilter
+
+from phri_analysis.config import TrialConfig, paper_setup
+from phri_analysis.errors import EstimationError
+from phri_analysis.estimation._common import as_problem, column_scale
+
+__all__ = [
+    "NoiseScale",
+    "OnlineProblem",
+    "OnlineTrajectory",
+    "noise_scale",
+    "online_problem",
+    "realisable",
+    "timed",
+]
+
+Array = NDArray[np.float64]
+_NP = 10
+
+
+@dataclass(frozen=True, eq=False)
+class OnlineProblem:
+    """The regression ``y = Φ θ`` scaled and whitened for the online estimators.
+
+    t_s : (N,) s; Phi : (N, 6, 10) raw regressor (18); y : (N, 6) raw wrench in r;
+    Phi_w : (N, 6, 10) ``W^½ Φ diag(c)``; y_w : (N, 6) ``W^½ y``; c : (10,) column
+    scale; W : (6, 6) weight (inverse noise covariance of y); Wh : (6, 6) with
+    ``Whᵀ Wh = W``.
+    """
+
+    t_s: Array = field(repr=False)
+    Phi: Array = field(repr=False)
+    y: Array = field(repr=False)
+    Phi_w: Array = field(repr=False)
+    y_w: Array = field(repr=False)
+    c: Array = field(repr=False)
+    W: Array = field(repr=False)
+    Wh: Array = field(repr=False)
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+    @property
+    def dt_s(self) -> float:
+        return float(np.median(np.diff(self.t_s))) if len(self) > 1 else 1e-3
+
+    def residual_w(self, theta_s: Array) -> Array:
+        """Whitened residual ``y_w - Φ_w θ_s(k)`` (N, 6) for a trajectory θ_s (N, 10)."""
+        return np.asarray(self.y_w - np.einsum("nij,nj->ni", self.Phi_w, theta_s))
+
+
+def sensor_weights(config: TrialConfig | None) -> Array:
+    """``W`` (6, 6) from the config's sensor noise (the batch WLS ``sensors`` weights)."""
+    from phri_analysis.estimation.estimate import _sensor_weights
+
+    cfg = config if config is not None else paper_setup()
+    s = cfg.sensors
+    if not (s.force_sigma_n > 0 and s.torque_sigma_nm > 0):
+        return np.eye(6)
+    return _sensor_weights(cfg)
+
+
+def online_problem(
+    Phi: ArrayLike, y: ArrayLike, t_s: ArrayLike, *, config: TrialConfig | None = None
+) -> OnlineProblem:
+    """Check and scale a problem: Phi (N, 6, 10), y (N, 6), t_s (N,) increasing."""
+    P, Y = as_problem(Phi, y)
+    t = np.asarray(t_s, dtype=np.float64).reshape(-1)
+    if t.shape != (P.shape[0],):
+        msg = f"online estimation: t_s has shape {t.shape}, expected ({P.shape[0]},)"
+        raise EstimationError(msg)
+    if P.shape[0] < 2 or not np.all(np.diff(t) > 0):
+        msg = "online estimation: need at least 2 samples with increasing times"
+        raise EstimationError(msg)
+    W = sensor_weights(config)
+    Wh = np.asarray(np.linalg.cholesky(W).T, dtype=np.float64)
+    c = column_scale(_NP)
+    Phi_w = np.einsum("ij,njp->nip", Wh, P) * c
+    return OnlineProblem(t, P, Y, Phi_w, Y @ Wh.T, c, W, Wh)
+
+
+@dataclass(frozen=True)
+class NoiseScale:
+    """Settings of the causal noise scale ``s² κ`` (module docstring).
+
+    tau_s : time constant of the exponentially weighted means (s);
+    lags : number of autocorrelation lags L in κ (samples).
+    """
+
+    tau_s: float = 0.5
+    lags: int = 50
+
+    def __post_init__(self) -> None:
+        if not (self.tau_s > 0 and int(self.lags) >= 0):
+            msg = f"noise scale: tau_s must be positive and lags >= 0, got {self}"
+            raise EstimationError(msg)
+
+
+def _ewma(x: Array, a: float) -> Array:
+    """Exponentially weighted mean along axis 0, bias-corrected from the first sample."""
+    n = x.shape[0]
+    num = lfilter([1.0 - a], [1.0, -a], x, axis=0)
+    norm = 1.0 - a ** np.arange(1, n + 1)
+    return np.asarray(num / norm.reshape(-1, *([1] * (x.ndim - 1))))
+
+
+def noise_scale(
+    e_w: ArrayLike,
+    dt_s: float,
+    settings: NoiseScale | None = None,
+    *,
+    decay: ArrayLike | None = None,
+) -> Array:
+    """``s²_k κ_k`` (N,) from whitened residuals ``e_w`` (N, 6), using samples ≤ k only.
+
+    decay : (N,) forgetting factor δ_k of an exponentially weighted estimator; the
+    lag-l autocorrelation then enters κ with the weight ``δ_k^l`` it has in that
+    estimator's sum (default 1: no forgetting).
+    """
+    st = settings or NoiseScale()
+    E = np.asarray(e_w, dtype=np.float64)
+    n = E.shape[0]
+    a = float(np.exp(-dt_s / st.tau_s))
+    s2 = _ewma(np.einsum("ni,ni->n", E, E), a) / 6.0
+    lags = int(st.lags)
+    if lags == 0 or n < 2:
+        return np.asarray(np.maximum(s2, 1e-300))
+    L = min(lags, n - 1)
+    prods = np.zeros((n, L))
+    for lag in range(1, L + 1):
+        prods[lag:, lag - 1] = np.einsum("ni,ni->n", E[lag:], E[:-lag])
+    lag_idx = np.arange(1, L + 1)
+    w = 2.0 * (1.0 - lag_idx / (L + 1.0))
+    if decay is None:
+        acov = _ewma(prods @ w, a) / 6.0
+    else:
+        d = np.asarray(decay, dtype=np.float64).reshape(-1)
+        acov = np.einsum("nl,nl->n", _ewma(prods, a), w * d[:, None] ** lag_idx) / 6.0
+    # a negative κ would be a sampling artefact of a short history: never below 1/4
+    kappa = np.maximum(1.0 + acov / np.maximum(s2, 1e-300), 0.25)
+    return np.asarray(np.maximum(s2 * kappa, 1e-300))
+
+
+def realisable(theta: ArrayLike) -> NDArray[np.bool_]:
+    """Pseudo-inertia positive definite at each sample (Wensing et al. 2017), θ (N, 10)."""
+    th = np.asarray(theta, dtype=np.float64).reshape(-1, _NP)
+    J = np.empty((th.shape[0], 3, 3))
+    J[:, 0, 0], J[:, 0, 1], J[:, 0, 2] = th[:, 4], th[:, 5], th[:, 6]
+    J[:, 1, 1], J[:, 1, 2], J[:, 2, 2] = th[:, 7], th[:, 8], th[:, 9]
+    J[:, 1, 0], J[:, 2, 0], J[:, 2, 1] = th[:, 5], th[:, 6], th[:, 8]
+    P = np.zeros((th.shape[0], 4, 4))
+    tr = np.trace(J, axis1=1, axis2=2)
+    P[:, :3, :3] = 0.5 * tr[:, None, None] * np.eye(3) - J
+    P[:, :3, 3] = th[:, 1:4]
+    P[:, 3, :3] = th[:, 1:4]
+    P[:, 3, 3] = th[:, 0]
+    ok = np.all(np.isfinite(th), axis=1)
+    lam = np.full(th.shape[0], -1.0)
+    lam[ok] = np.linalg.eigvalsh(P[ok])[:, 0]
+    return np.asarray(lam > 0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class OnlineTrajectory:
+    """θ(t) and its standard error as a causal estimator had them.
+
+    method : estimator name; t_s : (N,) s; theta : (N, 10) after sample k
+    (held between updates when the estimator updates every ``update_every`` samples);
+    theta_std : (N, 10) standard error (inf where the data do not determine it yet);
+    realisable : (N,) pseudo-inertia positive definite; update_every : samples per
+    update; seconds : wall time of the replay (s); settings : the options used.
+    """
+
+    method: str
+    t_s: Array = field(repr=False)
+    theta: Array = field(repr=False)
+    theta_std: Array = field(repr=False)
+    realisable: NDArray[np.bool_] = field(repr=False)
+    update_every: int = 1
+    seconds: float = float("nan")
+    settings: Mapping[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+    @property
+    def us_per_sample(self) -> float:
+        return 1e6 * self.seconds / max(len(self), 1)
+
+
+def finish(
+    pr: OnlineProblem, theta_s: Array, cov_diag_s: Array, scale: Array
+) -> tuple[Array, Array]:
+    """Unscale θ_s and turn a unit-noise covariance diagonal into standard errors.
+
+    theta_s, cov_diag_s : (N, 10) in scaled coordinates; scale : (N,) ``s² κ``.
+    Returns θ and its standard error, both (N, 10) in SI units.
+    """
+    std_s = np.sqrt(np.maximum(np.nan_to_num(cov_diag_s, posinf=0.0), 0.0) * scale[:, None])
+    std_s[~np.isfinite(cov_diag_s)] = np.inf
+    return np.asarray(theta_s * pr.c), np.asarray(std_s * pr.c)
+
+
+def timed(fn: Callable[[], tuple[Array, Array]]) -> tuple[Array, Array, float]:
+    """Run ``fn`` and return its two arrays and the wall time (s)."""
+    t0 = time.perf_counter()
+    a, b = fn()
+    return a, b, time.perf_counter() - t0
+
+
+def held(values: Array, at: Array, n: int, before: Array) -> Array:
+    """Expand values computed after the samples ``at`` (M,) increasing to all n samples.
+
+    Sample k gets the value of the latest update at or before k (what the estimator
+    had then); samples before the first update get ``before`` (the prior).
+    """
+    idx = np.searchsorted(at, np.arange(n), side="right") - 1
+    out = np.empty((n, *values.shape[1:]))
+    ok = idx >= 0
+    out[ok] = values[idx[ok]]
+    out[~ok] = before
+    return out
+
+
+def block_sums(x: Array, at: Array) -> Array:
+    """Sums of ``x`` (N, ...) over the blocks ending at the samples ``at`` (M,)."""
+    starts = np.r_[0, at[:-1] + 1]
+    return np.asarray(np.add.reduceat(x, starts, axis=0))
+
+
+def gram(Phi_w: Array, y_w: Array) -> tuple[Array, Array]:
+    """Per-sample information ``Φ_wᵀ Φ_w`` (N, 10, 10) and ``Φ_wᵀ y_w`` (N, 10)."""
+    return (
+        np.asarray(np.matmul(Phi_w.transpose(0, 2, 1), Phi_w)),
+        np.asarray(np.einsum("nji,nj->ni", Phi_w, y_w)),
+    )
+
+
+def update_indices(n: int, every: int) -> Array:
+    """Samples after which an estimator updating every ``every`` samples updates."""
+    m = max(1, int(every))
+    idx = np.arange(m - 1, n, m)
+    if idx.size == 0 or idx[-1] != n - 1:
+        idx = np.r_[idx, n - 1]
+    return np.asarray(idx, dtype=np.int64)

@@ -1,0 +1,141 @@
+"""Kalman filter of θ as a random walk, and the sliding-window weighted batch baseline.
+
+Kalman filter (``kalman``).  State ``θ_s`` (scaled, :mod:`._common`), model
+``θ_k = θ_{k-1} + w_k``, ``Cov w = q I`` per sample, measurement ``y_w,k = Φ_w,k θ_k + v``,
+``Cov v = I`` (whitened).  Updated every ``update_every`` samples with the block's
+information ``ΔA = Σ Φ_wᵀ Φ_w``, ``Δb = Σ Φ_wᵀ y_w`` (summed vectorised):
+
+    P⁻ = P + m q I,   P = (P⁻⁻¹ + ΔA)⁻¹,   θ = θ + P (Δb - ΔA θ)
+
+(``m`` samples in the block).  With ``update_every = 1`` this is the textbook
+filter in information form; with m > 1 the random walk is applied once per
+block, the only approximation.  The estimate between updates is held.
+
+Sliding window (``window``).  Every ``update_every`` samples the weighted least
+squares over the last ``window_s`` seconds (all samples so far before that), with
+the prior as a weak ridge: ``θ_s = (A_win + P₀⁻¹)⁻¹ (b_win + P₀⁻¹ θ₀)``; window sums as
+differences of cumulative sums.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from phri_analysis.errors import EstimationError
+from phri_analysis.estimation.online._common import (
+    NoiseScale,
+    OnlineProblem,
+    block_sums,
+    finish,
+    gram,
+    held,
+    noise_scale,
+    update_indices,
+)
+
+__all__ = ["KalmanSettings", "WindowSettings", "replay_kalman", "replay_window"]
+
+Array = NDArray[np.float64]
+_IU = np.triu_indices(10)
+
+
+@dataclass(frozen=True)
+class KalmanSettings:
+    """q : random-walk variance per sample (scaled units², N² or (N m)²);
+    p0 : prior variance; update_every : samples per update."""
+
+    q: float = 1e-7
+    p0: float = 1e4
+    update_every: int = 10
+
+    def __post_init__(self) -> None:
+        if not (self.q >= 0 and self.p0 > 0 and int(self.update_every) >= 1):
+            msg = f"kalman: need q >= 0, p0 > 0, update_every >= 1, got {self}"
+            raise EstimationError(msg)
+
+
+@dataclass(frozen=True)
+class WindowSettings:
+    """window_s : length of the window (s); update_every : samples between refits;
+    p0 : prior variance of the weak ridge."""
+
+    window_s: float = 5.0
+    update_every: int = 100
+    p0: float = 1e4
+
+    def __post_init__(self) -> None:
+        if not (self.window_s > 0 and int(self.update_every) >= 1 and self.p0 > 0):
+            msg = f"window: need window_s > 0, update_every >= 1, p0 > 0, got {self}"
+            raise EstimationError(msg)
+
+
+def replay_kalman(
+    pr: OnlineProblem,
+    settings: KalmanSettings | None = None,
+    *,
+    theta0_s: Array,
+    noise: NoiseScale | None = None,
+) -> tuple[Array, Array, int]:
+    """The random-walk Kalman filter; θ (N, 10), std (N, 10), samples per update."""
+    st = settings or KalmanSettings()
+    n = len(pr)
+    at = update_indices(n, st.update_every)
+    X, r = gram(pr.Phi_w, pr.y_w)
+    dA = block_sums(X, at)
+    db = block_sums(r, at)
+    m = np.diff(np.r_[-1, at]).astype(np.float64)
+    theta = np.asarray(theta0_s, dtype=np.float64).copy()
+    P = st.p0 * np.eye(10)
+    eye = np.eye(10)
+    th_at = np.empty((len(at), 10))
+    pd_at = np.empty((len(at), 10))
+    for j in range(len(at)):
+        Pm = P + (m[j] * st.q) * eye
+        Pinv = np.linalg.inv(Pm) + dA[j]
+        P = np.linalg.inv(0.5 * (Pinv + Pinv.T))
+        theta = theta + P @ (db[j] - dA[j] @ theta)
+        th_at[j] = theta
+        pd_at[j] = np.diag(P)
+    theta_s = held(th_at, at, n, np.asarray(theta0_s, dtype=np.float64))
+    cov = held(pd_at, at, n, np.full(10, st.p0))
+    scale = noise_scale(pr.residual_w(theta_s), pr.dt_s, noise)
+    th, std = finish(pr, theta_s, cov, scale)
+    return th, std, int(st.update_every)
+
+
+def replay_window(
+    pr: OnlineProblem,
+    settings: WindowSettings | None = None,
+    *,
+    theta0_s: Array,
+    noise: NoiseScale | None = None,
+) -> tuple[Array, Array, int]:
+    """The sliding-window weighted batch fit; θ (N, 10), std (N, 10), samples per refit."""
+    st = settings or WindowSettings()
+    n = len(pr)
+    at = update_indices(n, st.update_every)
+    X, r = gram(pr.Phi_w, pr.y_w)
+    CX = np.concatenate([np.zeros((1, 55)), np.cumsum(X[:, _IU[0], _IU[1]], axis=0)])
+    Cr = np.concatenate([np.zeros((1, 10)), np.cumsum(r, axis=0)])
+    # window of samples (k - w, k]; samples are counted on the time base
+    w = max(1, round(st.window_s / pr.dt_s))
+    lo = np.maximum(at + 1 - w, 0)
+    Au = CX[at + 1] - CX[lo]
+    A = np.empty((len(at), 10, 10))
+    A[:, _IU[0], _IU[1]] = Au
+    A[:, _IU[1], _IU[0]] = Au
+    th0 = np.asarray(theta0_s, dtype=np.float64)
+    A += np.eye(10) / st.p0
+    b = Cr[at + 1] - Cr[lo] + th0 / st.p0
+    L = np.linalg.cholesky(A)
+    Linv = np.linalg.inv(L)
+    th_at = np.einsum("mji,mjk,mk->mi", Linv, Linv, b)
+    pd_at = np.einsum("mji,mji->mi", Linv, Linv)
+    theta_s = held(th_at, at, n, th0)
+    cov = held(pd_at, at, n, np.full(10, st.p0))
+    scale = noise_scale(pr.residual_w(theta_s), pr.dt_s, noise)
+    th, std = finish(pr, theta_s, cov, scale)
+    return th, std, int(st.update_every)

@@ -1,0 +1,152 @@
+"""Replay any online estimator over a recording's signals: :func:`replay_online`.
+
+Every estimator sees the samples in order and its output at sample k uses samples
+0..k only (tested by altering every later sample).  Options come from the
+keyword ``settings`` or the config's ``[online.<method>]`` tables, e.g.::
+
+    [online]
+    noise_tau_s = 0.5        # time constant of the causal noise scale (s)
+    noise_lags = 50          # autocorrelation lags of κ (samples)
+    [online.kalman]
+    q = 1e-7
+    update_every = 10
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from phri_analysis.config import TrialConfig, check_section_keys
+from phri_analysis.errors import ConfigError, EstimationError
+from phri_analysis.estimation.online._common import (
+    NoiseScale,
+    OnlineProblem,
+    OnlineTrajectory,
+    online_problem,
+    realisable,
+)
+from phri_analysis.estimation.online.forgetting import (
+    EFRASettings,
+    PaperRLSSettings,
+    replay_rls_efra,
+    replay_rls_paper,
+)
+from phri_analysis.estimation.online.kalman import (
+    KalmanSettings,
+    WindowSettings,
+    replay_kalman,
+    replay_window,
+)
+from phri_analysis.preprocess.signals import TrialSignals
+
+__all__ = ["DEFAULT_PRIOR_THETA", "ONLINE_METHODS", "replay_online"]
+
+Array = NDArray[np.float64]
+
+#: The prior every estimator but the paper's starts from: 1 kg at r, a 0.1 kg m²
+#: isotropic inertia (realisable, so the log-Cholesky EKF can start there too).
+DEFAULT_PRIOR_THETA: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.1, 0.0, 0.1)
+
+_Runner = Callable[..., tuple[Array, Array, int]]
+_SETTINGS: dict[str, tuple[type, _Runner, bool]] = {
+    # name: (settings class, replay function, takes a prior)
+    "rls_paper": (PaperRLSSettings, replay_rls_paper, False),
+    "rls_efra": (EFRASettings, replay_rls_efra, True),
+    "kalman": (KalmanSettings, replay_kalman, True),
+    "window": (WindowSettings, replay_window, True),
+}
+#: Every estimator, in the order of the comparison table.
+ONLINE_METHODS: tuple[str, ...] = tuple(_SETTINGS)
+
+
+def _config_options(config: TrialConfig | None, method: str) -> dict[str, Any]:
+    if config is None:
+        return {}
+    sec = dict(config.section("online"))
+    where = config.source or "config"
+    check_section_keys(
+        sec, {"noise_tau_s", "noise_lags", *ONLINE_METHODS}, where=where, section="online"
+    )
+    opts = sec.get(method, {})
+    if not isinstance(opts, Mapping):
+        msg = f"{where}: [online.{method}] must be a table, got {opts!r}"
+        raise ConfigError(msg)
+    cls = _SETTINGS[method][0]
+    known = {f.name for f in fields(cls)} - {"schedule"}
+    check_section_keys(opts, known, where=where, section=f"online.{method}")
+    return dict(opts)
+
+
+def _noise(config: TrialConfig | None) -> NoiseScale:
+    sec = dict(config.section("online")) if config is not None else {}
+    try:
+        return NoiseScale(
+            tau_s=float(sec.get("noise_tau_s", 0.5)), lags=int(sec.get("noise_lags", 50))
+        )
+    except (TypeError, ValueError) as err:
+        msg = f"[online] noise_tau_s / noise_lags: {err}"
+        raise ConfigError(msg) from err
+
+
+def replay_online(
+    signals: TrialSignals | OnlineProblem,
+    method: str,
+    *,
+    config: TrialConfig | None = None,
+    settings: Any = None,
+    prior_theta: ArrayLike | None = None,
+) -> OnlineTrajectory:
+    """θ(t) and its standard error of one online estimator.
+
+    signals : causal :class:`TrialSignals` (``preprocess(..., mode="causal")``) or an
+    :class:`OnlineProblem`; method : one of :data:`ONLINE_METHODS`; config : sensor
+    noise (the weights) and ``[online]`` options; settings : the method's settings
+    object (overrides the config); prior_theta : (10,) start (default
+    :data:`DEFAULT_PRIOR_THETA`; the paper's RLS always starts from ones).
+    The wall time covers the whole replay including the standard errors.
+    """
+    if method not in _SETTINGS:
+        msg = f"unknown online method {method!r}; expected one of {', '.join(ONLINE_METHODS)}"
+        raise EstimationError(msg)
+    cls, run, with_prior = _SETTINGS[method]
+    if settings is None:
+        try:
+            settings = cls(**_config_options(config, method))
+        except TypeError as err:
+            msg = f"[online.{method}]: {err}"
+            raise ConfigError(msg) from err
+    elif not isinstance(settings, cls):
+        msg = f"{method}: settings must be a {cls.__name__}, got {type(settings).__name__}"
+        raise EstimationError(msg)
+    noise = _noise(config)
+    t0 = time.perf_counter()
+    pr = (
+        signals
+        if isinstance(signals, OnlineProblem)
+        else online_problem(signals.regressor(), signals.y, signals.t_s, config=config)
+    )
+    kw: dict[str, Any] = {"noise": noise}
+    if with_prior:
+        th0 = np.asarray(
+            DEFAULT_PRIOR_THETA if prior_theta is None else prior_theta, dtype=np.float64
+        ).reshape(10)
+        kw["theta0_s"] = th0 / pr.c
+    theta, std, every = run(pr, settings, **kw)
+    seconds = time.perf_counter() - t0
+    opts = {k: v for k, v in asdict(settings).items() if k != "schedule"}
+    return OnlineTrajectory(
+        method=method,
+        t_s=pr.t_s.copy(),
+        theta=theta,
+        theta_std=std,
+        realisable=realisable(theta),
+        update_every=every,
+        seconds=seconds,
+        settings=opts,
+    )

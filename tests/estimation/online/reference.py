@@ -1,0 +1,135 @@
+"""Plain per-sample reference loops for the online estimators (the tests' ground truth).
+
+Each is the textbook recursion one sample at a time, written independently of the
+vectorised production code (no cumulative sums, no lfilter, no block sums).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def noise_scale_loop(
+    e: np.ndarray, dt: float, tau: float, lags: int, decay: np.ndarray | None = None
+) -> np.ndarray:
+    """s² κ per sample with explicit exponentially weighted means."""
+    n = e.shape[0]
+    a = np.exp(-dt / tau)
+    m_pow = 0.0
+    m_lag = np.zeros(lags)
+    norm = 0.0
+    out = np.empty(n)
+    for k in range(n):
+        norm = a * norm + (1 - a)
+        m_pow = a * m_pow + (1 - a) * float(e[k] @ e[k])
+        for lag in range(1, lags + 1):
+            prod = float(e[k] @ e[k - lag]) if k >= lag else 0.0
+            m_lag[lag - 1] = a * m_lag[lag - 1] + (1 - a) * prod
+        s2 = m_pow / norm / 6.0
+        acc = 0.0
+        for lag in range(1, lags + 1):
+            d = 1.0 if decay is None else decay[k] ** lag
+            acc += 2.0 * (1.0 - lag / (lags + 1.0)) * d * m_lag[lag - 1] / norm / 6.0
+        kappa = max(1.0 + acc / max(s2, 1e-300), 0.25)
+        out[k] = max(s2 * kappa, 1e-300)
+    return out
+
+
+def kalman_loop(
+    Phi: np.ndarray, y: np.ndarray, theta0: np.ndarray, *, p0: float, q: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Random-walk Kalman filter, covariance form, one sample at a time: θ, diag P."""
+    n = Phi.shape[0]
+    theta = theta0.astype(float).copy()
+    P = p0 * np.eye(10)
+    th = np.empty((n, 10))
+    pd = np.empty((n, 10))
+    for k in range(n):
+        P = P + q * np.eye(10)
+        H = Phi[k]
+        S = H @ P @ H.T + np.eye(6)
+        K = P @ H.T @ np.linalg.inv(S)
+        theta = theta + K @ (y[k] - H @ theta)
+        P = (np.eye(10) - K @ H) @ P
+        th[k] = theta
+        pd[k] = np.diag(P)
+    return th, pd
+
+
+def kalman_block_loop(
+    Phi: np.ndarray, y: np.ndarray, theta0: np.ndarray, *, p0: float, q: float, every: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The block variant: information summed per sample, one update per block, held."""
+    n = Phi.shape[0]
+    theta = theta0.astype(float).copy()
+    P = p0 * np.eye(10)
+    dA = np.zeros((10, 10))
+    db = np.zeros(10)
+    m = 0
+    th = np.empty((n, 10))
+    pd = np.empty((n, 10))
+    for k in range(n):
+        dA += Phi[k].T @ Phi[k]
+        db += Phi[k].T @ y[k]
+        m += 1
+        if m == every or k == n - 1:
+            Pm = P + m * q * np.eye(10)
+            P = np.linalg.inv(np.linalg.inv(Pm) + dA)
+            theta = theta + P @ (db - dA @ theta)
+            dA[:] = 0.0
+            db[:] = 0.0
+            m = 0
+        th[k] = theta
+        pd[k] = np.diag(P)
+    return th, pd
+
+
+def window_loop(
+    Phi: np.ndarray, y: np.ndarray, theta0: np.ndarray, *, p0: float, w: int, every: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sliding-window weighted LS refitted every ``every`` samples from explicit sums."""
+    n = Phi.shape[0]
+    th = np.empty((n, 10))
+    pd = np.empty((n, 10))
+    cur = theta0.astype(float).copy()
+    cur_p = np.full(10, p0)
+    for k in range(n):
+        if (k + 1) % every == 0 or k == n - 1:
+            A = np.eye(10) / p0
+            b = theta0 / p0
+            for i in range(max(0, k + 1 - w), k + 1):
+                A = A + Phi[i].T @ Phi[i]
+                b = b + Phi[i].T @ y[i]
+            cur = np.linalg.solve(A, b)
+            cur_p = np.diag(np.linalg.inv(A))
+        th[k] = cur
+        pd[k] = cur_p
+    return th, pd
+
+
+def sandwich_loop(Phi: np.ndarray, N6: np.ndarray, delta: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """diag(P_k D_k P_k), D_k = δ_k² D_{k-1} + Φ_kᵀ N Φ_k, every sample; P (N, 10, 10)."""
+    D = np.zeros((10, 10))
+    out = np.empty((Phi.shape[0], 10))
+    for k in range(Phi.shape[0]):
+        D = delta[k] ** 2 * D + Phi[k].T @ N6 @ Phi[k]
+        out[k] = np.diag(P[k] @ D @ P[k])
+    return out
+
+
+def efra_loop(
+    Phi: np.ndarray, y: np.ndarray, theta0: np.ndarray, *, delta: float, p_max: float, p0: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """EFRA in information form, one sample at a time: θ (N, 10), P (N, 10, 10)."""
+    n = Phi.shape[0]
+    A = np.eye(10) / p0
+    b = A @ theta0
+    th = np.empty((n, 10))
+    Ps = np.empty((n, 10, 10))
+    for k in range(n):
+        A = delta * A + Phi[k].T @ Phi[k] + (1 - delta) / p_max * np.eye(10)
+        b = delta * b + Phi[k].T @ y[k] + (1 - delta) / p_max * theta0
+        P = np.linalg.inv(A)
+        th[k] = P @ b
+        Ps[k] = P
+    return th, Ps

@@ -1,0 +1,202 @@
+"""Online estimators: production code against plain per-sample loops (1e-8), causality."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from phri_analysis.dynamics import regressor
+from phri_analysis.errors import ConfigError, EstimationError
+from phri_analysis.estimation import PAPER_SCHEDULE
+from phri_analysis.estimation.online import (
+    ONLINE_METHODS,
+    EFRASettings,
+    KalmanSettings,
+    NoiseScale,
+    PaperRLSSettings,
+    WindowSettings,
+    noise_scale,
+    online_problem,
+    realisable,
+    replay_online,
+)
+from phri_analysis.estimation.online.forgetting import _sandwich_diag
+from tests.estimation.online import reference as ref
+from tests.estimation.reference import rls_per_sample
+from tests.estimation.synth import body_theta, kinematics
+
+AGREE = 1e-8
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    scale = np.maximum(np.abs(b).max(axis=0), 1e-300)
+    return float(np.max(np.abs(a - b) / scale))
+
+
+@pytest.fixture(scope="module")
+def problem():
+    rng = np.random.default_rng(15)
+    n = 1500
+    kin = kinematics(rng, n, case="full")
+    theta = body_theta(rng)
+    Phi = regressor(kin["a"], kin["g"], kin["omega"], kin["omega_dot"])
+    y = np.einsum("nij,j->ni", Phi, theta)
+    y = y + rng.normal(scale=[0.3, 0.3, 0.3, 0.03, 0.03, 0.03], size=y.shape)
+    # noisy kinematics too (errors in variables), as after preprocessing
+    Phi_noisy = Phi + rng.normal(scale=0.02, size=Phi.shape)
+    return online_problem(Phi_noisy, y, kin["t_s"]), theta
+
+
+@pytest.mark.parametrize("decay", [None, 0.97])
+def test_noise_scale_matches_loop(decay) -> None:
+    rng = np.random.default_rng(1)
+    e = rng.normal(size=(400, 6))
+    e[1:] += 0.8 * e[:-1]  # correlated, as filtered residuals are
+    d = None if decay is None else np.full(400, decay)
+    st = NoiseScale(tau_s=0.05, lags=12)
+    got = noise_scale(e, 1e-3, st, decay=d)
+    want = ref.noise_scale_loop(e, 1e-3, 0.05, 12, d)
+    assert _rel(got, want) < AGREE
+
+
+def _std_ref(pr, theta_s: np.ndarray, cov_diag: np.ndarray, decay=None) -> np.ndarray:
+    e = pr.y_w - np.einsum("nij,nj->ni", pr.Phi_w, theta_s)
+    scale = ref.noise_scale_loop(e, pr.dt_s, 0.5, 50, decay)
+    return np.sqrt(cov_diag * scale[:, None]) * pr.c
+
+
+# a small prior variance keeps the first samples well conditioned (cond ~1e3, not
+# 1e10), so two correct implementations agree to rounding from the first sample on
+@pytest.mark.parametrize("every", [1, 7])
+def test_kalman_matches_loop(problem, every) -> None:
+    pr, _ = problem
+    st = KalmanSettings(q=1e-5, p0=1e-3, update_every=every)
+    prior = np.array([2.0, 0.1, 0, 0, 0.2, 0, 0, 0.2, 0, 0.2])
+    tr = replay_online(pr, "kalman", settings=st, prior_theta=prior)
+    th0 = prior / pr.c
+    if every == 1:
+        th, pd = ref.kalman_loop(pr.Phi_w, pr.y_w, th0, p0=1e-3, q=1e-5)
+    else:
+        th, pd = ref.kalman_block_loop(pr.Phi_w, pr.y_w, th0, p0=1e-3, q=1e-5, every=every)
+    assert _rel(tr.theta, th * pr.c) < AGREE
+    assert _rel(tr.theta_std, _std_ref(pr, th, pd)) < AGREE
+
+
+def test_window_matches_loop(problem) -> None:
+    pr, _ = problem
+    st = WindowSettings(window_s=0.3, update_every=25, p0=1e-3)
+    prior = np.array([2.0, 0.1, 0, 0, 0.2, 0, 0, 0.2, 0, 0.2])
+    tr = replay_online(pr, "window", settings=st, prior_theta=prior)
+    th, pd = ref.window_loop(pr.Phi_w, pr.y_w, prior / pr.c, p0=1e-3, w=300, every=25)
+    assert _rel(tr.theta, th * pr.c) < AGREE
+    assert _rel(tr.theta_std, _std_ref(pr, th, pd)) < AGREE
+
+
+def test_efra_matches_loop(problem) -> None:
+    pr, _ = problem
+    st = EFRASettings(delta=0.998, p_max=1e-3, p0=1e-3, std_every=1)
+    prior = np.array([2.0, 0.1, 0, 0, 0.2, 0, 0, 0.2, 0, 0.2])
+    tr = replay_online(pr, "rls_efra", settings=st, prior_theta=prior)
+    th, Ps = ref.efra_loop(pr.Phi_w, pr.y_w, prior / pr.c, delta=0.998, p_max=1e-3, p0=1e-3)
+    assert _rel(tr.theta, th * pr.c) < AGREE
+    delta = np.full(len(pr), 0.998)
+    cov = ref.sandwich_loop(pr.Phi_w, np.eye(6), delta, Ps)
+    assert _rel(tr.theta_std, _std_ref(pr, th, cov, delta)) < AGREE
+
+
+def test_paper_rls_std_matches_loop(problem) -> None:
+    pr, _ = problem
+    every = 5
+    tr = replay_online(pr, "rls_paper", settings=PaperRLSSettings(std_every=every))
+    delta = PAPER_SCHEDULE.at(pr.t_s - pr.t_s[0])
+    th, _, Ps = rls_per_sample(pr.Phi, pr.y, delta)
+    assert _rel(tr.theta, th) < AGREE
+    N6 = np.linalg.inv(pr.W)
+    cov = ref.sandwich_loop(pr.Phi, N6, delta, Ps)
+    e = pr.y_w - np.einsum("nij,nj->ni", pr.Phi_w, th / pr.c)
+    scale = ref.noise_scale_loop(e, pr.dt_s, 0.5, 50, delta)
+    at = np.arange(0, len(pr), every)
+    std = np.sqrt(cov * scale[:, None])
+    assert _rel(tr.theta_std[at], std[at]) < AGREE
+
+
+def test_sandwich_is_the_loop(problem) -> None:
+    pr, _ = problem
+    n = 200
+    delta = np.r_[np.full(120, 0.95), np.full(80, 0.999)]
+    rng = np.random.default_rng(3)
+    M = rng.normal(size=(n, 10, 10))
+    P = np.einsum("nij,nkj->nik", M, M)
+    N6 = np.linalg.inv(pr.W)
+    want = ref.sandwich_loop(pr.Phi[:n], N6, delta, P)
+    at = np.arange(n)
+    assert _rel(_sandwich_diag(pr.Phi[:n], N6, delta, P, at), want) < AGREE
+
+
+_CENTRED = ("rls_paper", "rls_efra")
+
+
+@pytest.mark.parametrize("method", ONLINE_METHODS)
+def test_causal_replay_ignores_the_future(problem, method) -> None:
+    """θ(t) and its std at t are unchanged when every sample after t is altered."""
+    pr, _ = problem
+    base = replay_online(pr, method)
+    rng = np.random.default_rng(9)
+    for k in (37, 700, 1200):
+        Phi = pr.Phi.copy()
+        y = pr.y.copy()
+        Phi[k + 1 :] += rng.normal(scale=0.5, size=Phi[k + 1 :].shape)
+        y[k + 1 :] = rng.normal(scale=20.0, size=y[k + 1 :].shape)
+        alt = replay_online(online_problem(Phi, y, pr.t_s), method)
+        a, b = slice(0, k + 1), slice(0, k + 1)
+        if method in _CENTRED:
+            # rls_replay solves around the whole-record batch solution (a numerical
+            # centring): rounding (not the data) after t reaches the estimate at t, at
+            # the level the first, ill-conditioned samples allow (an altered future
+            # seen through the data would move it by O(1))
+            assert _rel(alt.theta[a], base.theta[b]) < 1e-5
+            assert _rel(alt.theta_std[a], base.theta_std[b]) < 1e-5
+        else:
+            assert np.array_equal(alt.theta[a], base.theta[b])
+            assert np.array_equal(alt.theta_std[a], base.theta_std[b])
+        assert not np.allclose(alt.theta[-1], base.theta[-1])  # the alteration did something
+
+
+@pytest.mark.parametrize("method", ONLINE_METHODS)
+def test_estimators_recover_the_body(problem, method) -> None:
+    pr, theta = problem
+    tr = replay_online(pr, method)
+    assert tr.theta.shape == tr.theta_std.shape == (len(pr), 10)
+    assert tr.seconds > 0
+    if method == "rls_paper":  # δ = 0.95: a 20-sample memory, only the mass is steady
+        assert abs(tr.theta[-1, 0] - theta[0]) < 0.05 * theta[0]
+        return
+    assert abs(tr.theta[-1, 0] - theta[0]) < 0.01 * theta[0]
+    com = tr.theta[-1, 1:4] / tr.theta[-1, 0]
+    assert np.abs(com - theta[1:4] / theta[0]).max() < 0.01
+
+
+def test_realisable_flags() -> None:
+    good = np.array([1.0, 0.1, 0, 0, 0.1, 0, 0, 0.1, 0, 0.1])
+    bad = good.copy()
+    bad[9] = 0.5  # triangle inequality broken
+    neg = good.copy()
+    neg[0] = -1.0
+    assert realisable(np.stack([good, bad, neg])).tolist() == [True, False, False]
+
+
+def test_bad_method_and_settings(problem) -> None:
+    pr, _ = problem
+    with pytest.raises(EstimationError, match="unknown online method"):
+        replay_online(pr, "nope")
+    with pytest.raises(EstimationError, match="settings must be"):
+        replay_online(pr, "kalman", settings=WindowSettings())
+    with pytest.raises(EstimationError):
+        KalmanSettings(q=-1.0)
+    from phri_analysis.config import paper_setup
+
+    cfg = paper_setup().with_section("online", {"kalman": {"qq": 1.0}})
+    with pytest.raises(ConfigError, match="qq"):
+        replay_online(pr, "kalman", config=cfg)
+    cfg = paper_setup().with_section("online", {"kalman": {"update_every": 3}})
+    assert replay_online(pr, "kalman", config=cfg).update_every == 3
