@@ -29,8 +29,10 @@ from phri_analysis.estimation.excitation import (
     scaled_information,
 )
 from phri_analysis.estimation.rls import (
+    PAPER_RLS,
     PAPER_SCHEDULE,
     ForgettingSchedule,
+    RLSSettings,
     RLSTrajectory,
     rls_replay,
 )
@@ -38,6 +40,7 @@ from phri_analysis.estimation.rls import (
 __all__ = [
     "ALL_METHODS",
     "OFFSET_NAMES",
+    "PAPER_RLS",
     "PAPER_SCHEDULE",
     "BatchFit",
     "ConsistentEstimator",
@@ -47,6 +50,7 @@ __all__ = [
     "ForgettingSchedule",
     "OLSEstimator",
     "RLSEstimator",
+    "RLSSettings",
     "RLSTrajectory",
     "TLSEstimator",
     "WLSEstimator",

@@ -39,7 +39,7 @@ from phri_analysis.estimation.excitation import (
     excitation_summary,
     scaled_information,
 )
-from phri_analysis.estimation.rls import ForgettingSchedule, RLSTrajectory, rls_replay
+from phri_analysis.estimation.rls import PAPER_RLS, ForgettingSchedule, RLSTrajectory, rls_replay
 from phri_analysis.frames import skew
 from phri_analysis.preprocess.signals import TrialSignals
 
@@ -272,8 +272,11 @@ def _source(signals: TrialSignals) -> str:
 def _rls_fit(
     Phi: Array, y: Array, t_s: Array, opts: Mapping[str, Any], rtol: float
 ) -> tuple[Array, Array, Array, RLSTrajectory, int]:
-    factors = opts.get("forgetting", (0.95, 0.999))
-    breaks = opts.get("forgetting_breaks_s", (15.0,) if len(tuple(factors)) == 2 else ())
+    paper = PAPER_RLS.schedule
+    factors = opts.get("forgetting", paper.factors)
+    breaks = opts.get(
+        "forgetting_breaks_s", paper.breaks_s if len(tuple(factors)) == len(paper.factors) else ()
+    )
     try:
         schedule = ForgettingSchedule(tuple(factors), tuple(breaks))
     except TypeError as err:
@@ -284,7 +287,7 @@ def _rls_fit(
         y,
         t_s,
         schedule=schedule,
-        P0=float(opts.get("p0", 100.0)),
+        P0=float(opts.get("p0", PAPER_RLS.p0)),
         p_max=opts.get("p_max"),
     )
     theta = traj.theta_final

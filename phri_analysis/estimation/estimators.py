@@ -16,7 +16,7 @@ from phri_analysis.errors import EstimationError
 from phri_analysis.estimation._common import DEFAULT_RTOL
 from phri_analysis.estimation.batch import BatchFit, fit_batch
 from phri_analysis.estimation.rls import (
-    PAPER_SCHEDULE,
+    PAPER_RLS,
     ForgettingSchedule,
     RLSTrajectory,
     rls_replay,
@@ -134,9 +134,9 @@ class RLSEstimator:
     def __init__(
         self,
         *,
-        schedule: ForgettingSchedule = PAPER_SCHEDULE,
+        schedule: ForgettingSchedule = PAPER_RLS.schedule,
         theta0: ArrayLike | None = None,
-        P0: ArrayLike | float = 100.0,
+        P0: ArrayLike | float = PAPER_RLS.p0,
         p_max: float | None = None,
         store_P: bool = False,
         P_stride: int = 1,

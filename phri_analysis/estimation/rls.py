@@ -40,8 +40,10 @@ from phri_analysis.errors import EstimationError
 from phri_analysis.estimation._common import as_problem
 
 __all__ = [
+    "PAPER_RLS",
     "PAPER_SCHEDULE",
     "ForgettingSchedule",
+    "RLSSettings",
     "RLSTrajectory",
     "rls_replay",
 ]
@@ -58,11 +60,11 @@ class ForgettingSchedule:
 
     factors : δ on each piece, ``0 < δ ≤ 1``; breaks_s : increasing times (s from the
     trial start) where the next piece begins; ``len(factors) == len(breaks_s) + 1``.
-    The paper's run is ``ForgettingSchedule((0.95, 0.999), (15.0,))``.
+    The paper's run is ``PAPER_RLS.schedule``.
     """
 
-    factors: tuple[float, ...] = (0.95, 0.999)
-    breaks_s: tuple[float, ...] = (15.0,)
+    factors: tuple[float, ...]
+    breaks_s: tuple[float, ...]
 
     def __post_init__(self) -> None:
         f = tuple(float(x) for x in self.factors)
@@ -90,8 +92,28 @@ class ForgettingSchedule:
         return np.asarray(np.asarray(self.factors)[idx])
 
 
-#: The paper's run: δ = 0.95 for t < 15 s, then 0.999.
-PAPER_SCHEDULE = ForgettingSchedule()
+@dataclass(frozen=True)
+class RLSSettings:
+    """Initial state and forgetting of an RLS run (21).
+
+    theta0 : (10,) initial estimate;  p0 : P₀ = p0 I₁₀;  schedule : δ(t).
+    """
+
+    theta0: tuple[float, ...]
+    p0: float
+    schedule: ForgettingSchedule
+
+
+#: The paper's run (docs/MATH.md, RLS): θ⁰ = ones(10), P⁰ = 100 I₁₀, δ = 0.95 for
+#: t < 15 s from the trial start, then 0.999.  The one place these values live:
+#: rls_replay, RLSEstimator and estimate(method="rls") all default to it.
+PAPER_RLS = RLSSettings(
+    theta0=(1.0,) * _NP,
+    p0=100.0,
+    schedule=ForgettingSchedule((0.95, 0.999), (15.0,)),
+)
+#: The paper's forgetting schedule (``PAPER_RLS.schedule``).
+PAPER_SCHEDULE = PAPER_RLS.schedule
 
 
 @dataclass(frozen=True)
@@ -161,7 +183,7 @@ def rls_replay(
     *,
     schedule: ForgettingSchedule | Sequence[float] | float = PAPER_SCHEDULE,
     theta0: ArrayLike | None = None,
-    P0: ArrayLike | float = 100.0,
+    P0: ArrayLike | float = PAPER_RLS.p0,
     p_max: float | None = None,
     store_P: bool = False,
     P_stride: int = 1,
@@ -171,8 +193,8 @@ def rls_replay(
     Phi : (N, 6, 10) regressor (18); y : (N, 6) wrench in r (N, N m);
     t_s : (N,) sample times (s, from the trial start; δ is looked up there);
     schedule : a :class:`ForgettingSchedule`, a constant δ, or a per-sample δ (N,);
-    theta0 : (10,) initial estimate (ones, the paper's); P0 : (10, 10) or a scalar
-    times I₁₀ (100, the paper's); p_max : windup guard (None: off);
+    theta0 : (10,) initial estimate (None: ``PAPER_RLS.theta0``); P0 : (10, 10) or a
+    scalar times I₁₀ (default ``PAPER_RLS.p0``); p_max : windup guard (None: off);
     store_P : also keep the full P every ``P_stride`` samples.
     """
     P_arr, Y = as_problem(Phi, y)
@@ -192,7 +214,8 @@ def rls_replay(
         if delta.shape != (n,) or not np.all((delta > 0) & (delta <= 1)):
             msg = f"RLS: forgetting factors must be (N,) = ({n},) values in (0, 1]"
             raise EstimationError(msg)
-    th0 = np.ones(_NP) if theta0 is None else np.asarray(theta0, dtype=np.float64).reshape(_NP)
+    th0 = np.asarray(PAPER_RLS.theta0 if theta0 is None else theta0, dtype=np.float64)
+    th0 = th0.reshape(_NP)
     P0_m = np.asarray(P0, dtype=np.float64)
     P0_m = P0_m * np.eye(_NP) if P0_m.ndim == 0 else P0_m.reshape(_NP, _NP)
     try:

@@ -179,7 +179,6 @@ def test_collect_inputs_names_and_bag_folders(tmp_path: Path) -> None:
 
 
 def test_collect_inputs_from_a_study_manifest(tmp_path: Path) -> None:
-    pytest.importorskip("phri_analysis.study.manifest")
     (tmp_path / "S1").mkdir()
     (tmp_path / "S1" / "r1.mcap").write_bytes(b"")
     (tmp_path / "S1" / "p1.mcap").write_bytes(b"")

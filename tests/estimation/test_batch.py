@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from phri_analysis.dynamics import check_consistency, regressor
+from phri_analysis.dynamics import check_consistency
 from phri_analysis.errors import EstimationError
 from phri_analysis.estimation import (
     ConsistentEstimator,
@@ -19,9 +19,15 @@ from phri_analysis.estimation import (
     log_cholesky_from_theta,
     theta_from_log_cholesky,
 )
+from phri_analysis.estimation.batch import correlation_window
 from tests.estimation.synth import body_theta, problem, smooth_noise
 
 METHODS = ["ols", "wls", "tls", "consistent"]
+#: Held still with gravity along z of r, with offsets: nothing inertial is separable.
+STATIC_WITH_OFFSETS = {
+    "m", "c_x", "c_y", "c_z", "J_xx", "J_xy", "J_xz", "J_yy", "J_yz", "J_zz",
+    "b_fz", "b_tx", "b_ty",
+}  # fmt: skip
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -49,7 +55,8 @@ def test_offsets_without_gravity_change_warn(rng: np.random.Generator) -> None:
     Phi, y, _, _ = problem(rng, 1500, case="static", offsets=b)
     fit = fit_wls(Phi, y, offsets=True)
     assert any("offsets cannot be separated" in w for w in fit.warnings)
-    assert "b_fz" in fit.ident.unidentifiable or "m" in fit.ident.unidentifiable
+    # gravity fixed along z of r: m g₀ and b_fz, m c_x, m c_y and b_ty, b_tx are confounded
+    assert set(fit.ident.unidentifiable) == STATIC_WITH_OFFSETS
     assert np.isinf(fit.theta_std[0])
 
 
@@ -95,6 +102,54 @@ def test_consistent_is_realisable_where_ols_is_not(rng: np.random.Generator) -> 
         assert np.all(np.isfinite(cons.theta_std))
         n_bad += not check_consistency(ols.theta).consistent
     assert n_bad >= 3  # the situation the consistent estimator is for
+
+
+def _pseudo_inertia(th: np.ndarray) -> np.ndarray:
+    """4×4 pseudo-inertia [[½ tr(J) I - J, h], [hᵀ, m]] (Wensing et al. 2017), written out."""
+    J = np.array([[th[4], th[5], th[6]], [th[5], th[7], th[8]], [th[6], th[8], th[9]]])
+    P = np.zeros((4, 4))
+    P[:3, :3] = 0.5 * np.trace(J) * np.eye(3) - J
+    P[:3, 3] = P[3, :3] = th[1:4]
+    P[3, 3] = th[0]
+    return P
+
+
+def _theta_of_pseudo(P: np.ndarray) -> np.ndarray:
+    J = np.trace(P[:3, :3]) * np.eye(3) - P[:3, :3]
+    return np.r_[P[3, 3], P[:3, 3], J[0, 0], J[0, 1], J[0, 2], J[1, 1], J[1, 2], J[2, 2]]
+
+
+@pytest.mark.parametrize("seed", [1, 2, 5, 6])
+def test_consistent_fit_improves_on_its_projected_start(seed: int) -> None:
+    """A thin plate whose WLS estimate is not realisable.  The consistent fit starts from
+    the WLS estimate projected onto the realisable set (negative pseudo-inertia
+    eigenvalues clipped); its own WLS cost must be well below that start's and not
+    below the unconstrained minimum, and its result realisable."""
+    from phri_analysis.dynamics import InertialParameters
+
+    r = np.random.default_rng(seed)
+    Jc = np.diag([0.004, 0.02, 0.024])  # J_zz ≈ J_xx + J_yy: on the boundary
+    theta = InertialParameters.from_com_inertia(2.0, [0.2, 0.01, 0.0], Jc).theta
+    Phi, y, _, _ = problem(r, 400, case="full", sigma=(0.5, 0.1), theta=theta)
+    wls = fit_wls(Phi, y)
+    cons = fit_consistent(Phi, y)
+    lam, V = np.linalg.eigh(_pseudo_inertia(wls.theta))
+    assert lam[0] < 0  # the situation the consistent fit is for
+    start = _theta_of_pseudo((V * np.maximum(lam, 0.0)) @ V.T)
+    W = cons.weights
+    s = np.ones(len(y)) if cons.sample_weight is None else cons.sample_weight
+
+    def cost(th: np.ndarray) -> float:
+        e = y - Phi @ th
+        return float(np.einsum("n,ni,ij,nj->", s, e, W, e))
+
+    c_min, c_start, c_cons = cost(wls.theta), cost(start), cost(cons.theta)
+    assert c_start > c_min * (1 + 1e-4)
+    assert c_cons >= c_min * (1 - 1e-12)
+    assert c_cons < c_min + 0.5 * (c_start - c_min), (c_min, c_start, c_cons)
+    scale = float(np.max(np.abs(_pseudo_inertia(cons.theta))))
+    assert np.linalg.eigvalsh(_pseudo_inertia(cons.theta))[0] >= -1e-12 * scale
+    assert check_consistency(cons.theta).consistent
 
 
 def test_log_cholesky_round_trip_and_realisability(rng: np.random.Generator) -> None:
@@ -154,6 +209,43 @@ def test_standard_errors_account_for_correlated_residuals() -> None:
     assert rms_naive > 2.0, rms_naive  # what the uncorrected formula would claim
 
 
+@pytest.mark.parametrize("rho", [0.8, 0.9])
+def test_correlation_window_is_three_autocorrelation_times(rho: float) -> None:
+    """AR(1) residuals, autocorrelation ρᵏ: the batch length is 3 integrated
+    autocorrelation times, τ = 1 + 2 Σ ρᵏ summed up to the first lag where ρᵏ < 0.05
+    (the truncation of the docstring), computed here from the known ρᵏ."""
+    from scipy.signal import lfilter
+
+    r = np.random.default_rng(77)
+    e = lfilter([1.0], [1.0, -rho], r.standard_normal((200_000, 3)), axis=0)
+    k_stop = int(np.ceil(np.log(0.05) / np.log(rho)))  # first k with ρᵏ < 0.05
+    tau = 1.0 + 2.0 * sum(rho**k for k in range(1, k_stop))
+    L = correlation_window(e)
+    assert abs(L - 3.0 * tau) <= 0.05 * 3.0 * tau + 1, (L, tau)
+    assert correlation_window(r.standard_normal((5000, 6))) == 1  # white: no batching
+
+
+def test_huber_weights_are_three_median_residuals() -> None:
+    """Gross errors on 1 % of the samples: each gets the weight min(1, 3 r̃ / r) of its
+    whitened residual norm r over the median r̃ (computed here from the known errors);
+    every clean Gaussian sample keeps weight one."""
+    r = np.random.default_rng(3)
+    sd = np.array([0.1] * 3 + [0.01] * 3)
+    Phi, y, theta, _ = problem(r, 3000, case="full")
+    E = r.standard_normal((3000, 6)) * sd
+    bad = r.choice(3000, 30, replace=False)
+    E[bad] += r.uniform(5, 20, (30, 1)) * r.choice([-1.0, 1.0], (30, 6)) * sd
+    fit = fit_wls(Phi, y + E, weights=1 / sd**2)
+    norm = np.sqrt(np.mean((E / sd) ** 2, axis=1))
+    expected = np.minimum(1.0, 3.0 * np.median(norm) / norm)
+    assert fit.sample_weight is not None
+    np.testing.assert_allclose(fit.sample_weight[bad], expected[bad], rtol=0.02)
+    clean = np.setdiff1d(np.arange(3000), bad)
+    assert np.all(fit.sample_weight[clean] == 1.0)
+    assert fit.downweighted_fraction == pytest.approx(np.mean(expected < 0.5))
+    np.testing.assert_allclose(fit.theta, theta, rtol=0.05, atol=0.05 * np.abs(theta).max())
+
+
 def test_sensor_weights_change_the_fit_but_not_the_noise_free_answer(
     rng: np.random.Generator,
 ) -> None:
@@ -164,19 +256,26 @@ def test_sensor_weights_change_the_fit_but_not_the_noise_free_answer(
     np.testing.assert_allclose(fit.theta, theta, rtol=1e-6, atol=1e-9)
 
 
-def test_tls_handles_errors_in_the_regressor(rng: np.random.Generator) -> None:
-    """With noise on the kinematics, TLS stays near the truth (no worse than 5 sigma of OLS)."""
-    kin_noise = 0.02
-    theta = body_theta(rng)
-    from tests.estimation.synth import kinematics
-
-    kin = kinematics(rng, 3000, case="full")
-    y = regressor(kin["a"], kin["g"], kin["omega"], kin["omega_dot"]) @ theta
-    noisy = {k: v + kin_noise * rng.standard_normal(v.shape) for k, v in kin.items() if k != "t_s"}
-    Phi = regressor(noisy["a"], noisy["g"], noisy["omega"], noisy["omega_dot"])
-    tls = fit_batch(Phi, y + 0.05 * rng.standard_normal(y.shape), method="tls")
-    assert np.all(np.isfinite(tls.theta))
-    assert abs(tls.theta[0] - theta[0]) / theta[0] < 0.02
+def test_tls_beats_ols_when_the_regressor_is_noisy() -> None:
+    """Errors in variables: every column of Φ carries noise in proportion to its size
+    (30 %), as does y.  OLS is biased (attenuated) by the noise in Φ and so is WLS,
+    whose weights only see y; TLS (Kubus et al. 2008), which models errors in Φ, is not.
+    Error measured in wrench units (each parameter times its column's RMS)."""
+    ratios = []
+    for seed in range(6):
+        r = np.random.default_rng(500 + seed)
+        Phi, y, theta, _ = problem(r, 3000, case="full")
+        col = np.sqrt(np.mean(Phi**2, axis=(0, 1)))  # (10,) RMS of each column
+        Phi_noisy = Phi + 0.3 * col * r.standard_normal(Phi.shape)
+        y_noisy = y + 0.3 * np.sqrt(np.mean(y**2)) * r.standard_normal(y.shape)
+        err = {
+            m: np.linalg.norm((fit_batch(Phi_noisy, y_noisy, method=m).theta - theta) * col)
+            for m in ("ols", "wls", "tls")
+        }
+        assert err["tls"] < err["ols"], (seed, err)
+        assert err["tls"] < err["wls"], (seed, err)
+        ratios.append(err["tls"] / err["ols"])
+    assert np.mean(ratios) < 0.6, ratios
 
 
 def test_estimator_classes(rng: np.random.Generator) -> None:

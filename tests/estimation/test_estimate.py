@@ -12,6 +12,7 @@ from phri_analysis.dynamics import InertialParameters, regressor
 from phri_analysis.errors import ConfigError, EstimationError, ExcitationError
 from phri_analysis.estimation import Estimate, estimate, resolve_require
 from phri_analysis.preprocess.signals import ProcessingLog, TrialSignals
+from tests.conftest import random_body
 from tests.estimation.contract import ESTIMATE_JSON_KEYS
 from tests.estimation.synth import body_theta, kinematics
 
@@ -24,8 +25,10 @@ def make_signals(
     theta: np.ndarray | None = None,
     sigma: tuple[float, float] = (0.1, 0.01),
     offsets: np.ndarray | None = None,
+    dt: float = 1e-3,
+    t0_s: float = 0.0,
 ) -> tuple[TrialSignals, np.ndarray]:
-    kin = kinematics(rng, n, case=case)
+    kin = kinematics(rng, n, case=case, dt=dt)
     th = body_theta(rng) if theta is None else theta
     y = regressor(kin["a"], kin["g"], kin["omega"], kin["omega_dot"]) @ th
     y = y + rng.standard_normal((n, 6)) * np.array([sigma[0]] * 3 + [sigma[1]] * 3)
@@ -34,7 +37,7 @@ def make_signals(
     z3, z6 = np.zeros((n, 3)), np.zeros((n, 6))
     q = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
     sig = TrialSignals(
-        t_s=kin["t_s"],
+        t_s=kin["t_s"] + t0_s,
         y=y,
         a=kin["a"],
         g=kin["g"],
@@ -69,23 +72,62 @@ def test_estimate_every_method(rng: np.random.Generator, method: str) -> None:
     assert np.array(d["inertia_kg_m2"]).shape == (3, 3)
     assert set(d["excitation"]) >= {"min_eigenvalue", "condition_number", "unidentifiable"}
     assert d["offsets"] is None
-    tol = 0.2 if method == "rls" else 0.02  # δ = 0.95 memory is ~20 samples
-    assert abs(est.mass_kg - theta[0]) / theta[0] < tol
+    assert abs(est.mass_kg - theta[0]) / theta[0] < 0.02
     if method == "rls":
         assert est.trajectory is not None
         assert est.trajectory.theta.shape == (3000, 10)
+        # (19) with the paper's θ0 = 1, P0 = 100 I and δ = 0.95 (the trial is < 15 s),
+        # solved directly: the RLS replay inside estimate() is that solution.
+        np.testing.assert_allclose(
+            est.theta, exp_weighted_solution(sig, 0.95, 100.0), rtol=1e-7, atol=1e-10
+        )
     else:
         z = (est.theta - theta) / est.theta_std
         assert np.all(np.abs(z) < 5), z
 
 
+def exp_weighted_solution(sig: TrialSignals, delta: float, p0: float) -> np.ndarray:
+    """argmin δᴺ|θ - 1|²/p0 + Σ_i δ^(N-1-i) |y_i - Φ_i θ|² (docs/MATH.md (19))."""
+    Phi, y = sig.regressor(), sig.y
+    n = len(sig)
+    w = delta ** np.arange(n - 1, -1, -1, dtype=float)
+    A = delta**n * np.eye(10) / p0 + np.einsum("n,nji,njk->ik", w, Phi, Phi)
+    b = delta**n * np.ones(10) / p0 + np.einsum("n,nji,nj->i", w, Phi, y)
+    return np.linalg.solve(A, b)
+
+
+def test_rls_is_the_papers_run_from_the_trial_start(rng: np.random.Generator) -> None:
+    """estimate(method="rls") with no config: P0 = 100 I, θ0 = 1, δ = 0.95 for the first
+    15 s of the trial, then 0.999, on a trial whose clock starts at 40 s."""
+    sig, _ = make_signals(rng, 2000, dt=0.01, t0_s=40.0)
+    est = estimate(sig, method="rls")
+    assert est.trajectory is not None
+    since = sig.t_s - sig.t_s[0]
+    np.testing.assert_array_equal(est.trajectory.delta, np.where(since < 15.0, 0.95, 0.999))
+    Phi, y = sig.regressor(), sig.y
+    th, P = np.ones(10), 100.0 * np.eye(10)
+    for k in range(len(sig)):  # (21), one sample at a time, with the published settings
+        d = 0.95 if since[k] < 15.0 else 0.999
+        K = P @ Phi[k].T @ np.linalg.inv(d * np.eye(6) + Phi[k] @ P @ Phi[k].T)
+        th = th + K @ (y[k] - Phi[k] @ th)
+        P = (np.eye(10) - K @ Phi[k]) @ P / d
+        if k == 4:  # early on the prior P0 still dominates
+            np.testing.assert_allclose(est.trajectory.theta[k], th, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(est.theta, th, rtol=1e-7, atol=1e-10)
+
+
 def test_default_is_wls_and_derived_quantities(rng: np.random.Generator) -> None:
-    sig, theta = make_signals(rng, sigma=(0.0, 0.0))
+    m, c, Jc = random_body(rng)  # the truth, from its own generator
+    theta = InertialParameters.from_com_inertia(m, c, Jc).theta
+    sig, _ = make_signals(rng, sigma=(0.0, 0.0), theta=theta)
     est = estimate(sig)
     assert est.method == "wls"
-    truth = InertialParameters(theta[0], theta[1:4] / theta[0], est.params.inertia_kg_m2)
-    np.testing.assert_allclose(est.com_m, truth.com_m, rtol=1e-6)
-    np.testing.assert_allclose(est.inertia_com_kg_m2, truth.inertia_com_kg_m2, atol=1e-9)
+    assert est.mass_kg == pytest.approx(m, rel=1e-9)
+    np.testing.assert_allclose(est.com_m, c, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(est.inertia_com_kg_m2, Jc, rtol=1e-6, atol=1e-9)
+    # about r: Steiner, J = J_c + m (|c|² I - c cᵀ)
+    J_r = Jc + m * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
+    np.testing.assert_allclose(est.inertia_kg_m2, J_r, rtol=1e-6, atol=1e-9)
     assert est.physically_consistent
     assert est.com_std_m.shape == (3,)
     assert est.inertia_com_std_kg_m2.shape == (3, 3)

@@ -35,6 +35,22 @@ def test_case_i_with_gravity_along_another_axis(rng: np.random.Generator) -> Non
     assert set(s.unidentifiable) == {"c_x"} | INERTIA
 
 
+@pytest.mark.parametrize("g_r", [[0.0, 0.0, -9.81], [0.0, 6.0, -7.7615]])
+def test_static_hold_information_is_in_units_of_gravity(g_r: list[float]) -> None:
+    """The scaled parameters are wrenches: m and m c times a reference gravity of
+    9.81 m/s² (docs/MATH.md, persistence of excitation).  Held still for T seconds
+    under |g| = 9.81 m/s², m g₀ and the two first moments across gravity each carry
+    exactly T s of information (N² s per N²), the other seven none."""
+    n, dt = 800, 2e-3
+    z = np.zeros((n, 3))
+    g = np.tile(g_r, (n, 1))
+    assert np.linalg.norm(g_r) == pytest.approx(9.81, rel=1e-4)
+    s = excitation_summary(regressor(z, g, z, z), dt)
+    T = n * dt
+    np.testing.assert_allclose(s.eigenvalues[-3:], T, rtol=2e-4)
+    np.testing.assert_allclose(s.eigenvalues[:7], 0.0, atol=1e-12 * T)
+
+
 def test_case_ii_linear_acceleration_adds_c_z(rng: np.random.Generator) -> None:
     s = excitation_summary(_phi(rng, "linear"), 1e-3)
     assert set(s.unidentifiable) == INERTIA
@@ -58,7 +74,8 @@ def test_case_iii_non_collinear_rotation_identifies_all(rng: np.random.Generator
 def test_offsets_extend_the_analysis(rng: np.random.Generator) -> None:
     s = excitation_summary(_phi(rng, "static"), 1e-3, offsets=True)
     assert s.eigenvalues.shape == (16,)
-    assert "b_fz" in s.unidentifiable or "m" in s.unidentifiable
+    # gravity fixed along z of r: m g₀ is b_fz, m c_x and m c_y are b_ty and b_tx
+    assert set(s.unidentifiable) == {"m", "c_x", "c_y", "c_z", "b_fz", "b_tx", "b_ty"} | INERTIA
 
 
 def test_sliding_window_sees_when_excitation_starts(rng: np.random.Generator) -> None:

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from phri_analysis.errors import EstimationError
-from phri_analysis.estimation import PAPER_SCHEDULE, ForgettingSchedule, RLSEstimator, rls_replay
+from phri_analysis.estimation import (
+    PAPER_RLS,
+    PAPER_SCHEDULE,
+    ForgettingSchedule,
+    RLSEstimator,
+    rls_replay,
+)
 from tests.estimation.reference import rls_information_per_sample, rls_per_sample
 from tests.estimation.synth import problem
 
@@ -31,6 +37,47 @@ def test_replay_equals_per_sample_reference(rng: np.random.Generator, case: str)
     n_idx = len(traj.P_index)
     assert _rel(traj.P.reshape(n_idx, 100), P_ref[traj.P_index].reshape(n_idx, 100)) < 1e-8
     assert _rel(traj.P_final.reshape(1, 100), P_ref[-1].reshape(1, 100)) < 1e-8
+
+
+# The paper's run, as published (docs/MATH.md, RLS; the paper's Section V): written out
+# here rather than read from PAPER_RLS, so that a changed setting fails the tests.
+PUBLISHED_P0 = 100.0
+PUBLISHED_DELTA_EARLY, PUBLISHED_DELTA_LATE, PUBLISHED_SWITCH_S = 0.95, 0.999, 15.0
+
+
+def published_delta(t_s: np.ndarray) -> np.ndarray:
+    """δ of the paper's run at each sample: by the time since the trial's first sample."""
+    since_start = t_s - t_s[0]
+    return np.where(since_start < PUBLISHED_SWITCH_S, PUBLISHED_DELTA_EARLY, PUBLISHED_DELTA_LATE)
+
+
+def test_paper_settings_are_the_published_ones() -> None:
+    assert PAPER_RLS.p0 == PUBLISHED_P0
+    assert PAPER_RLS.schedule.factors == (PUBLISHED_DELTA_EARLY, PUBLISHED_DELTA_LATE)
+    assert PAPER_RLS.schedule.breaks_s == (PUBLISHED_SWITCH_S,)
+    assert PAPER_RLS.theta0 == (1.0,) * 10
+    assert PAPER_SCHEDULE is PAPER_RLS.schedule
+
+
+@pytest.mark.parametrize("t0_s", [0.0, 40.0])
+def test_default_run_is_the_papers_from_the_trial_start(
+    rng: np.random.Generator, t0_s: float
+) -> None:
+    """20 s at 100 Hz, starting at t0: the defaults replay P0 = 100 I, θ0 = 1, and δ = 0.95
+    for the first 15 s of the trial (not of the clock), against the per-sample recursion."""
+    Phi, y, _, kin = problem(rng, 2000, case="full", sigma=(0.1, 0.01), dt=0.01)
+    t = kin["t_s"] + t0_s
+    delta = published_delta(t)
+    assert 0 < np.count_nonzero(delta == 0.95) < len(t)  # both phases are in the run
+    th_ref, pd_ref, _ = rls_per_sample(Phi, y, delta, theta0=np.ones(10), P0=PUBLISHED_P0)
+    traj = rls_replay(Phi, y, t)
+    np.testing.assert_array_equal(traj.delta, delta)
+    assert _rel(traj.theta, th_ref) < 1e-8
+    assert _rel(traj.P_diag, pd_ref) < 1e-8
+    est = RLSEstimator().fit(Phi, y, t_s=t)
+    np.testing.assert_array_equal(est.trajectory_.delta, delta)
+    assert _rel(est.trajectory_.theta, th_ref) < 1e-8
+    assert _rel(est.trajectory_.P_diag, pd_ref) < 1e-8
 
 
 def test_rls_is_the_exponentially_weighted_batch_solution(rng: np.random.Generator) -> None:

@@ -52,10 +52,9 @@ def test_all_formats_give_the_same_recording(tmp_path: Path, rng: np.random.Gene
 
 
 def test_simulated_trial_round_trip(tmp_path: Path, rng: np.random.Generator) -> None:
-    sim = pytest.importorskip("phri_analysis.simulate")
-    if not hasattr(sim, "simulate_identification"):
-        pytest.skip("phri_analysis.simulate.simulate_identification not available yet")
-    trial = sim.simulate_identification(rng=rng, duration_s=1.0)
+    from phri_analysis.simulate import simulate_identification
+
+    trial = simulate_identification(rng=rng, duration_s=1.0)
     rec = trial.recording
     for fmt, name in ROS_FORMATS.items():
         got = read_recording(write_recording(rec, tmp_path / name, fmt=fmt))

@@ -79,8 +79,17 @@ def test_known_offset_from_config_and_keyword() -> None:
     assert _rms(sig, tr, "omega_dot", tr.omega_dot) < 0.5 * _rms(kw, tr, "omega_dot", tr.omega_dot)
 
 
-def test_wrench_transform_to_r_independent() -> None:
-    """Non-trivial sensor frames and signs: u_*_r and y against the truth split of y."""
+@pytest.mark.parametrize(
+    "signs",
+    [{"robot_sign": -1}, {"human_sign": -1}, {"robot_sign": -1, "human_sign": -1}],
+    ids=["robot-1", "human-1", "both-1"],
+)
+def test_wrench_transform_to_r_independent(signs: dict[str, int]) -> None:
+    """Non-trivial sensor frames and signs: u_*_r and y against the truth split of y.
+
+    A sensor with sign -1 reports the wrench the object applies to it; the recording
+    is generated with that sign on force and torque, preprocessing must undo it on both.
+    """
     cfg = TrialConfig.from_mapping(
         {
             "frames": {
@@ -89,7 +98,7 @@ def test_wrench_transform_to_r_independent() -> None:
                 "p_h_sh_m": [0.0, 0.03, -0.04],
                 "q_h_sh_xyzw": list(Rotation.from_euler("zyx", [1.0, 0.3, -0.5]).as_quat()),
             },
-            "sensors": {"robot_sign": -1},
+            "sensors": signs,
         }
     )
     rec, tr = synthetic_trial(np.random.default_rng(2), duration_s=3.0, noise=False, config=cfg)
@@ -98,8 +107,10 @@ def test_wrench_transform_to_r_independent() -> None:
     u_h = _at(sig.t_s, tr.t_s, tr.u_human_r)
     y = _at(sig.t_s, tr.t_s, tr.y)
     scale = np.max(np.abs(y))
-    assert np.max(np.abs(sig.u_human_r[core] - u_h[core])) < 2e-3 * scale
-    assert np.max(np.abs(sig.u_robot_r[core] - (y - u_h)[core])) < 2e-3 * scale
+    for part in (slice(0, 3), slice(3, 6)):  # force and torque, each against its own size
+        size = np.max(np.abs(y[:, part]))
+        assert np.max(np.abs(sig.u_human_r[core, part] - u_h[core, part])) < 2e-3 * size
+        assert np.max(np.abs(sig.u_robot_r[core, part] - (y - u_h)[core, part])) < 2e-3 * size
     assert np.max(np.abs(sig.y[core] - y[core])) < 2e-3 * scale
     f_w = _at(sig.t_s, tr.t_s, tr.f_human_w)
     assert np.max(np.abs(sig.f_human_w[core] - f_w[core])) < 2e-3 * scale
@@ -151,8 +162,9 @@ def test_metadata_copied_and_time_base(trial) -> None:
 
 
 def test_simulator_offset_recovered() -> None:
-    sim_mod = pytest.importorskip("phri_analysis.simulate")
-    sim = sim_mod.simulate_identification(
+    from phri_analysis.simulate import simulate_identification
+
+    sim = simulate_identification(
         rng=np.random.default_rng(21), duration_s=8.0, clock_offset_s=0.007, motion="smooth"
     )
     sig = preprocess(sim.recording)

@@ -93,5 +93,6 @@ def test_screenshot(report_dir: Path, tmp_path: Path) -> None:
 
     img = Image.open(shot).convert("RGB")
     assert img.size == (1280, 2000)
-    colours = img.resize((320, 500)).getcolors(maxcolors=1 << 16)
-    assert colours is None or len(colours) > 50
+    colours = img.resize((320, 500)).getcolors(maxcolors=320 * 500)  # never None
+    assert colours is not None
+    assert len(colours) > 50

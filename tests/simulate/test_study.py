@@ -105,7 +105,6 @@ def test_study_plan_is_randomised_per_subject() -> None:
 
 
 def test_simulate_study_writes_manifest(tmp_path: Path) -> None:
-    pytest.importorskip("phri_analysis.io")
     calls: list[tuple[int, int]] = []
     out = tmp_path / "study"
     manifest = simulate_study(

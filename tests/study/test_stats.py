@@ -84,7 +84,9 @@ def test_mixed_model_finds_the_effect_and_holm_is_per_method(rng: np.random.Gene
     assert m.ci95[0] < m.estimate < m.ci95[1]
     assert m.ci95[0] > 1.5
     null = _get(res, "proposed vs reference", "y", "mixedlm")
-    assert null.ci95[0] < 0 < null.ci95[1] or null.p > 0.01
+    # no effect: the 95 % interval covers zero, and (Wald duality) p > 0.05
+    assert null.ci95[0] < 0 < null.ci95[1]
+    assert null.p > 0.05
     mixed = [r for r in res if r.method == "mixedlm"]
     np.testing.assert_allclose([r.p_holm for r in mixed], holm([r.p for r in mixed]))
     assert m.to_dict()["ci95"] == list(m.ci95)
