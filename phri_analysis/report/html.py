@@ -222,29 +222,175 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
+def _best_estimate(run: IdentificationRun) -> tuple[str, Mapping[str, Any]] | None:
+    """The identification run's estimate the summary states: consistent > wls > the first."""
+    for name in ("consistent", "wls"):
+        e = run.estimates.get(name)
+        if e and "error" not in e:
+            return name, e
+    for name, e in run.estimates.items():
+        if e and "error" not in e:
+            return name, e
+    return None
+
+
+def _vec(v: Any, digits: int = 3) -> str:
+    return "(" + ", ".join(_fmt(x, digits) for x in v) + ")"
+
+
+def object_sentence(analysis: StudyAnalysis | None, run: IdentificationRun | None) -> str | None:
+    """One sentence: the identified object (mass ± std, CoM, inertia about the CoM, consistency).
+
+    From the identification run when there is one (its consistent estimate,
+    else WLS), else the mean of the study's per-trial estimates.
+    """
+    from phri_analysis.dynamics import check_consistency, inertial_from_theta
+
+    theta: Array | None = None
+    mass_sd: float | None = None
+    origin = ""
+    if run is not None and (best := _best_estimate(run)) is not None:
+        name, e = best
+        theta = np.asarray(e["theta"], dtype=np.float64)
+        std = e.get("theta_std")
+        mass_sd = None if not std or std[0] is None else float(std[0])
+        origin = f"{name} estimate of the identification run"
+    elif analysis is not None:
+        ok = [
+            np.asarray(r.identification["theta"], dtype=np.float64)
+            for r in analysis.results
+            if r.identification and "error" not in r.identification and "theta" in r.identification
+        ]
+        if ok:
+            stack = np.stack(ok)
+            theta = stack.mean(axis=0)
+            mass_sd = float(stack[:, 0].std(ddof=1)) if len(ok) > 1 else None
+            origin = f"mean of {len(ok)} per-trial {analysis.options.method} estimates; ± sd"
+    if theta is None or theta[0] == 0:
+        return None
+    body = inertial_from_theta(theta)
+    J = body.inertia_com_kg_m2
+    cons = check_consistency(theta)
+    sd = f" ± {_fmt(mass_sd, 3)}" if mass_sd is not None else ""
+    verdict = "yes" if cons.consistent else "no — " + "; ".join(cons.failures)
+    off = _vec((J[0, 1], J[0, 2], J[1, 2]))
+    return (
+        f"Identified object ({origin}): mass {_fmt(body.mass_kg, 4)}{sd} kg, "
+        f"CoM {_vec(body.com_m)} m in frame r, inertia about the CoM "
+        f"diag {_vec(np.diag(J))}, off-diagonal (xy, xz, yz) {off} kg m²; "
+        f"physically consistent: {verdict}."
+    )
+
+
+def _axes_text(axes: list[str]) -> str:
+    return ", ".join(axes) if axes else "no axis"
+
+
+def finding_sentences(analysis: StudyAnalysis) -> list[str]:
+    """The study's finding, then its sensitivity and how the mixed model stands.
+
+    Below ten subjects the finding rests on the subject-level tests (paired t,
+    Holm over contrasts × axes) and quotes the exact Wilcoxon's attainable
+    minimum; the mixed model's (asymptotic) p-values stay in the tests table.
+    """
+    from phri_analysis.study.stats import SUBJECT_LEVEL_BELOW, min_wilcoxon_p
+
+    n = len(analysis.subjects)
+    few = n < SUBJECT_LEVEL_BELOW
+    lead = "paired_t" if few else "mixedlm"
+    lead_name = "paired t-test on subject means" if few else "mixed model (random slope)"
+    tests = [t for t in analysis.tests if t.method == lead]
+    parts: list[str] = []
+    for a, b in analysis.design.contrasts:
+        ts = [t for t in tests if (t.a, t.b) == (a, b)]
+        if not ts:
+            continue
+        sig = [t for t in ts if math.isfinite(t.p_holm) and t.p_holm < 0.05]
+        if sig:
+            hi = [t.axis for t in sig if t.estimate > 0]
+            lo = [t.axis for t in sig if t.estimate < 0]
+            bits = []
+            if hi:
+                bits.append(f"higher on {_axes_text(hi)}")
+            if lo:
+                bits.append(f"lower on {_axes_text(lo)}")
+            worst = max(t.p_holm for t in sig)
+            dz = [abs(t.effect_size) for t in sig if math.isfinite(t.effect_size)]
+            es = (
+                f", |{sig[0].effect_size_name}| {_fmt(min(dz), 2)}–{_fmt(max(dz), 2)}"
+                if dz
+                else ""
+            )
+            parts.append(f"{a} is {' and '.join(bits)} than {b} (Holm p ≤ {_fmt_p(worst)}{es})")
+        else:
+            best = min((t.p_holm for t in ts if math.isfinite(t.p_holm)), default=float("nan"))
+            parts.append(f"{a} does not differ from {b} (smallest Holm p {_fmt_p(best)})")
+    out: list[str] = []
+    if parts:
+        out.append(f"Finding ({lead_name}, {n} subject(s)): " + "; ".join(parts) + ".")
+    if few and any(t.method == "wilcoxon" for t in analysis.tests):
+        floor = min_wilcoxon_p(n)
+        if floor >= 0.05:
+            out.append(
+                f"The exact Wilcoxon signed-rank test cannot go below p = {_fmt_p(floor)} "
+                f"with {n} subjects (2 / 2^{n}): it cannot confirm any effect at α = 0.05."
+            )
+        else:
+            w = [t for t in analysis.tests if t.method == "wilcoxon"]
+            k = sum(1 for t in w if math.isfinite(t.p_holm) and t.p_holm < 0.05)
+            out.append(
+                f"The exact Wilcoxon signed-rank test (smallest attainable p {_fmt_p(floor)}) "
+                f"agrees on {k} of {len(w)} tests after Holm."
+            )
+    sens = [x for x in analysis.sensitivity if x.test == "paired_t"]
+    if sens:
+        s0 = sens[0]
+        need = [x for x in sens if x.subjects_needed is not None]
+        follow = ""
+        if need:
+            # the follow-up a reviewer asks about: the contrast with the smallest observed effect
+            small = max(need, key=lambda x: x.subjects_needed or 0)
+            follow = (
+                f" To detect the smallest observed effect ({small.contrast}, {small.axis}: "
+                f"d_z {_fmt(small.observed_dz, 2)}) with 80 % power a follow-up needs "
+                f"{small.subjects_needed} subjects."
+            )
+        out.append(
+            f"Sensitivity: with {s0.n_subjects} subjects a paired t-test detects d_z ≥ "
+            f"{_fmt(s0.min_dz, 3)} with 80 % power at α = {s0.alpha:g} "
+            f"(≥ {_fmt(s0.min_dz_holm, 3)} at Holm's first step over {s0.family_size} tests)."
+            + follow
+        )
+    mixed = [t for t in analysis.tests if t.method == "mixedlm"]
+    if mixed:
+        slope = sum(1 for t in mixed if t.model == "random slope")
+        fell = len(mixed) - slope
+        text = (
+            f"Mixed model: random slope per subject in {slope} of {len(mixed)} fits"
+            + (
+                f", {fell} fell back to a random intercept (reasons in the tests table)"
+                if fell
+                else ""
+            )
+            + "."
+        )
+        if few:
+            text += (
+                f" With {n} subjects its p-values rest on asymptotics"
+                " and do not lead this summary."
+            )
+        out.append(text)
+    return out
+
+
 def _findings(analysis: StudyAnalysis) -> list[str]:
     ie = analysis.interaction
-    out = []
+    out = finding_sentences(analysis)
     for c in analysis.design.conditions:
         if c in ie.summary:
             m = ", ".join(_fmt(v, 2) for v in ie.summary[c]["mean"])
             mx = ", ".join(_fmt(v, 2) for v in ie.summary[c]["max"])
             out.append(f"{c}: interaction error mean [{m}], max [{mx}] (x, y, z)")
-    sig = [
-        t
-        for t in analysis.tests
-        if t.method == "mixedlm" and math.isfinite(t.p_holm) and t.p_holm < 0.05
-    ]
-    for t in sig:
-        direction = "higher" if t.estimate > 0 else "lower"
-        lo, hi = t.ci95 if t.ci95 is not None else (None, None)
-        out.append(
-            f"mixed model: {t.a} is {direction} than {t.b} on {t.axis} "
-            f"(difference {_fmt(t.estimate, 2)}, 95 % CI [{_fmt(lo, 2)}, {_fmt(hi, 2)}], "
-            f"Holm p {_fmt_p(t.p_holm)})"
-        )
-    if not sig and analysis.tests:
-        out.append("mixed model: no contrast significant after Holm correction")
     return out
 
 
@@ -296,6 +442,7 @@ def build_report(
         counts = analysis.manifest.counts() if analysis.manifest is not None else {}
         ctx.update(
             findings=_findings(analysis),
+            object_sentence=object_sentence(analysis, identification),
             design_counts=counts,
             design_conditions=list(analysis.manifest.conditions)
             if analysis.manifest

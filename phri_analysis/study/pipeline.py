@@ -38,6 +38,7 @@ from phri_analysis.study.manifest import (
     check_design,
     read_manifest,
 )
+from phri_analysis.study.power import Sensitivity, sensitivity
 from phri_analysis.study.stats import ContrastTest, contrast_tests
 
 __all__ = [
@@ -286,6 +287,7 @@ class StudyAnalysis:
     problems : design problems found (missing files, subjects dropped, ...)
     excluded_subjects : subjects left out of the interaction error, with the reason
     interaction : the interaction error; tests : the contrast tests
+    sensitivity : what each subject-level test can detect (study/power.py)
     identification : condition -> summary of the trials' estimates
     """
 
@@ -299,6 +301,7 @@ class StudyAnalysis:
     identification: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     excluded_subjects: Mapping[str, str] = field(default_factory=dict)
     design: StudyDesign = PAPER_DESIGN
+    sensitivity: tuple[Sensitivity, ...] = ()
 
     @property
     def subjects(self) -> tuple[str, ...]:
@@ -322,6 +325,7 @@ class StudyAnalysis:
             },
             "per_subject": ie.per_subject_summary(),
             "tests": [t.to_dict() for t in self.tests],
+            "sensitivity": [x.to_dict() for x in self.sensitivity],
             "trials": self.trial_counts(),
             "subjects": list(ie.subjects),
             "excluded_subjects": dict(self.excluded_subjects),
@@ -422,6 +426,7 @@ def summarise(
         identification=_identification_by_condition(kept, design),
         excluded_subjects=excluded,
         design=design,
+        sensitivity=tuple(sensitivity(tests)),
     )
 
 

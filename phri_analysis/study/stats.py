@@ -1,19 +1,28 @@
 """Statistics of a study: contrasts between conditions on trial-level scores.
 
-Per contrast (``proposed`` vs ``reference``, ``naive`` vs ``reference``,
-``proposed`` vs ``naive``) and axis, three tests of the same difference A − B:
+Per contrast of the study design (default the paper's: ``proposed`` vs
+``reference``, ``naive`` vs ``reference``, ``proposed`` vs ``naive``) and axis,
+three tests of the same difference A − B:
 
-* ``mixedlm``: a linear mixed model ``score ~ condition`` with a random
-  intercept per subject (statsmodels ``MixedLM``, REML) on every trial of the
-  two conditions — uses all trials and the subject structure;
-* ``paired_t``: a paired t-test on the subjects' mean scores (scipy);
+* ``paired_t``: a paired t-test on the subjects' mean scores (scipy); effect
+  size d_z with its exact CI (non-central t);
 * ``wilcoxon``: the exact Wilcoxon signed-rank test on the same subject means,
   flagged when the number of subjects makes p < 0.05 impossible (n = 5: the
-  smallest two-sided p is 2 / 2⁵ = 0.0625, docs/MATH.md).
+  smallest two-sided p is 2 / 2⁵ = 0.0625, docs/MATH.md); effect size the
+  matched-pairs rank-biserial r with a percentile bootstrap CI over subjects;
+* ``mixedlm``: a linear mixed model ``score ~ condition`` with a random
+  intercept *and a random slope of condition* per subject (statsmodels
+  ``MixedLM``, REML) on every trial of the two conditions.  Without the slope
+  the trials of one subject count as independent evidence of the effect and
+  the p-values of a five-subject study come out absurdly small; when the slope
+  cannot be estimated (fewer than 3 subjects, a singular or boundary
+  covariance, no convergence) the random-intercept model is fitted instead and
+  the reason is recorded in the result.
 
-Holm's step-down correction is applied per method across the family of
-contrasts × axes.  Convergence problems of the mixed model are caught and
-recorded in the result, never printed.
+With fewer than :data:`SUBJECT_LEVEL_BELOW` subjects the subject-level tests
+come first (their p-values are the ones the design can support).  Holm's
+step-down correction is applied per method across the family of contrasts ×
+axes.  Convergence problems are caught, recorded in words, never printed.
 """
 
 from __future__ import annotations
@@ -31,9 +40,11 @@ from phri_analysis.errors import StudyError
 
 __all__ = [
     "DEFAULT_CONTRASTS",
+    "SUBJECT_LEVEL_BELOW",
     "ContrastTest",
     "contrast_tests",
     "holm",
+    "method_order",
     "min_wilcoxon_p",
 ]
 
@@ -47,6 +58,19 @@ DEFAULT_CONTRASTS: tuple[tuple[str, str], ...] = (
 )
 _AXES = ("x", "y", "z")
 
+#: Below this many subjects the subject-level tests lead (and the mixed model's
+#: asymptotic p-values are secondary).
+SUBJECT_LEVEL_BELOW = 10
+#: Bootstrap resamples for the rank-biserial CI (seeded: the report is reproducible).
+_BOOT = 2000
+
+
+def method_order(n_subjects: int) -> tuple[str, ...]:
+    """The order the tests are listed in: subject-level first below ten subjects."""
+    if n_subjects < SUBJECT_LEVEL_BELOW:
+        return ("paired_t", "wilcoxon", "mixedlm")
+    return ("mixedlm", "paired_t", "wilcoxon")
+
 
 @dataclass(frozen=True)
 class ContrastTest:
@@ -57,10 +81,16 @@ class ContrastTest:
     ci95 : 95 % confidence interval of ``estimate`` or None
     p, p_holm : two-sided p-value, and Holm-adjusted within the method's family
     effect_size, effect_size_name : d_z (paired), standardised difference
-        (mixed model: estimate / sqrt(subject variance + residual variance)),
+        (mixed model: estimate / sqrt(intercept variance + residual variance)),
         matched-pairs rank-biserial r (Wilcoxon)
+    effect_size_ci : 95 % CI of the effect size (d_z: exact, non-central t;
+        rank-biserial: percentile bootstrap over subjects; mixed: the estimate's
+        CI over the same standardiser) or None
     n_subjects, n_trials : what went in
-    flags : e.g. ``p<0.05 impossible (n=5, min p=0.0625)``, convergence warnings
+    model : the mixed model fitted (``random slope`` or ``random intercept``), else ""
+    min_p : the smallest p the test can attain with these subjects (Wilcoxon), else 0
+    flags : in words, e.g. ``p<0.05 impossible (n=5, min p=0.0625)``, a fallback
+        and why, a convergence problem
     """
 
     contrast: str
@@ -77,6 +107,9 @@ class ContrastTest:
     n_subjects: int
     n_trials: int
     flags: tuple[str, ...] = ()
+    effect_size_ci: tuple[float, float] | None = None
+    model: str = ""
+    min_p: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -91,8 +124,13 @@ class ContrastTest:
             "p_holm": _num(self.p_holm),
             "effect_size": _num(self.effect_size),
             "effect_size_name": self.effect_size_name,
+            "effect_size_ci95": None
+            if self.effect_size_ci is None
+            else [_num(v) for v in self.effect_size_ci],
             "n_subjects": self.n_subjects,
             "n_trials": self.n_trials,
+            "model": self.model,
+            "min_p": _num(self.min_p),
             "flags": list(self.flags),
         }
 
@@ -126,6 +164,61 @@ def _subject_means(rows: Sequence[Row], cond: str, k: int) -> dict[str, float]:
         if c == cond:
             acc.setdefault(s, []).append(float(vals[k]))
     return {s: float(np.mean(v)) for s, v in acc.items()}
+
+
+def dz_ci(dz: float, n: int, level: float = 0.95) -> tuple[float, float] | None:
+    """Exact CI of Cohen's d_z from the non-central t distribution of t = d_z √n (df n − 1)."""
+    from scipy import optimize, stats
+
+    if n < 2 or not math.isfinite(dz):
+        return None
+    t_obs, df = dz * math.sqrt(n), n - 1
+
+    def cdf(ncp: float) -> float:
+        v = float(stats.nct.cdf(t_obs, df, ncp))
+        # scipy returns NaN far in the tails, where the cdf is 1 (ncp << t) or 0
+        return v if math.isfinite(v) else (1.0 if ncp < t_obs else 0.0)
+
+    def ncp_at(q: float) -> float:
+        f = lambda ncp: cdf(ncp) - q  # noqa: E731
+        span = 10.0 + abs(t_obs) * 2
+        return float(optimize.brentq(f, t_obs - span, t_obs + span, xtol=1e-10))
+
+    lo, hi = ncp_at(1 - (1 - level) / 2), ncp_at((1 - level) / 2)
+    return lo / math.sqrt(n), hi / math.sqrt(n)
+
+
+def _rank_biserial(d: Array) -> float:
+    from scipy import stats
+
+    nz = d[d != 0]
+    if len(nz) == 0:
+        return float("nan")
+    ranks = stats.rankdata(np.abs(nz))
+    r_plus, r_minus = float(ranks[nz > 0].sum()), float(ranks[nz < 0].sum())
+    return (r_plus - r_minus) / (r_plus + r_minus)
+
+
+def _rb_ci(d: Array) -> tuple[float, float] | None:
+    """Percentile bootstrap CI of the rank-biserial r, resampling subjects (seeded)."""
+    from scipy import stats
+
+    if len(d) < 2:
+        return None
+    rng = np.random.default_rng(20240)
+    boot = d[rng.integers(0, len(d), size=(_BOOT, len(d)))]  # (B, n)
+    # zero differences drop out of the signed-rank statistic: rank them below all others
+    absd = np.where(boot != 0, np.abs(boot), -1.0)
+    ranks = stats.rankdata(absd, axis=1) - (boot == 0).sum(axis=1, keepdims=True)
+    ranks = np.where(boot != 0, ranks, 0.0)
+    plus = (ranks * (boot > 0)).sum(axis=1)
+    minus = (ranks * (boot < 0)).sum(axis=1)
+    tot = plus + minus
+    ok = tot > 0
+    if not np.any(ok):
+        return None
+    lo, hi = np.percentile((plus[ok] - minus[ok]) / tot[ok], [2.5, 97.5])
+    return float(lo), float(hi)
 
 
 def _paired(
@@ -162,6 +255,7 @@ def _paired(
             n,
             n_trials,
             flags_t,
+            effect_size_ci=dz_ci(dz, n),
         )
     )
     nz = diffs[diffs != 0]
@@ -169,11 +263,9 @@ def _paired(
     if len(nz) >= 1:
         res_w = stats.wilcoxon(nz, method="exact", alternative="two-sided")
         p_w = float(res_w.pvalue)
-        ranks = stats.rankdata(np.abs(nz))
-        r_plus, r_minus = float(ranks[nz > 0].sum()), float(ranks[nz < 0].sum())
-        rb = (r_plus - r_minus) / (r_plus + r_minus)
     else:
-        p_w, rb = float("nan"), float("nan")
+        p_w = float("nan")
+    rb = _rank_biserial(diffs)
     floor = min_wilcoxon_p(len(nz))
     if floor >= 0.05:
         flags_w.append(f"p<0.05 impossible (n={len(nz)}, min p={floor:.4g})")
@@ -193,14 +285,81 @@ def _paired(
             n,
             n_trials,
             tuple(flags_w),
+            effect_size_ci=_rb_ci(diffs),
+            min_p=floor,
         )
     )
     return out
 
 
+#: statsmodels' warnings, in words (first match wins); others are summarised generically.
+_WARNING_WORDS: tuple[tuple[str, str], ...] = (
+    (
+        "boundary",
+        "a variance of the subjects was estimated at zero (the boundary): they do not "
+        "differ beyond the trial noise there",
+    ),
+    ("singular", "the subjects' covariance is singular: too few subjects to estimate it"),
+    (
+        "not positive definite",
+        "the fit's curvature is not positive definite: its standard errors are unreliable",
+    ),
+    ("failed to converge", "the optimiser did not converge"),
+    ("optimization failed", "an optimiser failed; another one was used"),
+)
+
+
+def convergence_words(messages: Sequence[str]) -> list[str]:
+    """statsmodels' warning texts as short sentences (unique, in order)."""
+    out: list[str] = []
+    for m in messages:
+        low = m.lower()
+        text = next((w for key, w in _WARNING_WORDS if key in low), None)
+        if text is None:
+            text = f"fit warning: {m.splitlines()[0][:80]}"
+        if text not in out:
+            out.append(text)
+    return out
+
+
+def _fit_mixed(data: Any, slope: bool) -> tuple[Any, list[str]]:
+    """One REML fit of ``z ~ is_a`` (random slope of is_a when ``slope``); fit, warnings."""
+    import statsmodels.formula.api as smf
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = smf.mixedlm(
+            "z ~ is_a", data, groups=data["subject"], re_formula="~is_a" if slope else None
+        )
+        # Powell first for the intercept model: with a subject variance near zero
+        # (the boundary) the gradient optimisers of statsmodels fail often.
+        methods = ["lbfgs", "powell"] if slope else ["powell", "lbfgs", "bfgs"]
+        fit = model.fit(reml=True, method=methods)
+    return fit, [str(w.message) for w in caught]
+
+
+def _slope_trouble(fit: Any, messages: Sequence[str]) -> str | None:
+    """Why a random-slope fit cannot be used, or None."""
+    if not bool(getattr(fit, "converged", True)):
+        return "its fit did not converge"
+    cov = np.asarray(fit.cov_re, dtype=np.float64)
+    if cov.shape != (2, 2) or not np.all(np.isfinite(cov)):
+        return "its covariance could not be estimated"
+    scale = float(fit.scale)
+    if float(cov[1, 1]) <= 1e-6 * max(scale, 1e-12):
+        return "the slope variance was estimated at zero (the boundary)"
+    if float(np.linalg.eigvalsh(cov)[0]) <= 1e-9 * max(scale, 1e-12):
+        return "its 2 × 2 subject covariance is singular"
+    if not np.all(np.isfinite(np.asarray(fit.bse))):
+        return "its standard errors are not finite"
+    low = " ".join(messages).lower()
+    if "not positive definite" in low or "failed to converge" in low:
+        return "its fit is not at a proper optimum (" + convergence_words(messages)[0] + ")"
+    return None
+
+
 def _mixed(rows: Sequence[Row], contrast: str, a: str, b: str, axis: str, k: int) -> ContrastTest:
     import pandas as pd
-    import statsmodels.formula.api as smf
 
     data = pd.DataFrame(
         [(s, 1.0 if c == a else 0.0, float(v[k])) for s, c, _t, *v in rows if c in (a, b)],
@@ -229,31 +388,55 @@ def _mixed(rows: Sequence[Row], contrast: str, a: str, b: str, axis: str, k: int
 
     if n_sub < 2 or len(data) < 4 or data["is_a"].nunique() < 2:
         return no_fit(("too few data for a mixed model",))
+    sd = float(data["score"].std()) or 1.0
+    data["z"] = (data["score"] - data["score"].mean()) / sd
     flags: list[str] = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    fit = None
+    messages: list[str] = []
+    model = "random slope"
+    if n_sub < 3:
+        why: str | None = f"a random slope needs at least 3 subjects, this contrast has {n_sub}"
+    else:
         try:
-            # Standardised scores and Powell first: with a subject variance near
-            # zero (the boundary) the gradient optimisers of statsmodels fail often.
-            sd = float(data["score"].std()) or 1.0
-            data["z"] = (data["score"] - data["score"].mean()) / sd
-            fit = smf.mixedlm("z ~ is_a", data, groups=data["subject"]).fit(
-                reml=True, method=["powell", "lbfgs", "bfgs"]
-            )
+            fit, messages = _fit_mixed(data, slope=True)
+            why = _slope_trouble(fit, messages)
         except (np.linalg.LinAlgError, ValueError) as err:
-            return no_fit((f"failed: {err}",))
-    for w in caught:
-        text = f"{w.category.__name__}: {str(w.message).splitlines()[0]}"
-        if text not in flags:
-            flags.append(text)
+            why = f"its fit failed ({err})"
+    if why is not None:
+        model = "random intercept"
+        flags.append(f"random slope per subject not used: {why}; random intercept only")
+        try:
+            fit, messages = _fit_mixed(data, slope=False)
+        except (np.linalg.LinAlgError, ValueError) as err:
+            return no_fit((*flags, f"random-intercept fit failed too: {err}"))
+    assert fit is not None
+    flags.extend(convergence_words(messages))
     est = sd * float(fit.fe_params["is_a"])
-    p = float(fit.pvalues["is_a"])
-    lo, hi = (sd * float(v) for v in np.asarray(fit.conf_int().loc["is_a"]))
-    group_var = float(np.asarray(fit.cov_re)[0, 0]) if np.size(fit.cov_re) else 0.0
+    if model == "random slope":
+        # The effect varies by subject: its evidence has n_subjects − 1 degrees of
+        # freedom (the between-within / containment df), not the normal law of
+        # statsmodels' Wald z, which with 5 subjects is far too confident.
+        from scipy import stats
+
+        se = sd * float(fit.bse["is_a"])
+        df = n_sub - 1
+        p = float(2.0 * stats.t.sf(abs(est) / se, df)) if se > 0 else nan
+        q = float(stats.t.ppf(0.975, df))
+        lo, hi = est - q * se, est + q * se
+    else:
+        flags.append(
+            "random intercept only: the trials of a subject count as independent "
+            "evidence of the effect (Wald z), so p is optimistic"
+        )
+        p = float(fit.pvalues["is_a"])
+        lo, hi = (sd * float(v) for v in np.asarray(fit.conf_int().loc["is_a"]))
+    cov = np.asarray(fit.cov_re, dtype=np.float64)
+    group_var = float(cov[0, 0]) if cov.size else 0.0
     total_sd = sd * math.sqrt(max(group_var, 0.0) + float(fit.scale))
     d = est / total_sd if total_sd > 0 else nan
+    d_ci = (lo / total_sd, hi / total_sd) if total_sd > 0 else None
     if not bool(getattr(fit, "converged", True)):
-        flags.append("mixed model did not converge")
+        flags.append("the mixed model did not converge")
     return ContrastTest(
         contrast,
         a,
@@ -268,7 +451,9 @@ def _mixed(rows: Sequence[Row], contrast: str, a: str, b: str, axis: str, k: int
         "standardised",
         n_sub,
         len(data),
-        tuple(flags),
+        tuple(dict.fromkeys(flags)),
+        effect_size_ci=d_ci,
+        model=model,
     )
 
 
@@ -279,6 +464,8 @@ def contrast_tests(
     methods: Sequence[str] = ("mixedlm", "paired_t", "wilcoxon"),
 ) -> list[ContrastTest]:
     """Every test of every contrast on every axis, Holm-corrected per method.
+
+    Sorted by contrast (the given order), axis, then method (:func:`method_order`).
 
     rows : (subject, condition, trial, score_x, score_y, score_z) per trial, e.g.
         :attr:`InteractionError.trial_scores`.  Contrasts whose conditions are not
@@ -299,8 +486,7 @@ def contrast_tests(
             both = sorted(set(ma) & set(mb))
             diffs = np.array([ma[s] - mb[s] for s in both])
             n_trials = sum(1 for r in rows if r[1] in (a, b) and r[0] in both)
-            if "mixedlm" in methods:
-                results.append(_mixed(rows, name, a, b, axis, k))
+            mixed = _mixed(rows, name, a, b, axis, k) if "mixedlm" in methods else None
             if {"paired_t", "wilcoxon"} & set(methods):
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
@@ -315,6 +501,12 @@ def contrast_tests(
                     for t in paired
                     if t.method in methods
                 )
+            if mixed is not None:
+                results.append(mixed)
+    # subject-level tests first with few subjects (stable within a contrast and axis)
+    n_all = len({r[0] for r in rows})
+    rank = {m: i for i, m in enumerate(method_order(n_all))}
+    results.sort(key=lambda t: (contrasts.index((t.a, t.b)), _AXES.index(t.axis), rank[t.method]))
     by_method: dict[str, list[int]] = {}
     for i, r in enumerate(results):
         by_method.setdefault(r.method, []).append(i)

@@ -1,0 +1,212 @@
+"""Sensitivity of a study: what its subjects can detect (docs/MATH.md, "Sensitivity").
+
+For each contrast and axis, with the number of subjects that have both
+conditions, at α (default 0.05, and α/m — the first step of Holm over the m
+tests of the family) and 80 % power:
+
+* ``paired_t``: the smallest standardised effect d_z (mean / sd of the subject
+  differences) a two-sided paired t-test detects — statsmodels'
+  :class:`~statsmodels.stats.power.TTestPower` solved for the effect size — and
+  the same in score units (d_z × the observed sd of the differences);
+* ``wilcoxon``: none when the exact test cannot reach p < α with these subjects
+  (n = 5: min p = 0.0625); otherwise the t-test's figure at n × 3/π subjects
+  (the asymptotic relative efficiency of the signed-rank test under normality);
+* for both, the subjects a follow-up needs to detect the *observed* d_z with
+  that power (TTestPower solved for nobs, rounded up; for the Wilcoxon divided
+  by 3/π and at least the count at which p < α is attainable).
+
+The mixed model with a random slope per subject tests the same subject-level
+effect (for a balanced design its t-test with n − 1 df is the paired t-test),
+so its sensitivity is the paired t-test's.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from phri_analysis.study.stats import ContrastTest, min_wilcoxon_p
+
+__all__ = [
+    "WILCOXON_ARE",
+    "Sensitivity",
+    "min_detectable_dz",
+    "min_subjects_for_p",
+    "sensitivity",
+    "subjects_needed",
+]
+
+#: Asymptotic relative efficiency of the signed-rank test to the t-test (normal data).
+WILCOXON_ARE = 3.0 / math.pi
+
+
+@dataclass(frozen=True)
+class Sensitivity:
+    """What one test of one contrast and axis can detect with the subjects at hand.
+
+    min_dz : smallest d_z detected with ``power`` at ``alpha`` (inf: not attainable)
+    min_dz_holm : the same at alpha / m, the first step of Holm's correction
+    min_difference : ``min_dz`` in score units (× observed sd of subject differences)
+    observed_dz : the study's d_z; subjects_needed : for a follow-up to detect it
+    """
+
+    contrast: str
+    axis: str
+    test: str
+    n_subjects: int
+    alpha: float
+    power: float
+    family_size: int
+    min_dz: float
+    min_dz_holm: float
+    min_difference: float | None
+    observed_dz: float
+    subjects_needed: int | None
+    note: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        def num(x: float | None) -> float | None:
+            return None if x is None or not math.isfinite(x) else float(x)
+
+        return {
+            "contrast": self.contrast,
+            "axis": self.axis,
+            "test": self.test,
+            "n_subjects": self.n_subjects,
+            "alpha": self.alpha,
+            "power": self.power,
+            "family_size": self.family_size,
+            "min_dz": num(self.min_dz),
+            "min_dz_holm": num(self.min_dz_holm),
+            "min_difference": num(self.min_difference),
+            "observed_dz": num(self.observed_dz),
+            "subjects_needed": self.subjects_needed,
+            "note": self.note,
+        }
+
+
+def min_detectable_dz(n: float, *, alpha: float = 0.05, power: float = 0.8) -> float:
+    """Smallest d_z a two-sided one-sample / paired t-test on ``n`` subjects detects."""
+    from statsmodels.stats.power import TTestPower
+
+    if n < 2:
+        return math.inf
+    return float(
+        TTestPower().solve_power(
+            effect_size=None, nobs=n, alpha=alpha, power=power, alternative="two-sided"
+        )
+    )
+
+
+#: Above this many subjects a follow-up is reported as "not feasible" (None).
+MAX_SUBJECTS = 1_000_000
+
+
+def subjects_needed(dz: float, *, alpha: float = 0.05, power: float = 0.8) -> int | None:
+    """Fewest subjects (≥ 2) a paired t-test needs to detect ``dz``; None if 0 or > 10⁶.
+
+    Searched on :meth:`TTestPower.power` (doubling, then bisection: power grows
+    with n), which — unlike ``solve_power`` — never fails for small effects.
+    """
+    from statsmodels.stats.power import TTestPower
+
+    if not math.isfinite(dz) or dz == 0:
+        return None
+    tp = TTestPower()
+
+    def enough(n: int) -> bool:
+        got = float(tp.power(effect_size=abs(dz), nobs=n, alpha=alpha, alternative="two-sided"))
+        if not math.isfinite(got):
+            # statsmodels' non-central t gives NaN where the power is ~1; the
+            # normal approximation decides there
+            from scipy import stats
+
+            got = float(stats.norm.sf(stats.norm.isf(alpha / 2) - abs(dz) * math.sqrt(n)))
+        return got >= power
+
+    lo, hi = 1, 2  # enough(lo) is False by convention (n = 1 has no df)
+    while not enough(hi):
+        lo, hi = hi, hi * 2
+        if hi > MAX_SUBJECTS:
+            return None
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if enough(mid) else (mid, hi)
+    return hi
+
+
+def min_subjects_for_p(alpha: float) -> int:
+    """Fewest non-zero subject differences for which the exact signed-rank p can be < α."""
+    n = 1
+    while min_wilcoxon_p(n) >= alpha:
+        n += 1
+    return n
+
+
+def sensitivity(
+    tests: Sequence[ContrastTest], *, alpha: float = 0.05, power: float = 0.8
+) -> list[Sensitivity]:
+    """The sensitivity of every paired-t and Wilcoxon test among ``tests``.
+
+    Reads n and the observed d_z from the paired-t results (sd of the subject
+    differences = estimate / d_z); the family size m of Holm is the number of
+    tests of that method.
+    """
+    t_tests = [t for t in tests if t.method == "paired_t"]
+    m = max(1, len(t_tests))
+    have_w = any(t.method == "wilcoxon" for t in tests)
+    out: list[Sensitivity] = []
+    for t in t_tests:
+        n = t.n_subjects
+        dz = t.effect_size
+        sd = abs(t.estimate / dz) if math.isfinite(dz) and dz != 0 else math.nan
+        d_min = min_detectable_dz(n, alpha=alpha, power=power)
+        d_holm = min_detectable_dz(n, alpha=alpha / m, power=power)
+        diff = d_min * sd if math.isfinite(sd) and math.isfinite(d_min) else None
+        need = subjects_needed(dz, alpha=alpha, power=power)
+        out.append(
+            Sensitivity(
+                t.contrast, t.axis, "paired_t", n, alpha, power, m, d_min, d_holm, diff, dz, need
+            )
+        )
+        if not have_w:
+            continue
+        floor_n = min_subjects_for_p(alpha)
+        if min_wilcoxon_p(n) >= alpha:
+            w_min = w_holm = math.inf
+            note = (
+                f"p < {alpha:g} is not attainable with {n} subjects "
+                f"(min p {min_wilcoxon_p(n):.4g}); at least {floor_n} needed"
+            )
+        else:
+            w_min = min_detectable_dz(n * WILCOXON_ARE, alpha=alpha, power=power)
+            w_holm = (
+                min_detectable_dz(n * WILCOXON_ARE, alpha=alpha / m, power=power)
+                if min_wilcoxon_p(n) < alpha / m
+                else math.inf
+            )
+            note = "t-test figure at n × 3/π (asymptotic relative efficiency)"
+        w_need = None
+        if need is not None:
+            w_need = max(math.ceil(need / WILCOXON_ARE - 1e-9), floor_n)
+        w_diff = w_min * sd if math.isfinite(sd) and math.isfinite(w_min) else None
+        out.append(
+            Sensitivity(
+                t.contrast,
+                t.axis,
+                "wilcoxon",
+                n,
+                alpha,
+                power,
+                m,
+                w_min,
+                w_holm,
+                w_diff,
+                dz,
+                w_need,
+                note,
+            )
+        )
+    return out
