@@ -43,6 +43,17 @@ class OffsetEstimate:
     identifiable: bool
 
 
+#: Samples of the coarse search curve and of the sub-sample refinement, at most.
+MAX_COARSE_SAMPLES = 6_000
+MAX_FINE_SAMPLES = 60_000
+
+
+def _thin(idx: NDArray[np.intp], budget: int) -> NDArray[np.intp]:
+    """``idx`` thinned to at most ``budget`` entries at an even stride (all when it fits)."""
+    stride = -(-len(idx) // budget)
+    return idx[::stride] if stride > 1 else idx
+
+
 def estimate_pose_offset(
     t_s: ArrayLike,
     y: ArrayLike,
@@ -80,9 +91,13 @@ def estimate_pose_offset(
     spline = CubicSpline(t, kin, axis=0)
     w = 1.0 / np.asarray(sigma, dtype=np.float64)
     idx_full = np.flatnonzero(inner)
-    # the signals are low-passed (≈10 Hz): 100 Hz samples suffice for the coarse curve
+    # the signals are low-passed (≈10 Hz): 100 Hz samples suffice for the coarse curve;
+    # a long recording is thinned evenly to a fixed budget, so the search costs the
+    # same for an hour as for a minute (the offset is one number: 60 000 samples
+    # spread over the recording determine it to a small fraction of a sample)
     decim = max(1, round(1.0 / (100.0 * dt)))
-    idx_coarse = idx_full[::decim]
+    idx_coarse = _thin(idx_full[::decim], MAX_COARSE_SAMPLES)
+    idx_fine = _thin(idx_full, MAX_FINE_SAMPLES)
 
     def rss(tau: float, idx: NDArray[np.intp]) -> float:
         k = spline(t[idx] + tau)
@@ -115,7 +130,7 @@ def estimate_pose_offset(
         raise PreprocessError(msg)
     lo, hi = float(shifts[i - 1]), float(shifts[i + 1])
     res = minimize_scalar(
-        lambda s: rss(float(s), idx_full),
+        lambda s: rss(float(s), idx_fine),
         bounds=(lo, hi),
         method="bounded",
         options={"xatol": 1e-6},

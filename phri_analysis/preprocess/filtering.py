@@ -45,9 +45,8 @@ from phri_analysis.preprocess.kalman import (
     LtiModel,
     gain_schedule,
     integrator_model,
-    kalman_filter,
     q_from_cutoff,
-    rts_smoother,
+    second_derivative_state,
 )
 from phri_analysis.preprocess.settings import PreprocessSettings
 
@@ -95,13 +94,12 @@ class SignalFilter:
         n0 = max(1, min(len(flat), round(1.0 / (2 * np.pi * self.model.cutoff_hz() * dt))))
         c = flat[0] if self.mode == "causal" else flat[:n0].mean(axis=0)
         s0 = flat - c
-        # Y2 with centred second difference (Y2[k+1] - 2 Y2[k] + Y2[k-1]) / dt² = s0[k]
-        v = np.cumsum(s0, axis=0) * dt
-        y2 = np.zeros_like(s0)
-        y2[1:] = np.cumsum(v[:-1], axis=0) * dt
-        run = rts_smoother if self.mode == "smoothed" else kalman_filter
-        states = run(y2, self.model, schedule=self.schedule)
-        out = states[:, 2, :] + c
+        # the Kalman acceleration of Y2, whose centred second difference
+        # (Y2[k+1] - 2 Y2[k] + Y2[k-1]) / dt² is s0[k], computed without forming Y2
+        acc = second_derivative_state(
+            s0, self.model, smoothed=self.mode == "smoothed", schedule=self.schedule
+        )
+        out = acc + c
         return np.asarray(out.reshape(arr.shape))
 
 

@@ -33,11 +33,13 @@ __all__ = [
     "MODEL_ORDERS",
     "GainSchedule",
     "LtiModel",
+    "forget_steps",
     "gain_schedule",
     "integrator_model",
     "kalman_filter",
     "q_from_cutoff",
     "rts_smoother",
+    "second_derivative_state",
 ]
 
 Array = NDArray[np.float64]
@@ -351,3 +353,128 @@ def _smooth(xf: Array, model: LtiModel, sch: GainSchedule) -> Array:
         Gk = sch.G[k]
         xs[k] = xf[k] + Gk @ (xs[k + 1] - F @ xf[k])  # x += K (x[k+1] - F x)
     return xs
+
+
+def _lti_run(
+    A: Array, B: Array, c: Array, u: Array, x_init: Array, *, tol: float = 1e-18
+) -> Array:
+    """``out_k = c x_k`` of ``x_k = A x_{k-1} + B u_k`` from ``x_{-1} = x_init``.
+
+    A : (n, n); B : (n, p); c : (n,); u : (p, C, M) inputs, time last;
+    x_init : (n, C).  Returns (C, M).  The zero-state part runs as one real IIR
+    filter per input (:func:`scipy.signal.lfilter` along contiguous time, about
+    four times faster than complex eigen-modes); the free response
+    ``c A^{k+1} x_init`` is added until ``A^k`` falls below ``tol``.
+    """
+    n = A.shape[0]
+    p, C, M = u.shape
+    out = np.zeros((C, M))
+    for i in range(p):
+        # y_k = c x_k = c A x_{k-1} + c B u_k: a state-space system in ξ_k = x_{k-1}
+        num, den = scipy.signal.ss2tf(A, B[:, i : i + 1], (c @ A)[None, :], (c @ B[:, i])[None])
+        out += scipy.signal.lfilter(num[0], den, u[i], axis=1)
+    L = min(M, forget_steps(A, tol=tol) + 1)
+    rows = np.empty((L, n))
+    row = c @ A
+    for k in range(L):
+        rows[k] = row
+        row = row @ A
+    out[:, :L] += (rows @ x_init).T
+    return out
+
+
+def forget_steps(A: Array, *, tol: float = 1e-18) -> int:
+    """Steps ``L`` after which ``max |A^L| < tol``: how far back a stable recursion remembers.
+
+    Used for the free responses here and for the overlap of chunked filtering.
+    """
+    P = np.eye(A.shape[0])
+    for k in range(1, 10**7):
+        P = P @ A
+        if float(np.max(np.abs(P))) < tol:
+            return k
+    msg = "the filter recursion does not forget (spectral radius ≥ 1)"  # pragma: no cover
+    raise PreprocessError(msg)  # pragma: no cover
+
+
+def second_derivative_state(
+    s: ArrayLike,
+    model: LtiModel,
+    *,
+    smoothed: bool = True,
+    schedule: GainSchedule | None = None,
+) -> Array:
+    """Acceleration state of the filter / RTS smoother fed with ``s`` integrated twice.
+
+    s : (N, C), the signal; the measurements are its double integral ``z``
+    (``v_k = v_{k-1} + dt s_k``, ``z_k = z_{k-1} + dt v_{k-1}``, both zero before
+    the first sample) and the result equals ``rts_smoother(z, model)[:, 2, :]``
+    (``kalman_filter`` when not ``smoothed``), shape (N, C).
+
+    Why not filter ``z`` itself: ``z`` grows like ``t²`` and the acceleration is
+    a difference of states that large, so rounding grows with the recording.
+    Here the recursions run on the error ``ε = x - (z, v, 0, …)``, which needs
+    no ``z`` at all: because ``F`` propagates ``(z, v)`` exactly as the
+    integrator does, ``ε_k = A_k ε_{k-1} - (0, dt, 0, …) s_k`` forward and
+    ``σ_k = G_k σ_{k+1} + (I - G_k F) ε_k + G_k (0, dt, 0, …) s_{k+1}`` backward
+    (``σ = x_s - (z, v, 0, …)``, ``σ_{N-1} = ε_{N-1}``), and the acceleration is
+    ``ε[2]`` or ``σ[2]`` — every value of the size of the signal itself.
+    """
+    ss, _ = _as_channels(s)
+    sch = schedule or gain_schedule(model, len(ss))
+    N, C = ss.shape
+    n = model.dim_x
+    F, h, dt = model.F, model.H[0], model.dt_s
+    if n < 3:  # pragma: no cover - the models have an acceleration state
+        msg = "second_derivative_state needs a model with an acceleration state"
+        raise PreprocessError(msg)
+    Tb = np.zeros(n)
+    Tb[1] = dt
+    n_t = min(sch.n_transient, N)
+    eps_t = np.empty((n_t, n, C))
+    e = np.zeros((n, C))
+    for k in range(n_t):  # the exact time-varying gains
+        e = (F - np.outer(sch.K[k], h @ F)) @ e - np.outer(Tb, ss[k])
+        eps_t[k] = e
+    M = N - n_t
+    sT = np.ascontiguousarray(ss.T)  # (C, N), time last
+    if M:
+        A = F - np.outer(sch.K_ss, h @ F)
+        eye = np.eye(n)
+        epsT = np.stack(
+            [_lti_run(A, -Tb[:, None], eye[i], sT[None, :, n_t:], e) for i in range(n)]
+        )  # (n, C, M): ε_k for k = n_t .. N-1
+    else:
+        epsT = np.zeros((n, C, 0))
+    if not smoothed:
+        out = np.empty((N, C))
+        out[:n_t] = eps_t[:, 2, :]
+        out[n_t:] = epsT[2].T
+        return out
+    sigma_end = epsT[:, :, -1] if M else eps_t[-1]
+    out = np.empty((N, C))
+    out[N - 1] = sigma_end[2]
+    k_lo = max(n_t, 0)
+    G = sch.G_ss
+    Bg = np.eye(n) - G @ F
+    gam = G @ Tb
+    if k_lo <= N - 2:
+        # backward over k = N-2 .. k_lo: inputs ε_k (n) and s_{k+1}, time reversed
+        u = np.concatenate([epsT[:, :, N - 2 - n_t :: -1], sT[None, :, N - 1 : k_lo : -1]])
+        Bu = np.hstack([Bg, gam[:, None]])
+        back = _lti_run(G, Bu, np.eye(n)[2], np.ascontiguousarray(u), sigma_end)
+        out[k_lo : N - 1] = back[:, ::-1].T
+        del u
+        # the full σ at k_lo for the transient: by hand from where the start is forgotten
+        k0 = min(N - 1, k_lo + forget_steps(G))
+        sg = epsT[:, :, k0 - n_t]
+        for k in range(k0 - 1, k_lo - 1, -1):
+            sg = G @ sg + Bg @ epsT[:, :, k - n_t] + np.outer(gam, ss[k + 1])
+    else:
+        sg = sigma_end
+    del epsT
+    for k in range(min(n_t, N - 1) - 1, -1, -1):
+        Gk = sch.G[k]
+        sg = Gk @ sg + (np.eye(n) - Gk @ F) @ eps_t[k] + np.outer(Gk @ Tb, ss[k + 1])
+        out[k] = sg[2]
+    return out

@@ -17,6 +17,7 @@ from phri_analysis.preprocess.kalman import (
     kalman_filter,
     q_from_cutoff,
     rts_smoother,
+    second_derivative_state,
 )
 from phri_analysis.preprocess.settings import PreprocessSettings
 
@@ -120,3 +121,33 @@ def test_bad_measurements() -> None:
         rts_smoother(np.array([0.0, np.nan, 1.0]), m)
     with pytest.raises(PreprocessError, match="unknown Kalman model"):
         integrator_model(dt_s=1e-3, q=1.0, r=1.0, model="cv")
+
+
+def _double_integral(s: np.ndarray, dt: float) -> np.ndarray:
+    v = np.cumsum(s, axis=0) * dt
+    z = np.zeros_like(s)
+    z[1:] = np.cumsum(v[:-1], axis=0) * dt
+    return z
+
+
+@pytest.mark.parametrize("name", ["ca", "cj"])
+@pytest.mark.parametrize("n", [30, 700, 5000])  # all transient, just past it, long
+def test_second_derivative_state_is_the_filter_of_the_double_integral(
+    rng: np.random.Generator, name: str, n: int
+) -> None:
+    """The error-state recursions equal the filter / smoother run on z = ∬ s itself."""
+    dt, r = 1e-3, 1e-10
+    m = integrator_model(dt_s=dt, q=q_from_cutoff(10.0, r=r, dt_s=dt, model=name), r=r, model=name)
+    t = np.arange(n) * dt
+    s = np.stack([3.0 * np.sin(2 * np.pi * 0.9 * t) + 0.1 * rng.standard_normal(n), 9.81 + t], 1)
+    z = _double_integral(s, dt)
+    sch = gain_schedule(m, n)
+    for smoothed, ref in ((True, rts_smoother(z, m, schedule=sch)), (False, kalman_filter(z, m))):
+        got = second_derivative_state(s, m, smoothed=smoothed, schedule=sch)
+        want = ref[:, 2, :]
+        # the reference filters z ~ t², which costs it digits: 1e-7 of the scale
+        assert np.max(np.abs(got - want)) <= 1e-7 * np.max(np.abs(want))
+    if name == "cj" and n == 5000:  # a line is tracked exactly by the constant-jerk model
+        core = slice(2000, 4000)
+        got = second_derivative_state(s, m, schedule=sch)
+        assert np.max(np.abs(got[core, 1] - s[core, 1])) <= 1e-9 * np.max(s[:, 1])
