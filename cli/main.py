@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import typer
 
-from cli import batch_cmd, demo_cmd, estimate_cmd, io_cmd, simulate_cmd, study_cmd
+from cli import (
+    batch_cmd,
+    demo_cmd,
+    estimate_cmd,
+    io_cmd,
+    simulate_cmd,
+    split_cmd,
+    study_cmd,
+)
 from cli._common import STATE
 
 app = typer.Typer(
@@ -35,5 +43,5 @@ def main(
     STATE["debug"] = debug
 
 
-for _module in (simulate_cmd, io_cmd, estimate_cmd, study_cmd, batch_cmd, demo_cmd):
+for _module in (simulate_cmd, io_cmd, estimate_cmd, study_cmd, batch_cmd, demo_cmd, split_cmd):
     _module.register(app)

@@ -163,4 +163,41 @@ def register(app: typer.Typer) -> None:
             )
         typer.echo(f"wrote {manifest} ({total} trials)")
 
+    @sim.command("session")
+    @handle_errors
+    def session(
+        out: Path = typer.Argument(..., help="Session recording to write (file or folder)."),
+        trials: int = typer.Option(10, "--trials", help="Trials in the session."),
+        trial_s: float = typer.Option(20.0, "--trial-s", help="Seconds of motion per trial."),
+        rest_s: float = typer.Option(5.0, "--rest-s", help="Seconds of rest between trials."),
+        seed: int = typer.Option(0, "--seed", help="Random seed."),
+        fmt: str = typer.Option(
+            "mcap", "--format", help="mcap, rosbag2, db3, bag, csv or parquet (keeps markers)."
+        ),
+        config: Path | None = typer.Option(None, "--config", help="Trial config (TOML)."),
+        force: bool = typer.Option(False, "--force", help="Replace existing outputs."),
+    ) -> None:
+        """Simulate identification trials separated by rest in one recording.
+
+        Writes truth.json (the spans in its extra.moving_s) and times.csv
+        (start_s,stop_s) beside OUT; the parquet format also keeps the marker
+        stream events/trial (+1 start, -1 stop).
+        """
+        import numpy as np
+
+        from phri_analysis.config import load_config
+        from phri_analysis.simulate.session import simulate_session, write_session
+
+        cfg = load_config(config)
+        ses = simulate_session(
+            rng=np.random.default_rng(seed),
+            n_trials=trials,
+            trial_s=trial_s,
+            rest_s=rest_s,
+            config=cfg,
+            seed=seed,
+        )
+        for p in write_session(ses, out, fmt=fmt, config=cfg, force=force):
+            typer.echo(f"wrote {p}")
+
     app.add_typer(sim, name="simulate")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -339,6 +339,7 @@ def simulate_identification(
     robot: RobotModel | None = None,
     subject: SubjectModel | None = None,
     seed: int | None = None,
+    moving_s: Sequence[tuple[float, float]] | None = None,
 ) -> SimulatedTrial:
     """The identification run of V-B: the human holds still, the robot rotates the
     object about the human's grasp point with the square-wave ω_id (case (i) of (30)
@@ -349,7 +350,9 @@ def simulate_identification(
     noise : sensor noise (default JR3/encoder/Qualisys levels; ``SensorNoise.none()``
     for exact checks); sensor_offsets : True draws random constant offsets, or
     ``{"ft_robot": (6,), "ft_human": (6,)}``; clock_offset_s : pose minus wrench stamps;
-    motion : ``square`` (the paper's) or ``smooth`` (raised-cosine edges of ``rise_s``).
+    motion : ``square`` (the paper's) or ``smooth`` (raised-cosine edges of ``rise_s``);
+    moving_s : (start, stop) spans (s) where ω_id runs, still elsewhere (a session of
+    trials separated by rest); None: all the time.
     """
     robot = robot or RobotModel()
     subject = subject or SubjectModel(name="holder", force_noise_n=0.2)
@@ -367,6 +370,11 @@ def simulate_identification(
     x_id = identification_twist(
         t, amplitude=amplitude, frequency_hz=frequency_hz, motion=motion, rise_s=rise_s
     )
+    if moving_s is not None:
+        on = np.zeros(len(t), dtype=bool)
+        for lo, hi in moving_s:
+            on |= (t >= lo) & (t < hi)
+        x_id = x_id * on[:, None]
     p0 = np.asarray(DEFAULT_P0_W_R)
     rot = integrate_rotation(x_id[:, 3:], np.eye(3), setup.lag)
     lever_w = np.einsum("nij,j->ni", rot.R_w_r, setup.p_r_h)
@@ -422,6 +430,8 @@ def simulate_identification(
         "subject": subject.to_dict(),
         "duration_s": float(duration_s),
     }
+    if moving_s is not None:
+        extra["moving_s"] = [[float(lo), float(hi)] for lo, hi in moving_s]
     return assemble(
         setup,
         rng=rng,

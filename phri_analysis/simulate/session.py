@@ -1,0 +1,136 @@
+"""A session of identification trials separated by rest, in one recording.
+
+:func:`simulate_session` runs the identification motion (V-B) in ``n_trials``
+spans of ``trial_s`` separated by ``rest_s`` of holding still (``lead_s`` of
+rest before the first and after the last), and adds an event stream
+``events/trial`` (kind ``other``, column ``event``: +1 where a trial's motion
+is commanded to start, -1 where it stops) — what a lab's marker topic records.
+The truth's ``extra["moving_s"]`` holds the same spans, in seconds from the
+first ``ft_robot`` sample, the time base :mod:`phri_analysis.study.split` uses.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from phri_analysis.config import TrialConfig
+from phri_analysis.errors import ConfigError
+from phri_analysis.recording import Recording, Stream
+from phri_analysis.simulate.trial import SimulatedTrial, simulate_identification
+from phri_analysis.simulate.truth import Truth
+
+__all__ = [
+    "MARKER_STREAM",
+    "SimulatedSession",
+    "session_spans",
+    "simulate_session",
+    "write_session",
+]
+
+#: Name of the marker (event) stream of a simulated session.
+MARKER_STREAM = "events/trial"
+
+
+@dataclass(frozen=True, eq=False)
+class SimulatedSession:
+    """The session recording (with its marker stream), its truth and the trial spans (s)."""
+
+    recording: Recording
+    truth: Truth
+    spans_s: tuple[tuple[float, float], ...]
+
+
+def session_spans(
+    n_trials: int, trial_s: float, rest_s: float, lead_s: float
+) -> tuple[tuple[tuple[float, float], ...], float]:
+    """The trials' (start, stop) in s and the session's duration."""
+    if n_trials < 1 or not (trial_s > 0 and rest_s > 0 and lead_s >= 0):
+        msg = (
+            "session: need n_trials >= 1, trial_s > 0, rest_s > 0 and lead_s >= 0, got "
+            f"{n_trials}, {trial_s}, {rest_s}, {lead_s}"
+        )
+        raise ConfigError(msg)
+    starts = lead_s + np.arange(n_trials) * (trial_s + rest_s)
+    spans = tuple((float(a), float(a + trial_s)) for a in starts)
+    return spans, float(spans[-1][1] + lead_s)
+
+
+def simulate_session(
+    *,
+    rng: np.random.Generator,
+    n_trials: int = 10,
+    trial_s: float = 20.0,
+    rest_s: float = 5.0,
+    lead_s: float = 3.0,
+    config: TrialConfig | None = None,
+    clock_offset_s: float = 0.0,
+    seed: int | None = None,
+) -> SimulatedSession:
+    """Ten (``n_trials``) identification trials separated by rest, one recording."""
+    spans, duration = session_spans(n_trials, trial_s, rest_s, lead_s)
+    sim: SimulatedTrial = simulate_identification(
+        rng=rng,
+        duration_s=duration,
+        config=config,
+        clock_offset_s=clock_offset_s,
+        seed=seed,
+        moving_s=spans,
+    )
+    rec = sim.recording
+    t0 = int(rec["ft_robot"].stamp_ns[0])  # the simulation's t = 0
+    stamps = np.array([t0 + round(t * 1e9) for ab in spans for t in ab], dtype=np.int64)
+    events = np.tile([1.0, -1.0], len(spans))[:, None]
+    marker = Stream(
+        stamp_ns=stamps,
+        values=events,
+        kind="other",
+        columns=("event",),
+        frame="",
+        source=f"simulation:{MARKER_STREAM}",
+        clock=rec["ft_robot"].clock,
+        stamp_source="header",
+    )
+    meta = {**rec.metadata, "scenario": "session", "condition": "session"}
+    return SimulatedSession(
+        Recording({**rec.streams, MARKER_STREAM: marker}, meta), sim.truth, spans
+    )
+
+
+def write_session(
+    session: SimulatedSession,
+    out: str | os.PathLike[str],
+    *,
+    fmt: str = "mcap",
+    config: TrialConfig | None = None,
+    force: bool = False,
+) -> tuple[Path, Path, Path]:
+    """Write the session recording, ``truth.json`` and ``times.csv`` beside it.
+
+    fmt : ``parquet`` keeps the marker stream; the ROS and CSV formats cannot
+    carry an event stream of kind ``other`` and leave it out (``times.csv``
+    holds the same spans as ``start_s,stop_s``).  Returns the three paths.
+    """
+    from phri_analysis.fsutil import check_output, write_text_atomic
+    from phri_analysis.io import write_recording
+    from phri_analysis.recording import write_parquet
+    from phri_analysis.simulate.truth import write_truth
+
+    path = Path(out)
+    truth_path = path.parent / "truth.json"
+    times_path = path.parent / "times.csv"
+    for p in (path, truth_path, times_path):
+        check_output(p, force=force)
+    if fmt == "parquet":
+        write_parquet(session.recording, path, force=force)
+    else:
+        streams = {n: s for n, s in session.recording.streams.items() if n != MARKER_STREAM}
+        rec = Recording(streams, session.recording.metadata)
+        write_recording(rec, path, fmt=fmt, config=config, force=force)
+    write_truth(truth_path, session.truth, kinematics=False, force=force)
+    rows = "".join(f"{a:.6f},{b:.6f}\n" for a, b in session.spans_s)
+    write_text_atomic(times_path, "start_s,stop_s\n" + rows, force=force)
+    return path, truth_path, times_path
