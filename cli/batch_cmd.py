@@ -35,15 +35,23 @@ _MANIFEST_SUFFIXES = (".csv", ".toml")
 _RECORDING_SUFFIXES = (".mcap", ".bag", ".db3", ".parquet")
 _AXES = ("x", "y", "z")
 _WRENCH = ("fx", "fy", "fz", "tx", "ty", "tz")
+#: θ's entries as column names (docs/MATH.md (3)): kg, kg m, kg m².
+_THETA_COLUMNS = ("m", "mcx", "mcy", "mcz", "Jxx", "Jxy", "Jxz", "Jyy", "Jyz", "Jzz")
 
 
 @dataclass(frozen=True)
 class BatchInput:
-    """One recording to process: its output name, path and own config (or None)."""
+    """One recording to process: its output name, path and own config (or None).
+
+    subject, condition, trial : from a study manifest (None for a glob or a path)
+    """
 
     name: str
     path: Path
     config: Path | None = None
+    subject: str | None = None
+    condition: str | None = None
+    trial: str | None = None
 
 
 def default_cache_dir() -> Path:
@@ -82,7 +90,15 @@ def collect_inputs(spec: str) -> list[BatchInput]:
 
         manifest = read_manifest(p)
         return [
-            BatchInput(_safe(r.key), r.path, r.config or manifest.config) for r in manifest.rows
+            BatchInput(
+                _safe(r.key),
+                r.path,
+                r.config or manifest.config,
+                r.subject,
+                r.condition,
+                r.trial,
+            )
+            for r in manifest.rows
         ]
     if p.exists():
         return [BatchInput(_safe(p.stem if p.is_file() else p.name), p)]
@@ -110,11 +126,18 @@ def _at(seq: Any, *idx: int | str) -> float | None:
 
 
 def summary_row(item: BatchInput, outcome: Any) -> dict[str, Any]:
-    """One row of ``summary.parquet`` (NaN-free: missing values are None)."""
+    """One row of ``summary.parquet`` / ``summary.csv`` (NaN-free: missing values are None).
+
+    Columns and units: docs/RECORDING_FORMAT.md, "Tables".
+    """
     d: dict[str, Any] = outcome.value or {}
     exc = d.get("excitation") or {}
     row: dict[str, Any] = {
-        "trial": item.name,
+        "name": item.name,
+        "subject": item.subject,
+        "condition": item.condition,
+        # the manifest's trial cell; for a glob or a path the output name
+        "trial": item.trial if item.trial is not None else item.name,
         "path": str(item.path),
         "status": "ok" if outcome.error is None else "failed",
         "error": outcome.error,
@@ -123,8 +146,14 @@ def summary_row(item: BatchInput, outcome: Any) -> dict[str, Any]:
         "method": d.get("method"),
         "mass_kg": _at(d, "mass_kg") if "mass_kg" in d else None,
     }
+    row["mass_std_kg"] = _at(d, "mass_std_kg") if "mass_std_kg" in d else None
     for k, ax in enumerate(_AXES):
         row[f"com_{ax}_m"] = _at(d.get("com_m"), k)
+    for k, ax in enumerate(_AXES):
+        row[f"com_{ax}_std_m"] = _at(d.get("com_std_m"), k)
+    for k, name in enumerate(_THETA_COLUMNS):
+        row[f"theta_{name}"] = _at(d.get("theta"), k)
+        row[f"theta_{name}_std"] = _at(d.get("theta_std"), k)
     for name, key in (("inertia", "inertia_kg_m2"), ("inertia_com", "inertia_com_kg_m2")):
         for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)):
             row[f"{name}_{_AXES[i]}{_AXES[j]}_kg_m2"] = _at(d.get(key), i, j)
@@ -329,12 +358,16 @@ def estimate_cmd(
                 (trial_dir / "estimate.json").write_text(text, encoding="utf-8")
             else:
                 (trial_dir / "error.txt").write_text(o.error + "\n", encoding="utf-8")
-        pd.DataFrame(rows).to_parquet(tmp / "summary.parquet", index=False)
+        table = pd.DataFrame(rows)
+        table.to_parquet(tmp / "summary.parquet", index=False)
+        # the same table for R, JASP, a spreadsheet (docs/RECORDING_FORMAT.md, "Tables")
+        table.to_csv(tmp / "summary.csv", index=False)
     failed = [(it, o) for it, o in zip(items, outcomes, strict=True) if o.error is not None]
     n_cached = sum(o.cached for o in outcomes)
     typer.echo(
         f"{len(outcomes)} recording(s): {len(outcomes) - len(failed)} ok "
-        f"({n_cached} from the cache), {len(failed)} failed; wrote {out}/summary.parquet"
+        f"({n_cached} from the cache), {len(failed)} failed; "
+        f"wrote {out}/summary.parquet and summary.csv"
     )
     if failed:
         typer.echo("failed:", err=True)

@@ -78,6 +78,8 @@ class Report:
     html: str
     metrics: Mapping[str, Any]
     figures: tuple[RenderedFigure, ...]
+    #: file name -> CSV text (trials.csv, stats.csv, per_subject.csv, sensitivity.csv)
+    tables: Mapping[str, str] = field(default_factory=dict)
 
 
 def representative_subject(analysis: StudyAnalysis) -> str:
@@ -394,6 +396,31 @@ def _findings(analysis: StudyAnalysis) -> list[str]:
     return out
 
 
+def _sorted_results(analysis: StudyAnalysis) -> list[Any]:
+    """Trials by subject (naturally), the design's condition order, trial (naturally)."""
+    from phri_analysis.study.tables import natural_key
+
+    rank = analysis.design.rank
+    return sorted(
+        analysis.results,
+        key=lambda r: (
+            natural_key(r.row.subject),
+            rank(r.row.condition),
+            natural_key(r.row.trial),
+        ),
+    )
+
+
+def _sorted_per_subject(analysis: StudyAnalysis) -> dict[str, dict[str, Any]]:
+    from phri_analysis.study.tables import natural_key
+
+    per = analysis.interaction.per_subject_summary()
+    rank = analysis.design.rank
+    return {
+        s: {c: per[s][c] for c in sorted(per[s], key=rank)} for s in sorted(per, key=natural_key)
+    }
+
+
 def build_report(
     *,
     analysis: StudyAnalysis | None,
@@ -447,19 +474,26 @@ def build_report(
             design_conditions=list(analysis.manifest.conditions)
             if analysis.manifest
             else list(ie.conditions),
-            per_subject=ie.per_subject_summary(),
+            per_subject=_sorted_per_subject(analysis),
             trial_counts=analysis.trial_counts(),
             tests=[t for t in analysis.tests],
             id_rows=[
-                (r, r.identification) for r in analysis.results if r.identification is not None
+                (r, r.identification)
+                for r in _sorted_results(analysis)
+                if r.identification is not None
             ],
         )
     html = _env().get_template("report.html").render(**ctx)
-    return Report(html=html, metrics=metrics, figures=tuple(figs + id_figs))
+    tables: dict[str, str] = {}
+    if analysis is not None:
+        from phri_analysis.study.tables import csv_tables
+
+        tables = csv_tables(analysis)
+    return Report(html=html, metrics=metrics, figures=tuple(figs + id_figs), tables=tables)
 
 
 def write_report_files(folder: str | os.PathLike[str], report: Report) -> Path:
-    """Write ``index.html``, ``metrics.json`` and ``figures/`` into an existing folder.
+    """Write ``index.html``, ``metrics.json``, the CSV tables and ``figures/`` into a folder.
 
     Meant for a folder that is itself being written atomically
     (:func:`phri_analysis.fsutil.atomic_dir`); :func:`write_report` does both.
@@ -470,6 +504,8 @@ def write_report_files(folder: str | os.PathLike[str], report: Report) -> Path:
         json.dumps(report.metrics, indent=2, default=json_default, allow_nan=False) + "\n",
         encoding="utf-8",
     )
+    for name, text in report.tables.items():
+        (tmp / name).write_text(text, encoding="utf-8")
     fig_dir = tmp / "figures"
     fig_dir.mkdir(exist_ok=True)
     for f in report.figures:
