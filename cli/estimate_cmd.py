@@ -182,7 +182,7 @@ def register(app: typer.Typer) -> None:
         if json_out is not None and json_out != "-":
             check_output(json_out, force=force)
         cfg = load_config(config)
-        signals = preprocess(read_trial(recording, cfg), cfg)
+        signals = preprocess(read_trial(recording, cfg, command="excitation", method=""), cfg)
         rep = excitation_analysis(signals, window_s=window)
         if json_out != "-":
             s = rep.summary

@@ -78,15 +78,15 @@ def register(app: typer.Typer) -> None:
         config: Path | None = typer.Option(None, "--config", help="Trial config (TOML)."),
         force: bool = typer.Option(False, "--force", help="Replace an existing output."),
     ) -> None:
-        """Import a recording (any supported format) into one Parquet file."""
-        from phri_analysis.config import load_config
-        from phri_analysis.fsutil import check_output
-        from phri_analysis.io import read_recording
-        from phri_analysis.recording import write_parquet
+        """Import a recording (any supported format) into one Parquet file.
 
-        check_output(out, force=force)  # fail before the (possibly long) import
-        rec = read_recording(recording, load_config(config))
-        write_parquet(rec, out, force=force)
+        Every stream the recording holds: the configured roles that are
+        present and every other topic of a readable type under its own name.
+        """
+        from phri_analysis.config import load_config
+        from phri_analysis.io import import_recording
+
+        rec = import_recording(recording, out, load_config(config), force=force)
         n = sum(len(s) for s in rec.streams.values())
         typer.echo(f"wrote {out}: {len(rec.streams)} streams, {n} samples")
         for w in rec.warnings:

@@ -351,10 +351,18 @@ class TrialConfig:
     #: The F/T sensors whose sum is the object's wrench; () means the paper's two.
     ft_sensors: tuple[FtSensorConfig, ...] = ()
     pose: PoseConfig = field(default_factory=PoseConfig)
+    #: ``section.key`` of every value the file gave (the rest are defaults);
+    #: a stream topic given here must be in the recording (docs/RECORDING_FORMAT.md).
+    given: frozenset[str] = field(default=frozenset(), compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "sections", {k: dict(v) for k, v in self.sections.items()})
         object.__setattr__(self, "ft_sensors", tuple(self.ft_sensors))
+        object.__setattr__(self, "given", frozenset(self.given))
+
+    def is_given(self, section: str, key: str) -> bool:
+        """Whether the file set ``[section] key`` (False for a default)."""
+        return f"{section}.{key}" in self.given
 
     def setup_name(self) -> str:
         """``one-sensor setup (ft_wrist)``, ``paper's two-sensor setup (...)``, ..."""
@@ -398,6 +406,7 @@ class TrialConfig:
         where = source or "config"
         core: dict[str, Any] = {}
         sections: dict[str, Mapping[str, Any]] = {}
+        given: set[str] = set()
         typed = {"frames": FramesConfig, "streams": StreamsConfig, "sensors": SensorsConfig}
         typed_clock = {"clock": ClockConfig, "pose": PoseConfig}
         extra: dict[str, Any] = {}
@@ -408,6 +417,7 @@ class TrialConfig:
             if not isinstance(value, Mapping):
                 msg = f"{where}: [{key}] must be a table, got {value!r}"
                 raise ConfigError(msg)
+            given.update(f"{key}.{k}" for k in value)
             if key in typed or key in typed_clock:
                 klass = {**typed, **typed_clock}[key]
                 known = {f.name for f in fields(klass)}
@@ -422,7 +432,7 @@ class TrialConfig:
                 known_sections = ", ".join([*typed, *typed_clock, "ft_sensors", *STAGE_SECTIONS])
                 msg = f"{where}: unknown section [{key}]; known: {known_sections}"
                 raise ConfigError(msg)
-        return cls(**core, **extra, sections=sections, source=source)
+        return cls(**core, **extra, sections=sections, source=source, given=frozenset(given))
 
     def section(self, name: str) -> Mapping[str, Any]:
         """The raw mapping of a stage section (empty when absent)."""

@@ -60,7 +60,7 @@ def estimate_recording(task: EstimateTask) -> dict[str, Any]:
     from phri_analysis.preprocess import preprocess
     from phri_analysis.sources import read_trial
 
-    recording = read_trial(task.path, task.config, method=task.method)
+    recording = read_trial(task.path, task.config, method=task.method, command="batch estimate")
     signals = preprocess(recording, task.config, mode=task.mode)
     est = estimate(signals, method=task.method, offsets=task.offsets, config=task.config)
     out: dict[str, Any] = jsonable(est.to_dict())

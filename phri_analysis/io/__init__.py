@@ -1,6 +1,7 @@
 """Importers and writers of recordings: ROS 1/2 bags, MCAP, CSV + Qualisys, Parquet.
 
 * :func:`read_recording` — any supported recording -> :class:`~phri_analysis.recording.Recording`
+* :func:`import_recording` — every stream a recording holds -> one Parquet file
 * :func:`write_recording` — a Recording -> ``mcap``, ``rosbag2``, ``db3``, ``bag`` or ``csv``
 * :func:`inspect_recording` — what a recording holds (topics, types, counts, rates, gaps)
 * :func:`detect_format` — which reader a path goes to, or a FormatError saying why none
@@ -9,7 +10,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from phri_analysis.config import TrialConfig
@@ -24,6 +25,7 @@ __all__ = [
     "RecordingInfo",
     "TopicInfo",
     "detect_format",
+    "import_recording",
     "inspect_recording",
     "read_recording",
     "write_recording",
@@ -127,38 +129,111 @@ def read_recording(
     path: str | os.PathLike[str],
     config: TrialConfig | None = None,
     *,
-    require: Sequence[str] = ("ft_robot", "ft_human", "robot_pose"),
+    require: Sequence[str] | Mapping[str, str] = ("ft_robot", "ft_human", "robot_pose"),
+    needed_by: str = "",
+    extras: bool = False,
 ) -> Recording:
     """Read any supported recording into a :class:`Recording`.
 
     The format comes from the path (:func:`detect_format`).  ``require`` names
-    the streams that must be there (MissingStreamError lists what is there
-    otherwise); ``config.streams`` gives the topics, the config's ``[csv]``
-    section the column map of CSV folders.
+    the streams that must be there: MissingStreamError otherwise, naming the
+    stream, what needs it (``needed_by``, e.g. ``"needed by estimate (...)"``),
+    the closest topics present with their types, and what is there.
+    ``config.streams`` gives the topics (a topic the config file names must be
+    there, with or without its leading slash), the config's ``[csv]`` section
+    the column map of CSV folders.  ``extras`` also reads every other topic
+    of a readable type under its own name (``phri info`` / ``phri import``).
     """
+    from phri_analysis.config import paper_setup
+
+    cfg = config or paper_setup()
     fmt = detect_format(path)
     if fmt == "mcap":
         from phri_analysis.io.mcap import read_mcap
 
-        return _with_unit_warnings(read_mcap(path, config, require=require), path)
-    if fmt in ("rosbag2", "db3", "bag"):
+        rec = _with_unit_warnings(
+            read_mcap(path, cfg, require=require, extras=extras, needed_by=needed_by), path
+        )
+    elif fmt in ("rosbag2", "db3", "bag"):
         from phri_analysis.io.rosbag import read_rosbag
 
-        return _with_unit_warnings(read_rosbag(path, config, require=require), path)
-    if fmt == "csv":
+        rec = _with_unit_warnings(
+            read_rosbag(path, cfg, require=require, extras=extras, needed_by=needed_by),
+            path,
+        )
+    elif fmt == "csv":
         from phri_analysis.io.ftcsv import read_csv_folder
 
-        return read_csv_folder(path, config, require=require)
-    from phri_analysis.recording import read_parquet
+        rec = read_csv_folder(path, cfg, require=())
+    else:
+        from phri_analysis.recording import read_parquet
 
-    rec = read_parquet(path)
-    missing = [r for r in require if r not in rec.streams]
-    if missing:
-        from phri_analysis.errors import MissingStreamError
+        rec = read_parquet(path)
+    _check_required(rec, require, cfg, Path(path), needed_by)
+    return rec
 
-        msg = (
-            f"{Path(path).name}: stream {', '.join(missing)} not found; streams present: "
-            f"{', '.join(sorted(rec.streams)) or '(none)'}"
+
+def _check_required(
+    rec: Recording,
+    require: Sequence[str] | Mapping[str, str],
+    cfg: TrialConfig,
+    path: Path,
+    needed_by: str,
+) -> None:
+    """MissingStreamError for the required streams that are absent or empty."""
+    from phri_analysis.errors import MissingStreamError
+
+    missing = [r for r in require if r not in rec.streams or not len(rec.streams[r])]
+    if not missing:
+        return
+    topics = rec.metadata.get("topics")
+    if isinstance(topics, dict):  # a ROS / MCAP file: name the topics
+        from phri_analysis.io._streams import missing_message
+
+        roles = require if isinstance(require, Mapping) else None
+        raise MissingStreamError(
+            missing_message(path.name, missing, cfg, topics, needed_by=needed_by, roles=roles)
         )
-        raise MissingStreamError(msg)
+    why = f", {needed_by}" if needed_by else ""
+    what = "files present" if path.is_dir() else "streams present"
+    present = (
+        ", ".join(sorted(x.name for x in path.iterdir()))
+        if path.is_dir()
+        else ", ".join(sorted(rec.streams))
+    )
+    msg = (
+        f"{path.name if not path.is_dir() else path}: stream {', '.join(missing)} not found"
+        f"{why}; {what}: {present or '(none)'}"
+    )
+    raise MissingStreamError(msg)
+
+
+def import_recording(
+    path: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    config: TrialConfig | None = None,
+    *,
+    force: bool = False,
+) -> Recording:
+    """``phri import``: every stream of ``path`` into the Parquet file ``out``.
+
+    Any subset of streams: the configured roles that are present and every
+    other topic of a readable type under its own name (``extras`` of
+    :func:`read_recording`).  RecordingError when nothing is readable;
+    OutputExistsError before any reading when ``out`` exists without ``force``.
+    """
+    from phri_analysis.fsutil import check_output
+    from phri_analysis.recording import write_parquet
+
+    check_output(out, force=force)  # fail before the (possibly long) import
+    rec = read_recording(path, config, require=(), extras=True)
+    if not rec.streams:
+        topics = rec.metadata.get("topics") or {}
+        listed = ", ".join(f"{t} ({m})" for t, m in sorted(topics.items())) or "(none)"
+        msg = (
+            f"{Path(path).name}: no stream phri can read (wrench, pose, twist, TF child "
+            f"frames, mocap); topics present: {listed}"
+        )
+        raise RecordingError(msg)
+    write_parquet(rec, out, force=force)
     return rec

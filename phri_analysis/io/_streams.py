@@ -40,6 +40,9 @@ __all__ = [
     "stream_topics",
 ]
 
+#: Stream names that must be there; a mapping gives each one's role, named in the error.
+Required = Sequence[str] | Mapping[str, str]
+
 #: More than this fraction of out-of-order or duplicated samples is an error.
 MAX_REPAIR_FRACTION = 0.01
 
@@ -59,7 +62,15 @@ _READ_KIND = {
     "geometry_msgs/msg/TwistStamped": "twist",
 }
 _TF_TYPES = {"tf2_msgs/msg/TFMessage", "tf/msg/tfMessage"}
-_MOCAP_RE = re.compile(r"^/qualisys/([^/]+)/pose$")
+_MOCAP_RE = re.compile(r"^/?qualisys/([^/]+)/pose$")
+
+#: Stream kind each role holds (the closest-topic hint lists topics of this kind first).
+ROLE_KINDS: Mapping[str, str] = {
+    "ft_robot": "wrench",
+    "ft_human": "wrench",
+    "robot_pose": "pose",
+    "robot_twist_cmd": "twist",
+}
 
 #: Frame each stream carries in a Recording (docs/MATH.md frame names).
 _DEFAULT_FRAMES = {"ft_robot": "s_r", "ft_human": "s_h"}
@@ -75,6 +86,41 @@ def default_frame(name: str) -> str:
 def _body_of(topic: str) -> str | None:
     m = _MOCAP_RE.match(topic)
     return m.group(1) if m else None
+
+
+def match_topic(wanted: str, topics: Iterable[str]) -> str | None:
+    """The topic of ``topics`` that the configured ``wanted`` names, or None.
+
+    The same name wins; else the one that differs only by the leading slash
+    (ROS 1 bags may hold ``pose_data_stamped``, a config ``/pose_data_stamped``).
+    """
+    present = sorted(set(topics))
+    if wanted in present:
+        return wanted
+    bare = wanted.lstrip("/")
+    return next((t for t in present if t.lstrip("/") == bare), None)
+
+
+def closest_topics(
+    wanted: str, topics: Mapping[str, str], *, kind: str | None = None, n: int = 3
+) -> str:
+    """``topic (type)`` of the ``n`` topics nearest ``wanted``, those of ``kind`` first.
+
+    topics : topic -> message type of the recording; ``(none)`` when empty.
+    """
+    import difflib
+
+    if not topics:
+        return "(none)"
+    bare = wanted.lstrip("/")
+
+    def rank(t: str) -> tuple[int, float, str]:
+        same_kind = kind is not None and kind_of_type(topics[t]) == kind and not is_tf(topics[t])
+        ratio = difflib.SequenceMatcher(None, bare, t.lstrip("/")).ratio()
+        return (0 if same_kind else 1, -ratio, t)
+
+    best = sorted(topics, key=rank)[:n]
+    return ", ".join(f"{t} ({normalize_type(topics[t])})" for t in best)
 
 
 def stream_topics(config: TrialConfig) -> dict[str, str]:
@@ -114,21 +160,27 @@ class StreamRequest:
     name: str
     topic: str
     child_frame: str | None = None
+    #: read under the topic's own name (no role maps it)
+    extra: bool = False
 
 
 def plan_requests(
-    topics: Mapping[str, str], config: TrialConfig
+    topics: Mapping[str, str], config: TrialConfig, *, extras: bool = False
 ) -> tuple[list[StreamRequest], list[str]]:
     """Which streams to read from a file whose topics -> types are ``topics``.
 
-    Returns the requests and the names of configured streams whose topic is
-    absent (for the missing-stream error).
+    Configured topics match with or without their leading slash
+    (:func:`match_topic`).  With ``extras``, every other topic of a readable
+    non-TF type is read too, as a stream named by the topic without its
+    leading slash.  Returns the requests and the names of configured streams
+    whose topic is absent (for the missing-stream error).
     """
     reqs: list[StreamRequest] = []
     absent: list[str] = []
     tf_frames = dict(config.streams.tf_child_frames)
-    for name, topic in stream_topics(config).items():
-        if topic not in topics:
+    for name, wanted in stream_topics(config).items():
+        topic = match_topic(wanted, topics)
+        if topic is None:
             if name not in tf_frames:
                 absent.append(name)
             continue
@@ -152,13 +204,34 @@ def plan_requests(
         if name in have:
             continue
         for tf_topic in ("/tf", "/tf_static"):
-            if tf_topic in topics and normalize_type(topics[tf_topic]) in _TF_TYPES:
-                reqs.append(StreamRequest(name, tf_topic, child))
+            found = match_topic(tf_topic, topics)
+            if found is not None and normalize_type(topics[found]) in _TF_TYPES:
+                reqs.append(StreamRequest(name, found, child))
         if any(r.name == name for r in reqs):
             have.add(name)
             if name in absent:
                 absent.remove(name)
+    if extras:
+        reqs.extend(_extra_requests(topics, reqs))
     return reqs, absent
+
+
+def _extra_requests(
+    topics: Mapping[str, str], taken: Sequence[StreamRequest]
+) -> list[StreamRequest]:
+    """Unmapped topics of a readable, non-TF type, each under its own name."""
+    used = {r.topic for r in taken}
+    names = {r.name for r in taken}
+    out = []
+    for topic in sorted(topics):
+        if topic in used or is_tf(topics[topic]) or kind_of_type(topics[topic]) is None:
+            continue
+        name = topic.lstrip("/") or topic
+        if name in names:
+            continue  # a role of that name is read from another topic
+        names.add(name)
+        out.append(StreamRequest(name, topic, extra=True))
+    return out
 
 
 def kind_of_type(msgtype: str) -> str | None:
@@ -347,6 +420,7 @@ class Accumulator:
                 stamp=p.stamp,
                 values=p.values,
                 source=src,
+                frame=sorted(p.frame_ids)[0] if r.extra and p.frame_ids else None,
             )
             warnings.extend(w)
             streams[r.name] = stream
@@ -371,6 +445,7 @@ def assemble(
     stamp: Iterable[NDArray[np.int64]],
     values: Iterable[NDArray[np.float64]],
     source: str,
+    frame: str | None = None,
 ) -> tuple[Stream, list[str]]:
     """Concatenate decoded parts into a Stream, with the bounded repairs.
 
@@ -381,6 +456,9 @@ def assemble(
       :data:`MAX_REPAIR_FRACTION` of the samples need it; beyond that, or
       for duplicated stamps with different values beyond it, RecordingError;
     * NaN rows are kept and counted in a warning.
+
+    ``frame`` overrides the phri frame of a role (:func:`default_frame`); a
+    topic read under its own name keeps its ``header.frame_id``.
     """
     cols = KIND_COLUMNS[kind]
     k = len(cols)
@@ -450,7 +528,7 @@ def assemble(
         values=vals,
         kind=stream_kind,
         columns=cols,
-        frame=default_frame(name),
+        frame=default_frame(name) if frame is None else frame,
         source=source,
         clock="ros",
         stamp_source=stamp_source,  # type: ignore[arg-type]
@@ -458,29 +536,91 @@ def assemble(
     return stream, warnings
 
 
+def named_streams(config: TrialConfig) -> list[str]:
+    """Streams whose topic the config file names, other than the default topic.
+
+    Such a topic must be in the recording (a misspelt topic is an error, never an
+    empty stream).  A file that spells out a default (``phri config init``
+    output, a simulator's ``to_toml``) does not make an optional role required.
+    """
+    defaults = stream_topics(TrialConfig())
+    topics = stream_topics(config)
+    out = [
+        n
+        for n, t in topics.items()
+        if config.is_given("streams", config_key(n)) and t != defaults.get(n)
+    ]
+    out += [s.name for s in config.ft_sensors if s.topic != defaults.get(s.name)]
+    out += [n for n in config.streams.tf_child_frames if n not in out]
+    return list(dict.fromkeys(out))
+
+
+def config_key(name: str) -> str:
+    """The ``[streams]`` key of stream ``name`` (``mocap/<body>`` -> ``mocap_human``)."""
+    return "mocap_human" if name.startswith("mocap/") else name
+
+
 def missing_error(
     source: str,
-    require: Sequence[str],
+    require: Required,
     recording: Recording,
     config: TrialConfig,
-    topics: Iterable[str],
+    topics: Iterable[str] | Mapping[str, str],
+    *,
+    needed_by: str = "",
 ) -> None:
-    """Raise MissingStreamError naming the missing topics and those present."""
-    names = stream_topics(config)
+    """Raise MissingStreamError for the ``require``-d streams that are absent or empty.
+
+    The message names each missing stream and its configured topic, what
+    needs it (``needed_by``, e.g. ``"needed by estimate (...)"``), the
+    closest topics present with their types (:func:`closest_topics`) and
+    every topic present.
+    """
     missing = [r for r in require if r not in recording.streams or not len(recording[r])]
     if not missing:
         return
+    types = dict(topics) if isinstance(topics, Mapping) else dict.fromkeys(topics, "?")
+    roles = require if isinstance(require, Mapping) else None
+    raise MissingStreamError(
+        missing_message(source, missing, config, types, needed_by=needed_by, roles=roles)
+    )
+
+
+def missing_message(
+    source: str,
+    missing: Sequence[str],
+    config: TrialConfig,
+    topics: Mapping[str, str],
+    *,
+    needed_by: str = "",
+    roles: Mapping[str, str] | None = None,
+) -> str:
+    """The text of the missing-stream error (see :func:`missing_error`).
+
+    roles : stream name -> its role (``F/T sensor ft_wrist (topic /wrist/ft)``),
+    named instead of the bare topic.
+    """
+    names = stream_topics(config)
     tf = dict(config.streams.tf_child_frames)
     what = []
     for m in missing:
         topic = names.get(m, m)
-        what.append(f"topic {topic} (child frame {tf[m]})" if m in tf else f"topic {topic}")
-    present = ", ".join(sorted(topics)) or "(none)"
-    msg = (
-        f"{source}: {'; '.join(what)} not found (stream {', '.join(missing)}); "
-        f"topics present: {present}"
+        if roles and m in roles:
+            what.append(roles[m])
+        else:
+            what.append(f"topic {topic} (child frame {tf[m]})" if m in tf else f"topic {topic}")
+    first = missing[0]
+    kind = ROLE_KINDS.get(first, "wrench" if first.startswith("ft_") else None)
+    closest = closest_topics(names.get(first, first), topics, kind=kind)
+    listed = sorted(topics)
+    present = ", ".join(listed[:12]) + (
+        f" ... ({len(listed) - 12} more)" if len(listed) > 12 else ""
     )
-    raise MissingStreamError(msg)
+    why = f", {needed_by}" if needed_by else ""
+    return (
+        f"{source}: {'; '.join(what)} not found (stream {', '.join(missing)}){why}; "
+        f"closest topics present: {closest}; topics present: {present or '(none)'}"
+    )
 
 
 # ---------------------------------------------------------------- the driver
@@ -580,18 +720,25 @@ def read_connections(
     conns: Sequence[Conn],
     blocks: Blocks,
     config: TrialConfig,
-    require: Sequence[str],
+    require: Required,
     metadata: Mapping[str, Any],
+    extras: bool = False,
+    needed_by: str = "",
 ) -> Recording:
     """Decode the configured streams of a file's connections into a Recording.
 
     A requested stream whose topic has an unreadable type or encoding is an
-    error when ``require``-d, else a warning; other topics are never decoded.
+    error when ``require``-d or named by the config file, else a warning.  A
+    stream whose topic the config file gives (not a default) must be there;
+    ``needed_by`` says what needs the required ones (in the error).  With ``extras`` every
+    other readable topic is decoded under its own name (:func:`plan_requests`),
+    else other topics are never decoded.
     """
     topics: dict[str, str] = {}
     for c in conns:
         topics.setdefault(c.topic, c.msgtype)
-    reqs, _absent = plan_requests(topics, config)
+    reqs, _absent = plan_requests(topics, config, extras=extras)
+    given = named_streams(config)
     warnings: list[str] = []
     kept: list[StreamRequest] = []
     for r in reqs:
@@ -605,7 +752,7 @@ def read_connections(
                 else f"type {c.msgtype} cannot be read as a stream"
             )
             text = f"{source}: topic {r.topic} (stream {r.name}): {why}"
-            if r.name in require:
+            if r.name in require or r.name in given:
                 raise (RecordingError if c.encoding in _ENCODINGS else FormatError)(text)
             warnings.append(text + "; skipped")
             continue
@@ -630,7 +777,9 @@ def read_connections(
     meta["warnings"] = [*meta.get("warnings", []), *warnings]
     meta["topics"] = {t: normalize_type(m) for t, m in sorted(topics.items())}
     rec = acc.finish(config, meta)
-    missing_error(source, require, rec, config, topics)
+    missing_error(source, require, rec, config, topics, needed_by=needed_by)
+    where = f"[streams] of {config.source}" if config.source else "the config's [streams]"
+    missing_error(source, given, rec, config, topics, needed_by=f"named in {where}")
     return rec
 
 

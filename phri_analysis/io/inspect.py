@@ -254,7 +254,7 @@ def inspect_recording(
     if fmt in ("mcap", "rosbag2", "db3", "bag"):
         conns, entries, extra = _file_topics(p, fmt)
         types = {c.topic: c.msgtype for c in conns}
-        reqs, _ = plan_requests(types, cfg)
+        reqs, _ = plan_requests(types, cfg, extras=True)
         by_topic: dict[str, str] = {}
         for r in reqs:
             by_topic[r.topic] = f"{by_topic[r.topic]}, {r.name}" if r.topic in by_topic else r.name
@@ -263,7 +263,7 @@ def inspect_recording(
             fmt = "rosbag2" if extra.get("storage") == "mcap" else "db3"
     rec: Recording | None = None
     try:
-        rec = read_recording(p, cfg, require=())
+        rec = read_recording(p, cfg, require=(), extras=True)
     except RecordingError as err:
         warnings.append(f"streams not decoded: {err}")
     streams = _stream_infos(rec) if rec is not None else ()

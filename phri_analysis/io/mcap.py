@@ -21,7 +21,14 @@ from numpy.typing import NDArray
 
 from phri_analysis.config import TrialConfig, paper_setup
 from phri_analysis.io._mcapfile import ChannelInfo, McapRaw, read_mcap_raw
-from phri_analysis.io._streams import Conn, read_connections, stream_topics
+from phri_analysis.io._streams import (
+    Conn,
+    Required,
+    is_tf,
+    kind_of_type,
+    read_connections,
+    stream_topics,
+)
 from phri_analysis.recording import Recording
 
 __all__ = ["mcap_conns", "read_mcap", "trial_metadata"]
@@ -70,18 +77,21 @@ def trial_metadata(raw: McapRaw) -> dict[str, Any]:
 
 
 def _wanted_topic(config: TrialConfig) -> set[str]:
-    wanted = set(stream_topics(config).values())
+    """Configured topics, bare (no leading slash: either spelling matches)."""
+    wanted = {t.lstrip("/") for t in stream_topics(config).values()}
     if config.streams.tf_child_frames:
-        wanted |= {"/tf", "/tf_static"}
+        wanted |= {"tf", "tf_static"}
     return wanted
 
 
-def _want(config: TrialConfig) -> Any:
+def _want(config: TrialConfig, *, extras: bool = False) -> Any:
     wanted = _wanted_topic(config)
 
     def want(ch: ChannelInfo) -> bool:
-        t = ch.topic
-        return t in wanted or (t.startswith("/qualisys/") and t.endswith("/pose"))
+        t = ch.topic.lstrip("/")
+        if t in wanted or (t.startswith("qualisys/") and t.endswith("/pose")):
+            return True
+        return extras and kind_of_type(ch.schema_name) is not None and not is_tf(ch.schema_name)
 
     return want
 
@@ -105,7 +115,9 @@ def read_mcap(
     path: str | os.PathLike[str],
     config: TrialConfig | None = None,
     *,
-    require: Sequence[str] = _DEFAULT_REQUIRE,
+    require: Required = _DEFAULT_REQUIRE,
+    extras: bool = False,
+    needed_by: str = "",
 ) -> Recording:
     """Read a bare MCAP file into a Recording.
 
@@ -115,10 +127,12 @@ def read_mcap(
     config : topics (``config.streams``); the paper's setup when None
     require : stream names that must be present (MissingStreamError names
         the topics that are there otherwise)
+    extras : also read every other readable topic under its own name
+    needed_by : what needs the required streams, for the error message
     """
     cfg = config or paper_setup()
     p = Path(path)
-    raw = read_mcap_raw(p, want=_want(cfg))
+    raw = read_mcap_raw(p, want=_want(cfg, extras=extras))
     meta: dict[str, Any] = {
         "source_path": str(p),
         "format": "mcap",
@@ -133,4 +147,6 @@ def read_mcap(
         config=cfg,
         require=require,
         metadata=meta,
+        extras=extras,
+        needed_by=needed_by,
     )

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from phri_analysis.config import TrialConfig, paper_setup
 from phri_analysis.errors import FormatError, RecordingError
 from phri_analysis.io._mcapfile import read_mcap_raw
-from phri_analysis.io._streams import Conn, group_by_length, read_connections
+from phri_analysis.io._streams import Conn, Required, group_by_length, read_connections
 from phri_analysis.recording import Recording
 
 __all__ = ["open_ros1", "open_ros2", "read_rosbag"]
@@ -326,7 +326,9 @@ def read_rosbag(
     path: str | os.PathLike[str],
     config: TrialConfig | None = None,
     *,
-    require: Sequence[str] = _DEFAULT_REQUIRE,
+    require: Required = _DEFAULT_REQUIRE,
+    extras: bool = False,
+    needed_by: str = "",
 ) -> Recording:
     """Read a ROS 1 ``.bag``, a ROS 2 bag folder or a bare ``.db3`` into a Recording.
 
@@ -335,6 +337,8 @@ def read_rosbag(
     path : the bag file or folder
     config : topics (``config.streams``); the paper's setup when None
     require : stream names that must be present
+    extras : also read every other readable topic under its own name
+    needed_by : what needs the required streams, for the error message
     """
     cfg = config or paper_setup()
     p = Path(path)
@@ -364,6 +368,8 @@ def read_rosbag(
             config=cfg,
             require=require,
             metadata=meta,
+            extras=extras,
+            needed_by=needed_by,
         )
     finally:
         bag.close()

@@ -15,7 +15,6 @@ from __future__ import annotations
 import os
 
 from phri_analysis.config import TrialConfig
-from phri_analysis.errors import MissingStreamError
 from phri_analysis.recording import Recording
 
 __all__ = ["read_trial", "required_roles"]
@@ -32,27 +31,25 @@ def required_roles(config: TrialConfig) -> dict[str, str]:
 
 
 def read_trial(
-    path: str | os.PathLike[str], config: TrialConfig, *, method: str | None = None
+    path: str | os.PathLike[str],
+    config: TrialConfig,
+    *,
+    method: str | None = None,
+    command: str = "estimate",
 ) -> Recording:
     """Read ``path`` with every stream :func:`required_roles` names for estimation.
 
     method : the estimation method, named in the error (every method needs the
-    same roles).  Raises MissingStreamError naming the missing role, the setup
-    (``one-sensor setup (ft_wrist)``, ...) and the method, with what is present.
+    same roles; None is the config's ``[estimation] method`` or wls, ``""``
+    names none); command : what is run (``estimate``, ``excitation``, ...).
+    Raises MissingStreamError naming the missing role and its topic, the
+    command, the setup (``one-sensor setup (ft_wrist)``, ...) and the method,
+    and the closest topics present with their types.
     """
     from phri_analysis.io import read_recording
 
     roles = required_roles(config)
-    try:
-        return read_recording(path, config, require=tuple(roles))
-    except MissingStreamError as err:
-        rec = read_recording(path, config, require=())
-        missing = [n for n in roles if n not in rec.streams or not len(rec[n])]
-        if not missing:  # pragma: no cover - the reader and this check agree
-            raise
-        what = "; ".join(roles[n] for n in missing)
-        msg = (
-            f"estimate (method {method or 'wls'}) on the {config.setup_name()} needs {what}, "
-            f"missing from the recording: {err}"
-        )
-        raise MissingStreamError(msg) from err
+    meth = str(config.section("estimation").get("method", "wls")) if method is None else method
+    how = f" (method {meth})" if meth else ""
+    needed_by = f"needed by {command}{how} on the {config.setup_name()}"
+    return read_recording(path, config, require=roles, needed_by=needed_by)

@@ -217,8 +217,8 @@ def analyse_trial(task: TrialTask) -> TrialResult:
     The per-trial task of :func:`analyse_study`: a module-level function of
     one picklable argument.  Errors propagate (the runner records them).
     """
-    from phri_analysis.io import read_recording
     from phri_analysis.preprocess import preprocess
+    from phri_analysis.sources import read_trial
 
     row, opts = task.row, task.options
     config = task.config
@@ -228,7 +228,7 @@ def analyse_trial(task: TrialTask) -> TrialResult:
     offset = config.clock.pose_minus_ft_s
     if offset is None and not opts.align:
         offset = 0.0
-    recording = read_recording(row.path, config)
+    recording = read_trial(row.path, config, command="study run", method=opts.method or "")
     if opts.method is None:
         from phri_analysis.preprocess import preprocess_human_force
 

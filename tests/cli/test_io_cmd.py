@@ -103,3 +103,50 @@ def test_truncated_mcap_is_one_error_line(trial: Path, tmp_path: Path) -> None:
     assert res.exit_code == 2
     (line,) = _errors(res.output)
     assert "truncated" in line
+
+
+SUBSETS = {
+    "wrench-only": (("ft_robot", "ft_human"), "robot_pose"),
+    "pose-only": (("robot_pose",), "ft_robot"),
+    "mocap-only": (("mocap/human",), "ft_robot"),
+}
+
+
+@pytest.mark.parametrize("subset", SUBSETS, ids=str)
+def test_subsets_import_but_do_not_estimate(
+    tmp_path: Path, rng: np.random.Generator, subset: str
+) -> None:
+    from phri_analysis.recording import Recording
+
+    names, missing = SUBSETS[subset]
+    full = make_recording(rng, 120)
+    rec = Recording({k: full.streams[k] for k in names}, full.metadata)
+    path = write_recording(rec, tmp_path / "t.mcap", fmt="mcap")
+    res = runner.invoke(app, ["info", str(path)])
+    assert res.exit_code == 0, res.output
+    assert not _errors(res.output)
+    out = tmp_path / "t.parquet"
+    res = runner.invoke(app, ["import", str(path), str(out)])
+    assert res.exit_code == 0, res.output
+    got = read_parquet(out)
+    assert set(got.streams) == set(names)
+    for k in names:
+        np.testing.assert_array_equal(got[k].values, rec[k].values)
+    res = runner.invoke(app, ["estimate", str(path)])
+    assert res.exit_code == 2
+    (line,) = _errors(res.output)
+    assert f"(stream {missing}" in line
+    assert "needed by estimate (method wls) on the" in line
+
+
+def test_import_of_a_file_with_nothing_readable_is_one_error(tmp_path: Path) -> None:
+    from tests.conftest import TESTDATA
+
+    out = tmp_path / "o.parquet"
+    res = runner.invoke(
+        app, ["import", str(TESTDATA / "ros1" / "rosbagjs_no-messages.bag"), str(out)]
+    )
+    assert res.exit_code == 2
+    (line,) = _errors(res.output)
+    assert "no stream phri can read" in line
+    assert not out.exists()
