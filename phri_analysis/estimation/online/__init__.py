@@ -13,6 +13,7 @@ from phri_analysis.estimation.online._common import (
     online_problem,
     realisable,
 )
+from phri_analysis.estimation.online.consistent import EKFSettings, ProjectedSettings
 from phri_analysis.estimation.online.forgetting import EFRASettings, PaperRLSSettings
 from phri_analysis.estimation.online.kalman import KalmanSettings, WindowSettings
 from phri_analysis.estimation.online.replay import (
@@ -20,16 +21,21 @@ from phri_analysis.estimation.online.replay import (
     ONLINE_METHODS,
     replay_online,
 )
+from phri_analysis.estimation.online.rtls import RTLSSettings, TAGKSettings
 
 __all__ = [
     "DEFAULT_PRIOR_THETA",
     "ONLINE_METHODS",
     "EFRASettings",
+    "EKFSettings",
     "KalmanSettings",
     "NoiseScale",
     "OnlineProblem",
     "OnlineTrajectory",
     "PaperRLSSettings",
+    "ProjectedSettings",
+    "RTLSSettings",
+    "TAGKSettings",
     "WindowSettings",
     "noise_scale",
     "online_problem",

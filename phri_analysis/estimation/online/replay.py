@@ -31,6 +31,12 @@ from phri_analysis.estimation.online._common import (
     online_problem,
     realisable,
 )
+from phri_analysis.estimation.online.consistent import (
+    EKFSettings,
+    ProjectedSettings,
+    replay_ekf,
+    replay_projected,
+)
 from phri_analysis.estimation.online.forgetting import (
     EFRASettings,
     PaperRLSSettings,
@@ -42,6 +48,12 @@ from phri_analysis.estimation.online.kalman import (
     WindowSettings,
     replay_kalman,
     replay_window,
+)
+from phri_analysis.estimation.online.rtls import (
+    RTLSSettings,
+    TAGKSettings,
+    replay_rtls,
+    replay_tagk,
 )
 from phri_analysis.preprocess.signals import TrialSignals
 
@@ -59,6 +71,10 @@ _SETTINGS: dict[str, tuple[type, _Runner, bool]] = {
     "rls_paper": (PaperRLSSettings, replay_rls_paper, False),
     "rls_efra": (EFRASettings, replay_rls_efra, True),
     "kalman": (KalmanSettings, replay_kalman, True),
+    "rtls": (RTLSSettings, replay_rtls, True),
+    "ekf_logchol": (EKFSettings, replay_ekf, True),
+    "consistent": (ProjectedSettings, replay_projected, True),
+    "tagk": (TAGKSettings, replay_tagk, True),
     "window": (WindowSettings, replay_window, True),
 }
 #: Every estimator, in the order of the comparison table.

@@ -133,3 +133,126 @@ def efra_loop(
         th[k] = P @ b
         Ps[k] = P
     return th, Ps
+
+
+def rtls_loop(
+    Phi: np.ndarray, y: np.ndarray, theta0: np.ndarray, *, p0: float, every: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """TLS of all rows so far (SVD of the stacked, equilibrated rows) at every update."""
+    n = Phi.shape[0]
+    prior = np.hstack([np.eye(10), theta0[:, None]]) / np.sqrt(p0)
+    th = np.empty((n, 10))
+    pd = np.empty((n, 10))
+    cur, cur_p = theta0.copy(), np.full(10, p0)
+    for k in range(n):
+        if (k + 1) % every == 0 or k == n - 1:
+            Z = np.vstack(
+                [np.hstack([Phi[: k + 1].reshape(-1, 10), y[: k + 1].reshape(-1, 1)]), prior]
+            )
+            d = np.linalg.norm(Z, axis=0)
+            v = np.linalg.svd(Z / d, full_matrices=False)[2][-1] / d
+            cur = -v[:10] / v[10]
+            A = Z[:, :10].T @ Z[:, :10]
+            cur_p = np.diag(np.linalg.inv(A))
+        th[k] = cur
+        pd[k] = cur_p
+    return th, pd
+
+
+def tagk_loop(
+    Phi: np.ndarray,
+    y: np.ndarray,
+    theta0: np.ndarray,
+    *,
+    buffer: int,
+    sweeps: int,
+    relax: float,
+    tail: int,
+) -> np.ndarray:
+    """Greedy Kaczmarz row by row in plain Python, then the mean of the last ``tail``."""
+    n = Phi.shape[0]
+    theta = theta0.astype(float).copy()
+    its = []
+    for k in range(n):
+        cand = [(i, r) for i in range(max(0, k + 1 - buffer), k + 1) for r in range(6)]
+        for _ in range(sweeps):
+            best, best_score, best_res = None, -1.0, 0.0
+            for i, r in cand:
+                phi = Phi[i, r]
+                res = y[i, r] - sum(phi[j] * theta[j] for j in range(10))
+                score = res * res / float(phi @ phi)
+                if score > best_score:
+                    best, best_score, best_res = (i, r), score, res
+            assert best is not None
+            phi = Phi[best]
+            theta = theta + relax * best_res / float(phi @ phi) * phi
+        its.append(theta.copy())
+    out = np.empty((n, 10))
+    for k in range(n):
+        out[k] = np.mean(its[max(0, k + 1 - tail) : k + 1], axis=0)
+    return out
+
+
+def ekf_loop(
+    Phi: np.ndarray, y: np.ndarray, xi0: np.ndarray, c: np.ndarray, *, p0: float, q: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Textbook EKF on ξ, covariance form, one sample at a time (batch's θ(ξ), ∂θ/∂ξ)."""
+    from phri_analysis.estimation.batch import _theta_jacobian, theta_from_log_cholesky
+
+    n = Phi.shape[0]
+    xi = xi0.copy()
+    P = p0 * np.eye(10)
+    th = np.empty((n, 10))
+    cov = np.empty((n, 10))
+    for k in range(n):
+        P = P + q * np.eye(10)
+        H = Phi[k] @ (_theta_jacobian(xi) / c[:, None])
+        h = Phi[k] @ (theta_from_log_cholesky(xi) / c)
+        K = P @ H.T @ np.linalg.inv(H @ P @ H.T + np.eye(6))
+        xi = xi + K @ (y[k] - h)
+        P = (np.eye(10) - K @ H) @ P
+        Js = _theta_jacobian(xi) / c[:, None]
+        th[k] = theta_from_log_cholesky(xi) / c
+        cov[k] = np.diag(Js @ P @ Js.T)
+    return th, cov
+
+
+def projected_loop(
+    Phi: np.ndarray,
+    y: np.ndarray,
+    theta0: np.ndarray,
+    c: np.ndarray,
+    *,
+    p0: float,
+    every: int,
+    iterations: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """LS from explicit sums at every update, projected (the production projection) when
+    not realisable."""
+    from phri_analysis.dynamics import check_consistency
+    from phri_analysis.estimation.batch import log_cholesky_from_theta
+    from phri_analysis.estimation.online.consistent import _project
+
+    n = Phi.shape[0]
+    th = np.empty((n, 10))
+    pd = np.empty((n, 10))
+    cur, cur_p = theta0.copy(), np.full(10, p0)
+    A = np.eye(10) / p0
+    b = theta0 / p0
+    last_ok = True
+    projected = np.zeros(n, dtype=bool)
+    for k in range(n):
+        A = A + Phi[k].T @ Phi[k]
+        b = b + Phi[k].T @ y[k]
+        if (k + 1) % every == 0 or k == n - 1:
+            cur = np.linalg.solve(A, b)
+            cur_p = np.diag(np.linalg.inv(A))
+            ok = bool(check_consistency(cur * c))
+            if not ok:
+                R = np.linalg.cholesky(A).T
+                _, cur = _project(cur, R, log_cholesky_from_theta(cur * c), c, iterations)
+            last_ok = ok
+        th[k] = cur
+        pd[k] = cur_p
+        projected[k] = not last_ok
+    return th, pd, projected

@@ -8,12 +8,17 @@ import pytest
 from phri_analysis.dynamics import regressor
 from phri_analysis.errors import ConfigError, EstimationError
 from phri_analysis.estimation import PAPER_SCHEDULE
+from phri_analysis.estimation.batch import log_cholesky_from_theta
 from phri_analysis.estimation.online import (
     ONLINE_METHODS,
     EFRASettings,
+    EKFSettings,
     KalmanSettings,
     NoiseScale,
     PaperRLSSettings,
+    ProjectedSettings,
+    RTLSSettings,
+    TAGKSettings,
     WindowSettings,
     noise_scale,
     online_problem,
@@ -120,6 +125,89 @@ def test_paper_rls_std_matches_loop(problem) -> None:
     assert _rel(tr.theta_std[at], std[at]) < AGREE
 
 
+def test_rtls_matches_loop(problem) -> None:
+    pr, _ = problem
+    st = RTLSSettings(p0=1e-3, update_every=50)
+    prior = np.array([2.0, 0.1, 0, 0, 0.2, 0, 0, 0.2, 0, 0.2])
+    tr = replay_online(pr, "rtls", settings=st, prior_theta=prior)
+    th, pd = ref.rtls_loop(pr.Phi_w, pr.y_w, prior / pr.c, p0=1e-3, every=50)
+    assert _rel(tr.theta, th * pr.c) < AGREE
+    assert _rel(tr.theta_std, _std_ref(pr, th, pd)) < AGREE
+
+
+def test_tagk_matches_loop(problem) -> None:
+    pr, _ = problem
+    n = 250
+    sub = online_problem(pr.Phi[:n], pr.y[:n], pr.t_s[:n])
+    st = TAGKSettings(buffer=4, sweeps=2, relax=0.7, tail_s=0.02)
+    prior = np.array([2.0, 0.1, 0, 0, 0.2, 0, 0, 0.2, 0, 0.2])
+    tr = replay_online(sub, "tagk", settings=st, prior_theta=prior)
+    th = ref.tagk_loop(sub.Phi_w, sub.y_w, prior / sub.c, buffer=4, sweeps=2, relax=0.7, tail=20)
+    assert _rel(tr.theta, th * sub.c) < AGREE
+
+
+def test_ekf_matches_textbook_loop(problem) -> None:
+    pr, theta = problem
+    n = 400
+    sub = online_problem(pr.Phi[:n], pr.y[:n], pr.t_s[:n])
+    st = EKFSettings(q=1e-6, p0=1e-3, update_every=1, iterations=1)
+    prior = theta * 1.05  # a realisable start near the body: the EKF stays linearisable
+    tr = replay_online(sub, "ekf_logchol", settings=st, prior_theta=prior)
+    xi0 = log_cholesky_from_theta(prior)
+    th, cov = ref.ekf_loop(sub.Phi_w, sub.y_w, xi0, sub.c, p0=1e-3, q=1e-6)
+    assert _rel(tr.theta, th * sub.c) < AGREE
+    assert _rel(tr.theta_std, _std_ref(sub, th, cov)) < AGREE
+    assert tr.realisable.all()
+
+
+@pytest.mark.parametrize("start", ["realisable", "outside"])
+def test_projected_matches_loop(problem, start) -> None:
+    pr, theta = problem
+    st = ProjectedSettings(p0=1e-3, update_every=20)
+    # "outside": a start whose early estimates need the projection
+    prior = (
+        theta * 1.02
+        if start == "realisable"
+        else np.array([2.0, 0.1, 0, 0, 0.02, 0, 0, 0.02, 0, 0.2])
+    )
+    tr = replay_online(pr, "consistent", settings=st, prior_theta=prior)
+    th, _, projected = ref.projected_loop(
+        pr.Phi_w, pr.y_w, prior / pr.c, pr.c, p0=1e-3, every=20, iterations=8
+    )
+    assert tr.realisable.all() if start == "realisable" else tr.realisable[20:].all()
+    assert projected.any()
+    assert (~projected).any()
+    free = ~projected
+    assert _rel(tr.theta[free], th[free] * pr.c) < AGREE
+    # the projection stops short of a boundary optimum that is never attained, so
+    # inputs that differ by rounding may end a few iterations apart there
+    assert _rel(tr.theta[projected], th[projected] * pr.c) < 1e-6
+
+
+def test_projection_beats_eigenvalue_clipping() -> None:
+    """The metric projection is no worse than clipping the pseudo-inertia's eigenvalues."""
+    from phri_analysis.estimation._common import column_scale
+    from phri_analysis.estimation.online.consistent import _project
+
+    rng = np.random.default_rng(4)
+    c = column_scale(10)
+    bad = np.array([3.0, 1.0, 0.0, 0.0, 0.05, 0.0, 0.0, 0.4, 0.0, 0.5])  # breaks J_xx
+    assert not realisable(bad[None])[0]
+    M = rng.normal(size=(10, 10))
+    A = M @ M.T + 0.1 * np.eye(10)
+    R = np.linalg.cholesky(A).T
+    _, th_s = _project(bad / c, R, log_cholesky_from_theta(bad), c, 30)
+    clipped = log_cholesky_from_theta(bad)  # eigenvalue-clipped start
+    from phri_analysis.estimation.batch import theta_from_log_cholesky
+
+    def cost(t_s):
+        d = t_s - bad / c
+        return float(d @ A @ d)
+
+    assert realisable((th_s * c)[None])[0]
+    assert cost(th_s) <= cost(theta_from_log_cholesky(clipped) / c)
+
+
 def test_sandwich_is_the_loop(problem) -> None:
     pr, _ = problem
     n = 200
@@ -168,7 +256,7 @@ def test_estimators_recover_the_body(problem, method) -> None:
     tr = replay_online(pr, method)
     assert tr.theta.shape == tr.theta_std.shape == (len(pr), 10)
     assert tr.seconds > 0
-    if method == "rls_paper":  # δ = 0.95: a 20-sample memory, only the mass is steady
+    if method in ("rls_paper", "tagk"):  # δ = 0.95, a 20-sample memory; Kaczmarz: slow
         assert abs(tr.theta[-1, 0] - theta[0]) < 0.05 * theta[0]
         return
     assert abs(tr.theta[-1, 0] - theta[0]) < 0.01 * theta[0]

@@ -1,0 +1,272 @@
+"""Physically consistent online estimation: an EKF on the log-Cholesky parameters.
+
+State ``ξ`` (10 reals, Rucker & Wensing 2022; :func:`phri_analysis.estimation.
+theta_from_log_cholesky`): every ξ is a realisable body, so the estimate is realisable
+at every instant by construction.  Random walk ``ξ_k = ξ_{k-1} + w``, ``Cov w = q I``;
+measurement ``y_w = Φ_w θ_s(ξ) + v``, ``Cov v = I`` (scaled, whitened, :mod:`._common`).
+Every ``update_every`` samples the block's information ``ΔA = Σ Φ_wᵀ Φ_w``,
+``Δb = Σ Φ_wᵀ y_w`` updates the filter in information form, linearised at the
+prediction (``J = ∂θ_s/∂ξ``):
+
+    P⁻ = P + m q I,   P = (P⁻⁻¹ + Jᵀ ΔA J)⁻¹,   ξ = ξ + P Jᵀ (Δb - ΔA θ_s(ξ))
+
+which with one sample per block is the textbook EKF (``K (y - h) = P Hᵀ (y - h)``,
+``H = Φ_w J``); ``iterations > 1`` relinearises at the new ξ (iterated EKF).
+The standard error of θ is ``J P Jᵀ`` times the causal noise scale.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from phri_analysis.dynamics import theta_from_pseudo_inertia
+from phri_analysis.errors import EstimationError
+from phri_analysis.estimation.batch import log_cholesky_from_theta
+from phri_analysis.estimation.online._common import (
+    NoiseScale,
+    OnlineProblem,
+    block_sums,
+    finish,
+    gram,
+    held,
+    noise_scale,
+    update_indices,
+)
+
+__all__ = [
+    "EKFSettings",
+    "ProjectedSettings",
+    "replay_ekf",
+    "replay_projected",
+    "theta_and_jacobian",
+]
+
+Array = NDArray[np.float64]
+
+# θ is linear in the pseudo-inertia: θ = T vec(P)
+_T = np.column_stack([theta_from_pseudo_inertia(E.reshape(4, 4)) for E in np.eye(16)])
+# free entries of the unit upper factor Ū in the order of ξ[1:]: d1 d2 d3 s12 s23 s13 t1 t2 t3
+_ROW = np.array([0, 1, 2, 0, 1, 0, 0, 1, 2])
+_COL = np.array([0, 1, 2, 1, 2, 2, 3, 3, 3])
+
+
+def theta_and_jacobian(xi: Array) -> tuple[Array, Array]:
+    """θ (10,) and ``∂θ/∂ξ`` (10, 10) of the log-Cholesky reals ξ (closed form).
+
+    ``P = e^{2α} Ū Ūᵀ``; ``∂P/∂α = 2P``, ``∂P/∂Ū_ab = e^{2α}(E_ab Ūᵀ + Ū E_ba)`` with
+    the chain factor ``e^{d}`` on the diagonal entries.
+    """
+    a = float(xi[0])
+    Ub = np.zeros((4, 4))
+    Ub[_ROW[:3], _COL[:3]] = np.exp(xi[1:4])
+    Ub[_ROW[3:], _COL[3:]] = xi[4:]
+    Ub[3, 3] = 1.0
+    e2a = np.exp(2.0 * a)
+    P = e2a * (Ub @ Ub.T)
+    M = np.zeros((9, 4, 4))
+    M[np.arange(9), _ROW, :] = Ub[:, _COL].T
+    f = np.r_[np.exp(xi[1:4]), np.ones(6)] * e2a
+    dP = np.empty((10, 4, 4))
+    dP[0] = 2.0 * P
+    dP[1:] = (M + M.transpose(0, 2, 1)) * f[:, None, None]
+    return _T @ P.reshape(16), _T @ dP.reshape(10, 16).T
+
+
+_HALVINGS = 12
+
+
+def _cost(th_s: Array, xi: Array, xi_pred: Array, Pm_inv: Array, dA: Array, db: Array) -> float:
+    """The block's MAP cost: prior in ξ plus ``|y_w - Φ_w θ_s|²`` up to a constant."""
+    d = xi - xi_pred
+    return float(d @ Pm_inv @ d + th_s @ dA @ th_s - 2.0 * db @ th_s)
+
+
+@dataclass(frozen=True)
+class EKFSettings:
+    """q : random walk of ξ per sample; p0 : prior variance of ξ; update_every :
+    samples per update; iterations : Gauss–Newton relinearisations per update."""
+
+    q: float = 1e-9
+    p0: float = 1.0
+    update_every: int = 10
+    iterations: int = 3
+
+    def __post_init__(self) -> None:
+        ok = self.q >= 0 and self.p0 > 0 and int(self.update_every) >= 1
+        if not (ok and int(self.iterations) >= 1):
+            msg = f"ekf_logchol: need q >= 0, p0 > 0, update_every, iterations >= 1, got {self}"
+            raise EstimationError(msg)
+
+
+def replay_ekf(
+    pr: OnlineProblem,
+    settings: EKFSettings | None = None,
+    *,
+    theta0_s: Array,
+    noise: NoiseScale | None = None,
+) -> tuple[Array, Array, int]:
+    """The log-Cholesky EKF; θ (N, 10), std (N, 10), samples per update."""
+    st = settings or EKFSettings()
+    n = len(pr)
+    at = update_indices(n, st.update_every)
+    X, r = gram(pr.Phi_w, pr.y_w)
+    dA = block_sums(X, at)
+    db = block_sums(r, at)
+    m = np.diff(np.r_[-1, at]).astype(np.float64)
+    c = pr.c
+    theta0 = np.asarray(theta0_s, dtype=np.float64) * c
+    xi = log_cholesky_from_theta(theta0)
+    P = st.p0 * np.eye(10)
+    eye = np.eye(10)
+    th_at = np.empty((len(at), 10))
+    cov_at = np.empty((len(at), 10))
+    for j in range(len(at)):
+        Pm = P + (m[j] * st.q) * eye
+        Pm_inv = np.linalg.inv(Pm)
+        xi_pred = xi
+        th, J = theta_and_jacobian(xi)
+        with np.errstate(over="ignore", invalid="ignore"):
+            cost = _cost(th / c, xi, xi_pred, Pm_inv, dA[j], db[j])
+        for _ in range(int(st.iterations)):
+            Js = J / c[:, None]
+            info = Pm_inv + Js.T @ dA[j] @ Js
+            P = np.linalg.inv(0.5 * (info + info.T))
+            # Gauss–Newton step of the block's MAP cost around the prediction (iterated
+            # EKF), halved until the cost decreases: the exponentials of ξ make a full
+            # step from a poor linearisation overshoot
+            grad = Js.T @ (db[j] - dA[j] @ (th / c)) - Pm_inv @ (xi - xi_pred)
+            step = P @ grad
+            if int(st.iterations) == 1:  # the textbook EKF: one full step
+                xi = xi + step
+                th, J = theta_and_jacobian(xi)
+                break
+            for _ in range(_HALVINGS):
+                with np.errstate(over="ignore", invalid="ignore"):
+                    th_new, J_new = theta_and_jacobian(xi + step)
+                    cost_new = _cost(th_new / c, xi + step, xi_pred, Pm_inv, dA[j], db[j])
+                if np.isfinite(cost_new) and cost_new <= cost:
+                    xi, th, J, cost = xi + step, th_new, J_new, cost_new
+                    break
+                step = 0.5 * step
+        th_at[j] = th / c
+        Js = J / c[:, None]
+        if int(st.iterations) > 1:  # the iterated EKF's P: at the final linearisation
+            info = Pm_inv + Js.T @ dA[j] @ Js
+            P = np.linalg.inv(0.5 * (info + info.T))
+        cov_at[j] = np.einsum("ij,jk,ik->i", Js, P, Js)
+    th0_s = theta0 / c
+    J0 = theta_and_jacobian(log_cholesky_from_theta(theta0))[1] / c[:, None]
+    theta_s = held(th_at, at, n, th0_s)
+    cov = held(cov_at, at, n, st.p0 * np.sum(J0**2, axis=1))
+    scale = noise_scale(pr.residual_w(theta_s), pr.dt_s, noise)
+    th_out, std = finish(pr, theta_s, cov, scale)
+    return th_out, std, int(st.update_every)
+
+
+# --------------------------------------------------------------------------- projected LS
+
+
+@dataclass(frozen=True)
+class ProjectedSettings:
+    """p0 : prior variance (scaled); update_every : samples per update; iterations :
+    Levenberg–Marquardt iterations of each projection (warm-started)."""
+
+    p0: float = 1e4
+    update_every: int = 10
+    iterations: int = 8
+
+    def __post_init__(self) -> None:
+        if not (self.p0 > 0 and int(self.update_every) >= 1 and int(self.iterations) >= 1):
+            msg = f"consistent: need p0 > 0, update_every >= 1, iterations >= 1, got {self}"
+            raise EstimationError(msg)
+
+
+def _project(
+    th_hat_s: Array, R: Array, xi: Array, c: Array, iterations: int
+) -> tuple[Array, Array]:
+    """Levenberg–Marquardt on ``|R (θ_s(ξ) - θ̂_s)|²`` from ξ; returns ξ and θ_s(ξ).
+
+    ``RᵀR = A``: the least-squares cost of all samples so far is ``(θ - θ̂)ᵀ A (θ - θ̂)``
+    plus a constant, so this is the realisable maximum a posteriori estimate.
+    """
+    th, J = theta_and_jacobian(xi)
+    r = R @ (th / c - th_hat_s)
+    cost = float(r @ r)
+    lam = 1e-3
+    with np.errstate(over="ignore", invalid="ignore"):  # a rejected trial step may overflow
+        return _lm(th_hat_s, R, xi, th, J, r, cost, lam, c, iterations)
+
+
+def _lm(
+    th_hat_s: Array,
+    R: Array,
+    xi: Array,
+    th: Array,
+    J: Array,
+    r: Array,
+    cost: float,
+    lam: float,
+    c: Array,
+    iterations: int,
+) -> tuple[Array, Array]:
+    for _ in range(iterations):
+        G = R @ (J / c[:, None])
+        H = G.T @ G
+        g = G.T @ r
+        while lam < 1e12:
+            step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-12), g)
+            th_n, J_n = theta_and_jacobian(xi + step)
+            r_n = R @ (th_n / c - th_hat_s)
+            cost_n = float(r_n @ r_n)
+            if np.isfinite(cost_n) and cost_n < cost:
+                xi, th, J, r, cost = xi + step, th_n, J_n, r_n, cost_n
+                lam = max(lam / 10.0, 1e-9)
+                break
+            lam *= 10.0
+        else:
+            break
+    # keep a margin from the boundary, where d -> -inf and round-off would break
+    # positive definiteness (as fit_consistent does)
+    xi = log_cholesky_from_theta(th, floor=1e-9)
+    return xi, theta_and_jacobian(xi)[0] / c
+
+
+def replay_projected(
+    pr: OnlineProblem,
+    settings: ProjectedSettings | None = None,
+    *,
+    theta0_s: Array,
+    noise: NoiseScale | None = None,
+) -> tuple[Array, Array, int]:
+    """Least squares of all samples so far, projected onto the realisable bodies in the
+    metric of its information whenever it is not realisable; θ, std (N, 10), rate."""
+    from phri_analysis.estimation.online._common import realisable
+
+    st = settings or ProjectedSettings()
+    n = len(pr)
+    at = update_indices(n, st.update_every)
+    X, r = gram(pr.Phi_w, pr.y_w)
+    th0 = np.asarray(theta0_s, dtype=np.float64)
+    A = np.cumsum(block_sums(X, at), axis=0) + np.eye(10) / st.p0
+    b = np.cumsum(block_sums(r, at), axis=0) + th0 / st.p0
+    L = np.linalg.cholesky(A)
+    Linv = np.linalg.inv(L)
+    th_hat = np.einsum("mji,mjk,mk->mi", Linv, Linv, b)
+    cov_at = np.einsum("mji,mji->mi", Linv, Linv)
+    c = pr.c
+    ok = realisable(th_hat * c)
+    th_at = th_hat.copy()
+    for j in np.flatnonzero(~ok):
+        # start from the pseudo-inertia with its negative eigenvalues clipped (a
+        # function of this update's estimate only, so no path dependence)
+        xi = log_cholesky_from_theta(th_hat[j] * c)
+        R = np.swapaxes(L[j], 0, 1)  # A = L Lᵀ = Rᵀ R
+        _, th_at[j] = _project(th_hat[j], R, xi, c, int(st.iterations))
+    theta_s = held(th_at, at, n, th0)
+    cov = held(cov_at, at, n, np.full(10, st.p0))
+    scale = noise_scale(pr.residual_w(theta_s), pr.dt_s, noise)
+    th_out, std = finish(pr, theta_s, cov, scale)
+    return th_out, std, int(st.update_every)
