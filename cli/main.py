@@ -9,6 +9,7 @@ from cli import (
     demo_cmd,
     estimate_cmd,
     io_cmd,
+    online_cmd,
     simulate_cmd,
     split_cmd,
     study_cmd,
@@ -43,5 +44,14 @@ def main(
     STATE["debug"] = debug
 
 
-for _module in (simulate_cmd, io_cmd, estimate_cmd, study_cmd, batch_cmd, demo_cmd, split_cmd):
+for _module in (
+    simulate_cmd,
+    io_cmd,
+    estimate_cmd,
+    online_cmd,
+    study_cmd,
+    batch_cmd,
+    demo_cmd,
+    split_cmd,
+):
     _module.register(app)

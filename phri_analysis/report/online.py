@@ -1,0 +1,168 @@
+"""Online estimators on a recording: the comparison, its figure and its report section.
+
+:func:`compare_recording` is what ``phri online compare`` runs: read the recording,
+preprocess it causally (what a real-time controller had), replay every online
+estimator and score it against the truth (a simulated trial's ``truth.json``
+beside the recording) or else the full-record batch fit (smoothed, WLS).
+:func:`fig_online` draws the three errors over time; :func:`online_section` is the
+hook for the study report's identification part (an HTML fragment and the figure).
+"""
+
+from __future__ import annotations
+
+import html
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from phri_analysis.config import TrialConfig
+from phri_analysis.estimation.online.compare import (
+    CONVERGED,
+    REPORT_TIMES_S,
+    OnlineComparison,
+    compare_online,
+)
+from phri_analysis.estimation.online.replay import ONLINE_METHODS
+from phri_analysis.report.figures import RenderedFigure, _figure, render
+
+__all__ = ["OnlineSection", "compare_recording", "fig_online", "online_section", "truth_beside"]
+
+_COLOURS = (
+    "#1f5fbf",
+    "#2a9d3a",
+    "#d62728",
+    "#8c564b",
+    "#9467bd",
+    "#e377c2",
+    "#7f7f7f",
+    "#17becf",
+)
+_PLOT_POINTS = 3000
+
+
+def truth_beside(recording: str | os.PathLike[str]) -> Path | None:
+    """The ``truth.json`` of a simulated trial: beside the file, or inside the folder."""
+    p = Path(recording)
+    for cand in ((p / "truth.json") if p.is_dir() else None, p.parent / "truth.json"):
+        if cand is not None and cand.is_file():
+            return cand
+    return None
+
+
+def compare_recording(
+    recording: str | os.PathLike[str],
+    *,
+    config: TrialConfig | None = None,
+    methods: Sequence[str] = ONLINE_METHODS,
+) -> OnlineComparison:
+    """Read, preprocess causally, replay ``methods`` and score them (module docstring)."""
+    from phri_analysis.config import paper_setup
+    from phri_analysis.estimation import estimate
+    from phri_analysis.io import read_recording
+    from phri_analysis.preprocess import preprocess
+    from phri_analysis.simulate.truth import read_truth
+
+    cfg = config if config is not None else paper_setup()
+    rec = read_recording(recording, cfg)
+    causal = preprocess(rec, cfg, mode="causal")
+    notes = [
+        f"causal preprocessing: {causal.log.filters.get('all', '')}",
+        f"clock offset {1e3 * (causal.log.clock_offset_s or 0.0):.2f} ms "
+        f"({causal.log.clock_offset_source})",
+    ]
+    truth_path = truth_beside(recording)
+    if truth_path is not None:
+        ref = read_truth(truth_path).theta
+        label = "truth"
+        notes.append(f"reference: {truth_path}")
+    else:
+        batch = estimate(preprocess(rec, cfg), config=cfg)
+        ref, label = batch.theta, f"batch {batch.method}"
+        notes.append(f"reference: the {batch.method} fit of the whole record (smoothed)")
+    return compare_online(
+        causal,
+        ref,
+        reference=label,
+        methods=methods,
+        config=cfg,
+        source=str(recording),
+        notes=notes,
+    )
+
+
+def fig_online(cmp: OnlineComparison) -> Figure:
+    """Mass, CoM and inertia error of every estimator over time (log scale), limits dashed."""
+    fig, axs = _figure(1, 3, size=(11.0, 3.4), sharex=True)
+    labels = (
+        ("mass_pct", "mass error (%)"),
+        ("com_mm", "CoM error (mm)"),
+        ("inertia_pct", "inertia error (% of J_max)"),
+    )
+    for i, (key, title) in enumerate(labels):
+        ax = axs[0, i]
+        for j, s in enumerate(cmp.scores):
+            if s.trajectory is None:
+                continue
+            t = s.trajectory.t_s - s.trajectory.t_s[0]
+            step = max(1, len(t) // _PLOT_POINTS)
+            e = np.clip(s.errors[::step, i], 1e-4, 1e5)
+            ax.semilogy(t[::step], e, color=_COLOURS[j % len(_COLOURS)], label=s.method, lw=1.0)
+        ax.axhline(CONVERGED[key], color="k", ls="--", lw=0.8)
+        ax.set_title(title)
+        ax.set_xlabel("time (s)")
+    axs[0, 2].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.suptitle(f"online estimators against the {cmp.reference}")
+    return fig
+
+
+@dataclass(frozen=True)
+class OnlineSection:
+    """A self-contained report section: ``html`` (escaped fragment) and its figure."""
+
+    html: str
+    figure: RenderedFigure | None
+
+
+def online_section(cmp: OnlineComparison, *, with_figure: bool = True) -> OnlineSection:
+    """The study report's hook: a table of :meth:`OnlineComparison` scores and the figure."""
+    esc = html.escape
+    head = "".join(f"<th>err @ {t:g} s</th>" for t in REPORT_TIMES_S)
+    rows = []
+    for s in cmp.scores:
+        conv = "never" if s.t_converge_s is None else f"{s.t_converge_s:.2f} s"
+        cells = []
+        for t in REPORT_TIMES_S:
+            e = s.errors_at.get(t)
+            cells.append(
+                "<td>—</td>"
+                if e is None
+                else f"<td>{e['mass_pct']:.3g} / {e['com_mm']:.3g} / {e['inertia_pct']:.3g}</td>"
+            )
+        real = "yes" if s.realisable else f"{100 * s.realisable_fraction:.0f} %"
+        rows.append(
+            f"<tr><td class='l'>{esc(s.method)}</td><td>{conv}</td>{''.join(cells)}"
+            f"<td>{s.z_rms:.2f}</td><td>{real}</td><td>{s.us_per_sample:.1f}</td></tr>"
+        )
+    text = (
+        "<section id='online'><h3>Online estimators</h3>"
+        f"<p>Causal replay of {cmp.samples} samples ({cmp.duration_s:.1f} s) of "
+        f"<code>{esc(cmp.source)}</code> against the {esc(cmp.reference)}: converged = mass "
+        "&lt; 1 %, CoM &lt; 1 cm, inertia &lt; 10 % of J_max and staying there; errors "
+        "as mass % / CoM mm / inertia %; z rms = RMS of error / std after 1 s.</p>"
+        "<table id='online-table'><thead><tr><th class='l'>method</th><th>converged</th>"
+        f"{head}<th>z rms</th><th>realisable</th><th>µs / sample</th></tr></thead><tbody>"
+        + "".join(rows)
+        + "</tbody></table>"
+        + "".join(f"<p class='sub'>{esc(n)}</p>" for n in cmp.notes)
+        + "</section>"
+    )
+    fig = (
+        render(fig_online(cmp), name="online_errors", title="Online estimators: errors over time")
+        if with_figure
+        else None
+    )
+    return OnlineSection(text, fig)
