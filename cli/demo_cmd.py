@@ -1,9 +1,11 @@
 """``phri demo``: the whole mission on the simulated experiment, into one report.
 
 Simulates the paper's identification run (V-B) and a user study (V-C), writes
-them as MCAP recordings under ``<out>/data``, reads them back through the same
-importers, preprocessing and estimators a lab's files go through, analyses the
-study and writes ``<out>/index.html`` (+ ``metrics.json``, ``figures/``).
+them as MCAP recordings into a data folder *outside* the report (``--data DIR``,
+default the cache ``~/.cache/phri/demo/<size>-seed<seed>``: hundreds of MB that
+do not belong in a report), reads them back through the same importers,
+preprocessing and estimators a lab's files go through, analyses the study and
+writes ``<out>/index.html`` (+ ``metrics.json``, the CSV tables, ``figures/``).
 """
 
 from __future__ import annotations
@@ -54,6 +56,10 @@ def identification_run(data: Path, *, seed: int, duration_s: float = 30.0) -> An
     if traj is None:  # estimate(method="rls") always returns its trajectory
         raise EstimationError(f"{path}: the RLS run returned no trajectory")
     step = max(1, len(traj.t_s) // _PLOT_POINTS)
+    from phri_analysis.estimation.rls import PAPER_RLS
+
+    # the schedule's breaks count from the trial start (estimation/rls.py)
+    switch = tuple(float(traj.t_s[0]) + b for b in PAPER_RLS.schedule.breaks_s)
     exc = excitation_analysis(signals, window_s=2.0)
     notes = (
         f"{len(signals)} samples over {signals.duration_s:.1f} s; clock offset used "
@@ -68,17 +74,41 @@ def identification_run(data: Path, *, seed: int, duration_s: float = 30.0) -> An
         excitation_t_s=np.asarray(exc.t_s),
         min_eig=np.asarray(exc.min_eigenvalue),
         condition_number=np.asarray(exc.condition_number),
-        source=str(path.relative_to(data.parent)),
+        switch_s=switch,
+        source=str(path),
         notes=notes,
     )
 
 
+#: The file that marks a folder as demo data phri may replace.
+DATA_STAMP = ".phri-demo-data"
+
+
+def default_data_dir(*, full: bool, seed: int) -> Path:
+    """Where the demo's recordings go without ``--data``: the phri cache."""
+    from cli.batch_cmd import default_cache_dir
+
+    return default_cache_dir() / "demo" / f"{'full' if full else 'quick'}-seed{seed}"
+
+
 def run_demo(
-    out: Path, *, full: bool, force: bool, seed: int, jobs: int = 2
+    out: Path,
+    *,
+    full: bool,
+    force: bool,
+    seed: int,
+    jobs: int = 2,
+    data: Path | None = None,
 ) -> tuple[Path, Any, dict[str, float]]:
-    """Everything of ``phri demo``; returns (index.html, analysis, timings in s)."""
+    """Everything of ``phri demo``; returns (index.html, analysis, timings in s).
+
+    data : folder for the simulated recordings (default :func:`default_data_dir`);
+        replaced when it holds an earlier demo's data, refused (unless ``force``)
+        when it holds anything else.
+    """
     from cli._common import progress_bar
     from phri_analysis.config import paper_setup
+    from phri_analysis.errors import OutputExistsError
     from phri_analysis.fsutil import atomic_dir, check_output
     from phri_analysis.report.html import build_report, write_report_files
     from phri_analysis.report.provenance import collect_provenance
@@ -86,19 +116,28 @@ def run_demo(
     from phri_analysis.study.pipeline import analyse_study
 
     check_output(out, force=force)
+    data = (data or default_data_dir(full=full, seed=seed)).resolve()
+    out_r = out.resolve()
+    if data == out_r or out_r in data.parents:
+        msg = f"--data {data} is inside the report folder {out}; keep the recordings outside"
+        raise OutputExistsError(msg)
+    ours = (data / DATA_STAMP).is_file()
+    if data.exists() and any(data.iterdir()) and not ours and not force:
+        msg = f"{data} exists and is not demo data; pass --force to replace it or choose --data"
+        raise OutputExistsError(msg)
     size = FULL if full else QUICK
     timings: dict[str, float] = {}
     cfg = paper_setup()
-    with atomic_dir(out, force=force) as tmp:
-        data = tmp / "data"
+    with atomic_dir(data, force=True) as dtmp:
+        (dtmp / DATA_STAMP).write_text(f"phri demo data, seed {seed}\n", encoding="utf-8")
         t0 = time.perf_counter()
-        ident = identification_run(data, seed=seed, duration_s=ID_DURATION_S)
+        ident = identification_run(dtmp, seed=seed, duration_s=ID_DURATION_S)
         timings["identification"] = time.perf_counter() - t0
         n_trials = size["subjects"] * 3 * size["trials"]
         t0 = time.perf_counter()
         with progress_bar(n_trials, "simulate study") as progress:
-            manifest = simulate_study(
-                data / "study",
+            simulate_study(
+                dtmp / "study",
                 seed=seed + 1,
                 subjects=size["subjects"],
                 trials=size["trials"],
@@ -106,6 +145,12 @@ def run_demo(
                 progress=progress,
             )
         timings["simulate_study"] = time.perf_counter() - t0
+    # the identification run's paths as they are after the atomic rename
+    from dataclasses import replace
+
+    ident = replace(ident, source=ident.source.replace(str(dtmp), str(data)))
+    manifest = data / "study" / "study.csv"
+    with atomic_dir(out, force=force) as tmp:
         t0 = time.perf_counter()
         with progress_bar(n_trials, "analyse study") as progress:
             analysis = analyse_study(manifest, config=cfg, jobs=jobs, progress=progress)
@@ -120,7 +165,7 @@ def run_demo(
             config=cfg.to_dict(),
             command=["phri", *sys.argv[1:]],
             seed=seed,
-            root=tmp,
+            root=data,
         )
         kind = (
             "paper's 5 × 3 × 20" if full else "quick 5 × 3 × 8; --full for the paper's 5 × 3 × 20"
@@ -147,10 +192,18 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, "--force", help="Replace an existing output folder."),
         seed: int = typer.Option(2024, "--seed", help="Seed of the simulation."),
         jobs: int = typer.Option(2, "--jobs", "-j", min=1, help="Worker processes."),
+        data: Path | None = typer.Option(
+            None,
+            "--data",
+            help="Folder for the simulated recordings (default: ~/.cache/phri/demo/...); "
+            "kept outside the report.",
+        ),
     ) -> None:
         """Simulate the paper's experiment, identify, analyse the study, write the report."""
         t0 = time.perf_counter()
-        index, analysis, timings = run_demo(out, full=full, force=force, seed=seed, jobs=jobs)
+        index, analysis, timings = run_demo(
+            out, full=full, force=force, seed=seed, jobs=jobs, data=data
+        )
         ie = analysis.interaction
         for c, s in ie.summary.items():
             mean = ", ".join(f"{v:.2f}" for v in s["mean"])
@@ -158,3 +211,8 @@ def register(app: typer.Typer) -> None:
         parts = ", ".join(f"{k} {v:.1f} s" for k, v in timings.items())
         typer.echo(f"done in {time.perf_counter() - t0:.1f} s ({parts})")
         typer.echo(f"report: {index.resolve()}")
+        folder = index.parent
+        size = sum(f.stat().st_size for f in folder.rglob("*") if f.is_file())
+        typer.echo(
+            f"report folder {size / 1e6:.1f} MB; recordings in {analysis.manifest.root.parent}"
+        )

@@ -59,7 +59,7 @@ STYLE: Mapping[str, Any] = {
     "svg.fonttype": "none",
     "svg.hashsalt": "phri",
     "figure.dpi": 100,
-    "savefig.dpi": 110,
+    "savefig.dpi": 150,
     "savefig.bbox": "tight",
 }
 
@@ -103,53 +103,78 @@ def _figure(rows: int, cols: int, *, size: tuple[float, float], **kw: Any) -> tu
     return fig, axs
 
 
+#: Fig. 3's panels: (θ index or CoM axis, label with unit), in a 3 × 4 grid.
+_FIG3_PANELS: tuple[tuple[tuple[int, int], str, str], ...] = (
+    ((0, 0), "m", "mass m (kg)"),
+    ((0, 1), "c_x", "CoM c_x (m)"),
+    ((0, 2), "c_y", "CoM c_y (m)"),
+    ((0, 3), "c_z", "CoM c_z (m)"),
+    ((1, 0), "J_xx", "J_xx (kg m²)"),
+    ((1, 1), "J_yy", "J_yy (kg m²)"),
+    ((1, 2), "J_zz", "J_zz (kg m²)"),
+    ((2, 0), "J_xy", "J_xy (kg m²)"),
+    ((2, 1), "J_xz", "J_xz (kg m²)"),
+    ((2, 2), "J_yz", "J_yz (kg m²)"),
+)
+_THETA_INDEX = {"m": 0, "J_xx": 4, "J_xy": 5, "J_xz": 6, "J_yy": 7, "J_yz": 8, "J_zz": 9}
+
+
 def fig_estimates(
     t_s: Array,
     theta: Array,
     *,
     truth: Array | None = None,
+    switch_s: Sequence[float] = (),
     title: str = "Estimates of the object dynamics over time",
 ) -> Figure:
-    """Fig. 3: mass, CoM and inertia estimates over time, truth dotted.
+    """Fig. 3: every parameter in its own panel, with its truth (or final estimate) line.
+
+    Mass, CoM (c = m c / m) and the six inertia entries about r, each with its
+    unit and its own y range (from the estimate after its first 5 % and the
+    reference line, so a start far off does not flatten it and nothing is
+    clipped by a shared scale); the forgetting factor's switch times
+    ``switch_s`` (s, on the ``t_s`` base) are marked in every panel.
 
     t_s : shape (T,), s; theta : shape (T, 10) — θ (3) over time;
-    truth : shape (10,) or None.
+    truth : shape (10,) or None (the final estimate is drawn instead).
     """
     t = np.asarray(t_s, dtype=np.float64)
     th = np.asarray(theta, dtype=np.float64)
+    m = th[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = th[:, 1:4] / np.where(np.abs(m) > 1e-9, m, np.nan)[:, None]
+    tr = None if truth is None else np.asarray(truth, dtype=np.float64)
+    series: dict[str, Array] = {k: th[:, i] for k, i in _THETA_INDEX.items()}
+    ref: dict[str, float] = {}
+    for k, ax in enumerate(_AXES):
+        series[f"c_{ax}"] = c[:, k]
+    if tr is not None:
+        ref = {k: float(tr[i]) for k, i in _THETA_INDEX.items()}
+        ref.update({f"c_{ax}": float(tr[1 + k] / tr[0]) for k, ax in enumerate(_AXES)})
+    else:
+        ref = {k: float(v[np.isfinite(v)][-1]) for k, v in series.items() if np.isfinite(v).any()}
+    ref_label = "true" if tr is not None else "final estimate"
     with _rc():
-        fig, axs = _figure(3, 1, size=(8.0, 7.0), sharex=True)
-        ax_m, ax_c, ax_j = axs[0, 0], axs[1, 0], axs[2, 0]
-        m = th[:, 0]
-        ax_m.plot(t, m, color="black", label="m̂")
-        with np.errstate(divide="ignore", invalid="ignore"):
-            c = th[:, 1:4] / np.where(np.abs(m) > 1e-9, m, np.nan)[:, None]
-        c_cols = ("#1f77b4", "#ff7f0e", "#2ca02c")
-        for k in range(3):
-            ax_c.plot(t, c[:, k], color=c_cols[k], label=f"c_{_AXES[k]}")
-        j_names = ("J_xx", "J_xy", "J_xz", "J_yy", "J_yz", "J_zz")
-        j_cols = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
-        for k in range(6):
-            ax_j.plot(t, th[:, 4 + k], color=j_cols[k], label=j_names[k])
-        if truth is not None:
-            tr = np.asarray(truth, dtype=np.float64)
-            ax_m.axhline(tr[0], color="black", linestyle=":", label="true")
-            for k in range(3):
-                ax_c.axhline(tr[1 + k] / tr[0], color=c_cols[k], linestyle=":")
-            for k in range(6):
-                ax_j.axhline(tr[4 + k], color=j_cols[k], linestyle=":")
-        _robust_ylim(ax_m, m, truth=None if truth is None else [float(truth[0])])
-        _robust_ylim(
-            ax_c, c, truth=None if truth is None else list(np.asarray(truth)[1:4] / truth[0])
-        )
-        _robust_ylim(ax_j, th[:, 4:], truth=None if truth is None else list(np.asarray(truth)[4:]))
-        ax_m.set_ylabel("mass (kg)")
-        ax_c.set_ylabel("CoM in r (m)")
-        ax_j.set_ylabel("inertia about r (kg m²)")
-        ax_j.set_xlabel("time (s)")
-        for ax in (ax_m, ax_c, ax_j):
-            # outside the axes: inside they hide the traces they name
-            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        fig, axs = _figure(3, 4, size=(12.0, 7.2), sharex=True)
+        for (r, col), key, label in _FIG3_PANELS:
+            ax = axs[r, col]
+            v = series[key]
+            ax.plot(t, v, color="black", lw=1.2, label="estimate")
+            if key in ref:
+                ax.axhline(ref[key], color="#d62728", ls=":", lw=1.3, label=ref_label)
+            for sw in switch_s:
+                ax.axvline(sw, color="#1f5fbf", ls="--", lw=0.9, label="δ switch")
+            _robust_ylim(ax, v, truth=[ref[key]] if key in ref else None)
+            ax.set_title(label, fontsize=9)
+            if r == 2:
+                ax.set_xlabel("time (s)")
+        # c_z's column has no panel below it: its own time axis; the free cells hold the legend
+        axs[0, 3].tick_params(labelbottom=True)
+        axs[0, 3].set_xlabel("time (s)")
+        axs[1, 3].set_axis_off()
+        axs[2, 3].set_axis_off()
+        handles, labels = axs[0, 0].get_legend_handles_labels()
+        axs[1, 3].legend(handles, labels, loc="center", frameon=False)
         fig.suptitle(title)
     return fig
 
@@ -162,7 +187,7 @@ def _robust_ylim(ax: Axes, values: Array, *, truth: Sequence[float] | None) -> N
     if v.size == 0:
         return
     lo, hi = np.percentile(v, [1, 99])
-    if truth is not None:
+    if truth is not None and all(np.isfinite(truth)):
         lo, hi = min(lo, *truth), max(hi, *truth)
     pad = 0.1 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.1
     ax.set_ylim(lo - pad, hi + pad)
@@ -208,25 +233,31 @@ def fig_interaction_error(
 ) -> Figure:
     """Fig. 5: interaction error, mean and spread across subjects, per axis.
 
-    One row per condition (naive on top, as in the paper), one column per axis.
+    One row per condition (naive on top, as in the paper), one column per axis,
+    all panels on one scale; the dashed line e = 1 is one reference standard
+    deviation from the subject's reference mean.
     tau : shape (L,); across_mean, across_std : condition -> (L, 3), dimensionless.
     """
     x = 100.0 * np.asarray(tau, dtype=np.float64)
     conds = list(conditions) if conditions is not None else _fig5_order(across_mean)
+    # one scale for every panel, so that the size of the effect between rows is seen
+    # at a glance; from the 99th percentile of μ + σ so a single spike is cut, not a band
+    top = max(
+        1.5,
+        max(1.1 * float(np.nanpercentile(across_mean[c] + across_std[c], 99)) for c in conds),
+    )
     with _rc():
-        fig, axs = _figure(len(conds), 3, size=(10.0, 2.6 * len(conds) + 0.4))
+        fig, axs = _figure(
+            len(conds), 3, size=(10.0, 2.3 * len(conds) + 0.4), sharex=True, sharey=True
+        )
         for r, cond in enumerate(conds):
-            # one scale per row (a naive spike must not flatten the proposed row),
-            # from the 99th percentile so that single spikes are cut, not the band
-            band = across_mean[cond] + across_std[cond]
-            top = max(1.5, 1.1 * float(np.nanpercentile(band, 99)))
             col = colour(cond, r)
             for k in range(3):
                 ax = axs[r, k]
                 mu, sd = across_mean[cond][:, k], across_std[cond][:, k]
                 ax.fill_between(x, mu - sd, mu + sd, color=col, alpha=0.2, lw=0, label="± σ")
                 ax.plot(x, mu, color=col, label=f"μ ({cond})")
-                ax.axhline(1.0, color="0.4", lw=0.8, ls="--")
+                ax.axhline(1.0, color="0.4", lw=0.8, ls="--", label="e = 1 (one σ_ref)")
                 ax.set_ylim(0.0, top)
                 if r == 0:
                     ax.set_title(f"f_h,{_AXES[k]}")

@@ -63,6 +63,8 @@ class IdentificationRun:
     theta: Array
     truth: Array | None = None
     estimates: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    #: times (s, on ``t_s``) where the forgetting factor switches (the paper: 15 s)
+    switch_s: tuple[float, ...] = ()
     excitation_t_s: Array | None = None
     min_eig: Array | None = None
     condition_number: Array | None = None
@@ -107,13 +109,29 @@ def study_figures(analysis: StudyAnalysis, *, subject: str | None = None) -> lis
     """Fig. 5, Fig. 4 (one subject), the per-subject overview and the trade-off."""
     ie = analysis.interaction
     out = []
-    fig5 = F.fig_interaction_error(ie.tau, ie.across_mean, ie.across_std)
+    others = [c for c in analysis.design.conditions if c in ie.across_mean]
+    fig5 = F.fig_interaction_error(ie.tau, ie.across_mean, ie.across_std, conditions=others[::-1])
     out.append(
         F.render(
-            fig5, name="fig5_interaction_error", title="Fig. 5 — interaction error across subjects"
+            fig5,
+            name="fig5_interaction_error",
+            title=(
+                "Fig. 5 — interaction error across subjects, every panel on one scale. "
+                f"e is measured against each subject's {ie.reference} trials: the dashed "
+                f"line e = 1 is one σ_ref from the {ie.reference} mean, and a trial like "
+                f"the {ie.reference} scores about 0.8"
+            ),
         )
     )
     subj = subject or representative_subject(analysis)
+    why = (
+        "chosen by the caller"
+        if subject
+        else (
+            "the subject whose mean interaction error (all conditions and axes) is the "
+            f"median of the {len(ie.subjects)} subjects"
+        )
+    )
     order = [c for c in ie.conditions if c in ie.mean_force[subj]]
     fig4 = F.fig_mean_force(
         ie.tau,
@@ -123,7 +141,9 @@ def study_figures(analysis: StudyAnalysis, *, subject: str | None = None) -> lis
     )
     out.append(
         F.render(
-            fig4, name="fig4_mean_force", title=f"Fig. 4 — mean human force of subject {subj}"
+            fig4,
+            name="fig4_mean_force",
+            title=f"Fig. 4 — mean human force of subject {subj} ({why}), ± 1 sd over trials",
         )
     )
     fig_o = F.fig_subject_overview(ie.per_subject_summary())
@@ -151,9 +171,18 @@ def identification_figures(run: IdentificationRun) -> list[RenderedFigure]:
     """Fig. 3 and the excitation over time of an identification run."""
     out = [
         F.render(
-            F.fig_estimates(run.t_s, run.theta, truth=run.truth),
+            F.fig_estimates(run.t_s, run.theta, truth=run.truth, switch_s=run.switch_s),
             name="fig3_estimates",
-            title="Fig. 3 — recursive estimates over time (truth dotted)",
+            title=(
+                "Fig. 3 — recursive estimates over time, one panel per parameter, "
+                + ("truth dotted" if run.truth is not None else "final estimate dotted")
+                + (
+                    f"; forgetting factor switch at {', '.join(f'{v:g}' for v in run.switch_s)} s"
+                    " dashed"
+                    if run.switch_s
+                    else ""
+                )
+            ),
         )
     ]
     if run.excitation_t_s is not None and run.min_eig is not None:
