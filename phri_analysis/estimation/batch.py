@@ -632,8 +632,54 @@ def fit_consistent(
     )
     pr = _prepare(Phi, y, lin.weights, offsets, rtol, lin.sample_weight, ident_info)
     p = pr.c.shape[0]
+    cs = consistent_solution(pr.H, pr.ident, pr.c, lin.theta, offsets, regularization)
+    theta_s, Js, Hx_inv, sol = cs.theta_s, cs.Js, cs.Hx_inv, cs
+    e = _residual(pr, theta_s)
+    L = window if window is not None else lin.window
+    # scores in x: Jsᵀ Φ_sᵀ W e; reuse the sandwich on the projected regressor
+    Phi_x = pr.Phi_s @ Js
+    cov_x, L = sandwich_covariance(
+        Phi_x, e, pr.w, Hx_inv, window=L, n_params=p, sample_weight=pr.s
+    )
+    cov_s = Js @ cov_x @ Js.T
+    notes: tuple[str, ...] = _robust_note(pr)
+    if not sol.success:
+        notes += (f"physically consistent fit: the optimiser stopped early ({sol.message})",)
+    return _finish("consistent", pr, theta_s, cov_s, L, notes)
+
+
+@dataclass(frozen=True, eq=False)
+class ConsistentSolution:
+    """The data-free part of :func:`fit_consistent` (scaled coordinates).
+
+    theta_s : (p,) solution; Js : (p, p) ∂θ_s/∂x at it; Hx_inv : (p, p) the
+    pseudo-inverse information in x; success, message : the optimiser's.
+    """
+
+    theta_s: Array
+    Js: Array
+    Hx_inv: Array
+    success: bool
+    message: str
+
+
+def consistent_solution(
+    H: Array,
+    ident: Identifiability,
+    c: Array,
+    theta_lin: Array,
+    offsets: bool,
+    regularization: float,
+) -> ConsistentSolution:
+    """Minimise the WLS cost ``(θ - θ̂)ᵀ H (θ - θ̂)`` over the log-Cholesky reals.
+
+    H : (p, p) weighted scaled information; ident : its identifiability;
+    c : (p,) column scale; theta_lin : (p,) the WLS solution θ̂ (unscaled).
+    Only the p × p information enters, so the batch and the chunked paths share it.
+    """
+    pr = _Hview(H, ident, c)
     c = pr.c
-    theta_lin_s = lin.theta / c
+    theta_lin_s = theta_lin / c
     # ||W^½(Φθ - y)||² = (θ - θ̂)ᵀ H (θ - θ̂) + const, so 16 residuals replace 6N.
     lam, V = np.linalg.eigh(pr.H)
     lam = np.maximum(lam, 0.0)
@@ -641,7 +687,7 @@ def fit_consistent(
     null = pr.ident.null_vectors
     ridge = np.sqrt(regularization * max(float(lam[-1]), 1e-300))
 
-    th_lin = lin.theta.copy()
+    th_lin = theta_lin.copy()
     if null.shape[1]:
         # Fill the unexcited directions from a plausible realisable body (the
         # point mass at the estimated CoM plus a small sphere) instead of zero.
@@ -697,18 +743,16 @@ def fit_consistent(
     # On the boundary of the realisable set (a factor e^d -> 0) a direction of x
     # stops mattering; the pseudo-inverse leaves it out of the covariance.
     Hx_inv = np.linalg.pinv(0.5 * (Hx + Hx.T), rcond=1e-13, hermitian=True)
-    e = _residual(pr, theta_s)
-    L = window if window is not None else lin.window
-    # scores in x: Jsᵀ Φ_sᵀ W e; reuse the sandwich on the projected regressor
-    Phi_x = pr.Phi_s @ Js
-    cov_x, L = sandwich_covariance(
-        Phi_x, e, pr.w, Hx_inv, window=L, n_params=p, sample_weight=pr.s
+    return ConsistentSolution(
+        theta_s, Js, np.asarray(Hx_inv, dtype=np.float64), bool(sol.success), str(sol.message)
     )
-    cov_s = Js @ cov_x @ Js.T
-    notes: tuple[str, ...] = _robust_note(pr)
-    if not sol.success:
-        notes += (f"physically consistent fit: the optimiser stopped early ({sol.message})",)
-    return _finish("consistent", pr, theta_s, cov_s, L, notes)
+
+
+@dataclass(frozen=True, eq=False)
+class _Hview:
+    H: Array
+    ident: Identifiability
+    c: Array
 
 
 def fit_batch(

@@ -38,8 +38,15 @@ from phri_analysis.estimation.excitation import (
     excitation_regressor,
     excitation_summary,
     scaled_information,
+    summary_from_information,
 )
 from phri_analysis.estimation.rls import PAPER_RLS, ForgettingSchedule, RLSTrajectory, rls_replay
+from phri_analysis.estimation.streaming import (
+    DEFAULT_CHUNK_SAMPLES,
+    ChunkedProblem,
+    chunked_information,
+    fit_chunked,
+)
 from phri_analysis.frames import skew
 from phri_analysis.preprocess.signals import TrialSignals
 
@@ -48,6 +55,8 @@ __all__ = ["ALL_METHODS", "PARAMETER_GROUPS", "Estimate", "estimate", "resolve_r
 Array = NDArray[np.float64]
 
 ALL_METHODS: tuple[str, ...] = ("rls", *METHODS)
+#: Methods that run in chunks (``chunk_samples``); tls and rls use the whole arrays.
+CHUNKED_METHODS: tuple[str, ...] = ("ols", "wls", "consistent")
 
 #: Names a user may ask for with ``require``.
 PARAMETER_GROUPS: Mapping[str, tuple[str, ...]] = {
@@ -309,6 +318,7 @@ def estimate(
     config: TrialConfig | None = None,
     require: Collection[str] | str | None = None,
     rtol: float | None = None,
+    chunk_samples: int | None = None,
 ) -> Estimate:
     """Identify the ten inertial parameters of a trial.
 
@@ -319,7 +329,11 @@ def estimate(
     the ``[estimation]`` section (rtol, window, weights = "residual" | "sensors",
     forgetting, forgetting_breaks_s, p0, p_max); require : parameters or groups
     (``mass``, ``com``, ``inertia``, ``all``) the recording must identify, else
-    :class:`ExcitationError`.
+    :class:`ExcitationError`; chunk_samples : ``ols``, ``wls`` and ``consistent``
+    sum over chunks of this many samples and never form the (N, 6, p) regressor
+    (:mod:`phri_analysis.estimation.streaming`, equal to rounding); None: in
+    chunks of ``DEFAULT_CHUNK_SAMPLES`` when the recording is longer than one
+    chunk, 0: always the whole arrays.
 
     Raises EstimationError for fewer samples than parameters or a singular problem.
     """
@@ -342,18 +356,28 @@ def estimate(
     if offsets and meth == "rls":
         msg = "sensor offsets are estimated by the batch methods only, not by rls"
         raise EstimationError(msg)
-    Phi = signals.regressor()
     y = np.asarray(signals.y, dtype=np.float64)
     dt = signals.dt_s
-    Phi_exc, below = excitation_regressor(
-        signals,
-        rotation_floor_rad_s=float(opts.get("rotation_floor_rad_s", ROTATION_FLOOR_RAD_S)),
-        acceleration_floor_m_s2=float(
+    floors = {
+        "rotation_floor_rad_s": float(opts.get("rotation_floor_rad_s", ROTATION_FLOOR_RAD_S)),
+        "acceleration_floor_m_s2": float(
             opts.get("acceleration_floor_m_s2", ACCELERATION_FLOOR_M_S2)
         ),
-    )
-    exc = excitation_summary(Phi_exc, dt, offsets=offsets, rtol=tol, below_floor=below)
-    info = scaled_information(Phi_exc, offsets=offsets)
+    }
+    size = DEFAULT_CHUNK_SAMPLES if chunk_samples is None else int(chunk_samples)
+    prob: ChunkedProblem | None = None
+    if meth in CHUNKED_METHODS and size > 0 and (chunk_samples is not None or n > size):
+        prob = ChunkedProblem(
+            signals.a, signals.g, signals.omega, signals.omega_dot, y, chunk=size, offsets=offsets
+        )
+        info, below = chunked_information(prob, **floors)
+        exc = summary_from_information(info, n, dt, rtol=tol, below_floor=below)
+        Phi = np.zeros((0, 6, 10))
+    else:
+        Phi = signals.regressor()
+        Phi_exc, below = excitation_regressor(signals, **floors)
+        exc = excitation_summary(Phi_exc, dt, offsets=offsets, rtol=tol, below_floor=below)
+        info = scaled_information(Phi_exc, offsets=offsets)
     missing = [p for p in wanted if p in exc.unidentifiable]
     if missing:
         msg = (
@@ -386,15 +410,21 @@ def estimate(
                 f"[estimation] weights: expected 'residual' or 'sensors', got {opts['weights']!r}"
             )
             raise ConfigError(msg)
-        fit: BatchFit = fit_batch(
-            Phi,
-            y,
-            method=meth,
-            weights=weights,
-            offsets=offsets,
-            rtol=tol,
-            window=window,
-            ident_info=info,
+        fit: BatchFit = (
+            fit_chunked(
+                prob, method=meth, weights=weights, rtol=tol, window=window, ident_info=info
+            )
+            if prob is not None
+            else fit_batch(
+                Phi,
+                y,
+                method=meth,
+                weights=weights,
+                offsets=offsets,
+                rtol=tol,
+                window=window,
+                ident_info=info,
+            )
         )
         theta, cov, std, rms, L = (
             fit.theta[:10],

@@ -39,6 +39,7 @@ __all__ = [
     "excitation_regressor",
     "excitation_summary",
     "scaled_information",
+    "summary_from_information",
 ]
 
 #: Angular velocity RMS (per axis, rad/s) below which an axis counts as not rotating.
@@ -172,6 +173,18 @@ def excitation_summary(
     M = scaled_information(Phi, offsets=offsets)
     n = np.asarray(Phi).shape[0]
     return _summary(M * n * dt_s, n * dt_s, rtol, below_floor)
+
+
+def summary_from_information(
+    info: Array,
+    n: int,
+    dt_s: float,
+    *,
+    rtol: float = DEFAULT_RTOL,
+    below_floor: tuple[str, ...] = (),
+) -> ExcitationSummary:
+    """:func:`excitation_summary` from the mean scaled information (p, p) of N samples."""
+    return _summary(np.asarray(info) * n * dt_s, n * dt_s, rtol, below_floor)
 
 
 def excitation_regressor(

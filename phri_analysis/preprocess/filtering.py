@@ -54,6 +54,9 @@ __all__ = ["SignalFilter", "make_signal_filter"]
 
 Array = NDArray[np.float64]
 
+#: Columns filtered together (memory: about 8 N-vectors per column in flight).
+_BLOCK_COLUMNS = 6
+
 
 @dataclass(frozen=True, eq=False)
 class SignalFilter:
@@ -93,13 +96,21 @@ class SignalFilter:
         # (causal mode: the first sample alone, so nothing after t enters the output at t)
         n0 = max(1, min(len(flat), round(1.0 / (2 * np.pi * self.model.cutoff_hz() * dt))))
         c = flat[0] if self.mode == "causal" else flat[:n0].mean(axis=0)
-        s0 = flat - c
         # the Kalman acceleration of Y2, whose centred second difference
-        # (Y2[k+1] - 2 Y2[k] + Y2[k-1]) / dt² is s0[k], computed without forming Y2
-        acc = second_derivative_state(
-            s0, self.model, smoothed=self.mode == "smoothed", schedule=self.schedule
-        )
-        out = acc + c
+        # (Y2[k+1] - 2 Y2[k] + Y2[k-1]) / dt² is s0[k], computed without forming Y2;
+        # a few columns at a time, so the recursions' states stay a few N-vectors
+        out = np.empty_like(flat)
+        for j in range(0, flat.shape[1], _BLOCK_COLUMNS):
+            cols = slice(j, j + _BLOCK_COLUMNS)
+            out[:, cols] = (
+                second_derivative_state(
+                    flat[:, cols] - c[cols],
+                    self.model,
+                    smoothed=self.mode == "smoothed",
+                    schedule=self.schedule,
+                )
+                + c[cols]
+            )
         return np.asarray(out.reshape(arr.shape))
 
 
