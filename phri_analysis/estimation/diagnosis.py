@@ -1,0 +1,862 @@
+"""Diagnosis after a fit: is the residual the sensor noise, and if not, which mistake explains it.
+
+After every fit the residual is compared with the configured sensor noise
+(``residual ratio`` = RMS over channels of ``residual / σ_channel``, with
+``σ_channel`` the noise of the wrench as fitted, levers included).  When the
+ratio exceeds ``[diagnosis] residual_ratio`` or the estimate is unphysical
+(mass ≤ 0, CoM beyond ``max_com_m``, not realisable), the likely mistakes are
+tried and those that explain the data (ratio below the threshold, physical
+estimate) are reported, best first, each with its ratio and a config snippet:
+
+* each sensor's sign;  the 23 other axis-aligned rotations of each sensor frame;
+* a sensor tared while loaded (a constant offset);
+* the pose given as its inverse;  gravity along another axis of w (static sets);
+* a clock offset beyond the search range;
+* pose jumps (speed or angular rate no robot reaches): named, excluded on request.
+
+Pose jumps and, for static sets, the clock offset between the pose's and the
+wrench's moves are measured directly, so they are checked after every fit.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
+
+from phri_analysis.config import TrialConfig, check_section_keys
+from phri_analysis.errors import ConfigError, PhriError
+from phri_analysis.estimation.static import (
+    G0_M_S2,
+    HoldSet,
+    SensorMount,
+    StaticFit,
+    fit_static,
+    hold_means,
+    static_settings,
+)
+from phri_analysis.frames import q_xyzw_from_R
+from phri_analysis.recording import Recording
+
+__all__ = [
+    "AXIS_ROTATIONS",
+    "Diagnosis",
+    "DiagnosisSettings",
+    "PoseJump",
+    "Suggestion",
+    "channel_sigma",
+    "diagnose_static",
+    "diagnose_trial",
+    "diagnosis_settings",
+    "invert_pose_stream",
+    "jump_mask",
+    "pose_jumps",
+    "static_clock_offset",
+]
+
+Array = NDArray[np.float64]
+
+
+def _axis_rotations() -> tuple[Array, ...]:
+    out = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            M = np.zeros((3, 3))
+            for i, j in enumerate(perm):
+                M[i, j] = signs[i]
+            if np.linalg.det(M) > 0:
+                out.append(M)
+    return tuple(out)
+
+
+#: The 24 axis-aligned rotations (identity first).
+AXIS_ROTATIONS: tuple[Array, ...] = tuple(
+    sorted(_axis_rotations(), key=lambda M: float(np.trace(M)), reverse=True)
+)
+
+
+@dataclass(frozen=True)
+class DiagnosisSettings:
+    """``[diagnosis]``: when a fit is not trusted, and the robot's limits.
+
+    residual_ratio : residual over configured noise beyond which the fit is not
+    trusted; max_com_m : a CoM farther from r's origin is unphysical;
+    max_pose_speed_m_s, max_pose_rate_rad_s : faster pose changes are jumps;
+    jump_margin_s : samples this close to a jump are excluded (filter support);
+    clock_search_s : range of the wide clock-offset search; min_clock_offset_s :
+    smaller disagreements are not reported.
+    """
+
+    residual_ratio: float = 3.0
+    max_com_m: float = 1.5
+    max_pose_speed_m_s: float = 4.0
+    max_pose_rate_rad_s: float = 12.0
+    jump_margin_s: float = 0.3
+    clock_search_s: float = 1.0
+    min_clock_offset_s: float = 0.05
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, int | float)
+                or not np.isfinite(v)
+                or v <= 0
+            ):
+                msg = f"[diagnosis] {f.name}: expected a positive number, got {v!r}"
+                raise ConfigError(msg)
+            object.__setattr__(self, f.name, float(v))
+
+
+def diagnosis_settings(config: TrialConfig | None) -> DiagnosisSettings:
+    """:class:`DiagnosisSettings` from ``[diagnosis]`` of ``config``."""
+    sec: dict[str, Any] = dict(config.section("diagnosis")) if config is not None else {}
+    where = (config.source if config is not None else None) or "config"
+    known = {f.name for f in fields(DiagnosisSettings)}
+    check_section_keys(sec, known, where=where, section="diagnosis")
+    return DiagnosisSettings(**sec)
+
+
+@dataclass(frozen=True)
+class Suggestion:
+    """One mistake that explains the data.
+
+    kind : ``sign``, ``rotation``, ``tared``, ``inverted_pose``, ``gravity``,
+    ``clock_offset``, ``pose_jumps``, ``outliers``; sensor : the stream concerned
+    or None; text : what is wrong, in words; residual_ratio : the ratio with the
+    fix applied; snippet : TOML to paste into the config; mass_kg : the mass with
+    the fix (None when not refitted).
+    """
+
+    kind: str
+    sensor: str | None
+    text: str
+    residual_ratio: float
+    snippet: str
+    mass_kg: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        r = self.residual_ratio
+        return {
+            "kind": self.kind,
+            "sensor": self.sensor,
+            "text": self.text,
+            "residual_ratio": float(r) if np.isfinite(r) else None,
+            "snippet": self.snippet,
+            "mass_kg": self.mass_kg,
+        }
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """Whether a fit is to be trusted, and what explains it when it is not.
+
+    residual_ratio : of the fit as run; threshold : ``[diagnosis] residual_ratio``;
+    problems : why the fit is not trusted (empty when it is); suggestions : best
+    first; notes : findings that need no fix.
+    """
+
+    residual_ratio: float
+    threshold: float
+    problems: tuple[str, ...]
+    suggestions: tuple[Suggestion, ...]
+    notes: tuple[str, ...] = ()
+
+    @property
+    def trusted(self) -> bool:
+        return not self.problems and not self.suggestions
+
+    def to_list(self) -> list[dict[str, Any]]:
+        """The ``diagnosis: [...]`` of the JSON output (suggestions, best first)."""
+        return [s.to_dict() for s in self.suggestions]
+
+    def to_dict(self) -> dict[str, Any]:
+        r = self.residual_ratio
+        return {
+            "trusted": self.trusted,
+            "residual_ratio": float(r) if np.isfinite(r) else None,
+            "threshold": self.threshold,
+            "problems": list(self.problems),
+            "notes": list(self.notes),
+        }
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def channel_sigma(
+    mounts: Sequence[SensorMount], force_sigma_n: float, torque_sigma_nm: float
+) -> Array:
+    """Noise (6,) of the wrench the fit sees: one sensor in its frame, several summed in r."""
+    sf = force_sigma_n if force_sigma_n > 0 else 1.0
+    st = torque_sigma_nm if torque_sigma_nm > 0 else 1.0
+    if len(mounts) == 1:
+        return np.array([sf] * 3 + [st] * 3)
+    C = np.zeros((6, 6))
+    for m in mounts:
+        X = np.zeros((6, 6))
+        X[:3, :3] = m.R_r_s
+        X[3:, 3:] = m.R_r_s
+        p = m.p_r_s
+        S = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+        X[3:, :3] = S @ m.R_r_s
+        C += X @ np.diag([sf**2] * 3 + [st**2] * 3) @ X.T
+    return np.asarray(np.sqrt(np.diag(C)), dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class PoseJump:
+    """A pose change no robot makes: at ``t_s`` (s), ``step_m`` and ``step_deg`` in one sample."""
+
+    t_s: float
+    step_m: float
+    step_deg: float
+
+
+def pose_jumps(
+    t_s: ArrayLike, p_w_r: ArrayLike, q_w_r_xyzw: ArrayLike, settings: DiagnosisSettings
+) -> tuple[PoseJump, ...]:
+    """Samples where speed or angular rate between neighbours exceed the robot's limits."""
+    t = np.asarray(t_s, dtype=np.float64)
+    if len(t) < 2:
+        return ()
+    p = np.asarray(p_w_r, dtype=np.float64)
+    rot = Rotation.from_quat(np.asarray(q_w_r_xyzw, dtype=np.float64))
+    dt = np.maximum(np.diff(t), 1e-9)
+    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    ang = (rot[:-1].inv() * rot[1:]).magnitude()
+    bad = (step / dt > settings.max_pose_speed_m_s) | (ang / dt > settings.max_pose_rate_rad_s)
+    return tuple(
+        PoseJump(float(t[i + 1]), float(step[i]), float(np.degrees(ang[i])))
+        for i in np.flatnonzero(bad)
+    )
+
+
+def jump_mask(t_s: ArrayLike, jumps: Sequence[PoseJump], margin_s: float) -> NDArray[np.bool_]:
+    """True for the samples of ``t_s`` farther than ``margin_s`` from every jump."""
+    t = np.asarray(t_s, dtype=np.float64)
+    keep = np.ones(len(t), dtype=bool)
+    for j in jumps:
+        keep &= np.abs(t - j.t_s) > margin_s
+    return keep
+
+
+def _jump_text(jumps: Sequence[PoseJump]) -> str:
+    shown = ", ".join(
+        f"{j.t_s:.3f} s ({100 * j.step_m:.1f} cm, {j.step_deg:.1f}°)" for j in jumps[:5]
+    )
+    more = f" and {len(jumps) - 5} more" if len(jumps) > 5 else ""
+    return f"the pose jumps {len(jumps)} time(s), faster than a robot moves: at {shown}{more}"
+
+
+def _toml_list(v: ArrayLike) -> str:
+    return "[" + ", ".join(f"{float(x):.6g}" for x in np.asarray(v).ravel()) + "]"
+
+
+def sign_snippet(sensor: str, sign: int) -> str:
+    """Config lines that set a sensor's sign."""
+    key = {"ft_robot": "robot_sign", "ft_human": "human_sign"}.get(sensor, f"{sensor}_sign")
+    return f"[sensors]\n{key} = {sign}"
+
+
+def rotation_snippet(mount: SensorMount, Q: Array, config: TrialConfig) -> str:
+    """Config lines mounting ``mount``'s sensor rotated by ``Q`` (R_r_s Q)."""
+    if mount.name == "ft_human":
+        R_h_sh = Rotation.from_quat(config.frames.array("q_h_sh_xyzw")).as_matrix()
+        return f"[frames]\nq_h_sh_xyzw = {_toml_list(q_xyzw_from_R(R_h_sh @ Q))}"
+    R_r_sr = Rotation.from_quat(config.frames.array("q_r_sr_xyzw")).as_matrix()
+    return f"[frames]\nq_r_sr_xyzw = {_toml_list(q_xyzw_from_R(R_r_sr @ Q))}"
+
+
+def _rotation_words(Q: Array) -> str:
+    rv = Rotation.from_matrix(Q).as_rotvec()
+    ang = float(np.degrees(np.linalg.norm(rv)))
+    axis = rv / max(np.linalg.norm(rv), 1e-12)
+    names = ["x", "y", "z"]
+    k = int(np.argmax(np.abs(axis)))
+    if abs(abs(axis[k]) - 1.0) < 1e-6:
+        return f"{ang:.0f}° about {'-' if axis[k] < 0 else '+'}{names[k]}"
+    return f"{ang:.0f}° about [{', '.join(f'{a:+.2f}' for a in axis)}]"
+
+
+#: Findings measured directly rank before those inferred from a refit; among
+#: refits that explain the data equally well, the simpler mistake first.
+_MEASURED = {"pose_jumps": 0, "clock_offset": 1}
+_SIMPLER = ("sign", "tared", "rotation", "inverted_pose", "gravity")
+
+
+def _rank(cands: list[Suggestion]) -> tuple[Suggestion, ...]:
+    def key(s: Suggestion) -> tuple[int, float, int]:
+        r = s.residual_ratio
+        # ratios within 10 % of each other are a tie
+        rr = float(np.round(np.log(r) / np.log(1.1))) if np.isfinite(r) and r > 0 else np.inf
+        simple = _SIMPLER.index(s.kind) if s.kind in _SIMPLER else len(_SIMPLER)
+        return (_MEASURED.get(s.kind, 2), rr, simple)
+
+    return tuple(sorted(cands, key=key))
+
+
+# ----------------------------------------------------------------------------- static sets
+
+
+def static_clock_offset(
+    recording: Recording, sensor: str, *, window_s: float = 0.1, search_s: float = 1.0
+) -> float | None:
+    """Pose-minus-wrench clock offset (s) from the moves between holds, or None.
+
+    The pose's angular rate and the wrench's rate of change are both zero in a
+    hold and positive in a move; their cross-correlation peaks at the offset.
+    """
+    pose, w = recording["robot_pose"], recording[sensor]
+    if len(pose) < 10 or len(w) < 10:
+        return None
+    t0 = int(min(pose.stamp_ns[0], w.stamp_ns[0]))
+    tp = (pose.stamp_ns - t0) * 1e-9
+    tw = (w.stamp_ns - t0) * 1e-9
+    dt = 0.01
+    grid = np.arange(max(tp[0], tw[0]), min(tp[-1], tw[-1]), dt)
+    if len(grid) < 20:
+        return None
+    rot = Rotation.from_quat(pose.values[:, 3:7])
+    i0 = np.clip(np.searchsorted(tp, grid - window_s / 2), 0, len(tp) - 1)
+    i1 = np.clip(np.searchsorted(tp, grid + window_s / 2), 0, len(tp) - 1)
+    rate_p = (rot[i0].inv() * rot[i1]).magnitude()
+    # windowed means of the force on both sides of each grid point
+    c = np.vstack([np.zeros(3), np.cumsum(w.values[:, :3], axis=0)])
+
+    def mean(a: float, b: float) -> Array:
+        lo = np.searchsorted(tw, grid + a)
+        hi = np.searchsorted(tw, grid + b)
+        n = np.maximum(hi - lo, 1)[:, None]
+        return np.asarray((c[hi] - c[lo]) / n)
+
+    rate_w = np.linalg.norm(mean(0.0, window_s / 2) - mean(-window_s / 2, 0.0), axis=1)
+    a = (rate_p - rate_p.mean()) / max(float(rate_p.std()), 1e-12)
+    b = (rate_w - rate_w.mean()) / max(float(rate_w.std()), 1e-12)
+    n_lag = round(search_s / dt)
+    lags = np.arange(-n_lag, n_lag + 1)
+    corr = np.array(
+        [
+            np.mean(a[max(k, 0) : len(a) + min(k, 0)] * b[max(-k, 0) : len(b) + min(-k, 0)])
+            for k in lags.tolist()
+        ]
+    )
+    i = int(np.argmax(corr))
+    if corr[i] < 0.5 or i in (0, len(lags) - 1):
+        return None
+    # parabolic refinement around the peak
+    y0, y1, y2 = corr[i - 1], corr[i], corr[i + 1]
+    den = y0 - 2 * y1 + y2
+    frac = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+    return float((lags[i] + frac) * dt)
+
+
+def _static_ratio(fit: StaticFit) -> float:
+    return float(fit.residual_ratio)
+
+
+def _physical_static(fit: StaticFit, st: DiagnosisSettings) -> list[str]:
+    out = []
+    if not fit.mass_kg > 0:
+        out.append(f"the mass {fit.mass_kg:.4g} kg is not positive")
+    if np.linalg.norm(fit.com_r_m) > st.max_com_m:
+        out.append(
+            f"the CoM lies {1000 * np.linalg.norm(fit.com_r_m):.0f} mm from r's origin, beyond "
+            f"[diagnosis] max_com_m = {st.max_com_m:g} m"
+        )
+    return out
+
+
+def diagnose_static(
+    holds: HoldSet,
+    fit: StaticFit,
+    mounts: Sequence[SensorMount],
+    config: TrialConfig,
+    *,
+    recording: Recording | None = None,
+    refit: Callable[[HoldSet, Sequence[SensorMount]], StaticFit] | None = None,
+) -> Diagnosis:
+    """Diagnose a static fit; ``recording`` (when the holds came from one) enables the
+    clock and pose-jump checks.  ``refit`` : how to fit again (default: as ``fit_static``
+    with ``config``)."""
+    st = diagnosis_settings(config)
+    hs = static_settings(config)
+
+    def _refit(h: HoldSet, m: Sequence[SensorMount]) -> StaticFit:
+        return fit_static(h, m, config=config)
+
+    do = refit or _refit
+    problems: list[str] = []
+    notes: list[str] = []
+    ratio = _static_ratio(fit)
+    if ratio > st.residual_ratio:
+        problems.append(
+            f"the residual is {ratio:.3g}× the configured sensor noise (threshold "
+            f"{st.residual_ratio:g}): the model does not fit the data"
+        )
+    problems += _physical_static(fit, st)
+    cands: list[Suggestion] = []
+    if recording is not None:
+        cands += _static_recording_checks(recording, holds, mounts, config, st, hs, do, notes)
+    if fit.outliers and not problems:
+        keep = np.setdiff1d(np.arange(len(holds)), fit.outliers)
+        try:
+            f2 = do(holds.subset(keep), mounts)
+            notes.append(
+                "without the outlier hold(s) "
+                + ", ".join(map(str, fit.outliers))
+                + f": mass {f2.mass_kg:.4f} kg, residual ratio {f2.residual_ratio:.3g}"
+            )
+        except PhriError:
+            pass
+    tare = None if problems else _tare_note(holds, fit, mounts[0].sign)
+    if tare is not None:
+        cands.append(tare)
+    if problems:
+        cands += _static_candidates(holds, mounts, config, st, do)
+    # one suggestion per kind and sensor, best first
+    best: dict[tuple[str, str | None], Suggestion] = {}
+    for s in _rank(cands):
+        best.setdefault((s.kind, s.sensor), s)
+    return Diagnosis(
+        ratio, st.residual_ratio, tuple(problems), _rank(list(best.values())), tuple(notes)
+    )
+
+
+def _explains(f: StaticFit, st: DiagnosisSettings) -> bool:
+    return f.residual_ratio <= st.residual_ratio and not _physical_static(f, st)
+
+
+def _static_candidates(
+    holds: HoldSet,
+    mounts: Sequence[SensorMount],
+    config: TrialConfig,
+    st: DiagnosisSettings,
+    do: Callable[[HoldSet, Sequence[SensorMount]], StaticFit],
+) -> list[Suggestion]:
+    out: list[Suggestion] = []
+
+    def attempt(
+        kind: str,
+        sensor: str | None,
+        text: str,
+        snippet: str,
+        h: HoldSet,
+        m: Sequence[SensorMount],
+    ) -> None:
+        try:
+            f = do(h, m)
+        except PhriError:
+            return
+        if _explains(f, st):
+            out.append(Suggestion(kind, sensor, text, f.residual_ratio, snippet, f.mass_kg))
+
+    for i, m in enumerate(mounts):
+        flipped = [*mounts]
+        flipped[i] = replace(m, sign=-m.sign)
+        attempt(
+            "sign",
+            m.name,
+            f"{m.name} reports the reaction: its sign is {-m.sign}, not {m.sign}",
+            sign_snippet(m.name, -m.sign),
+            holds,
+            flipped,
+        )
+        for Q in AXIS_ROTATIONS[1:]:
+            for sgn in (m.sign, -m.sign):
+                rotated = [*mounts]
+                rotated[i] = replace(m.with_rotation(Q), sign=sgn)
+                snippet = rotation_snippet(m, Q, config)
+                text = f"{m.name} is mounted {_rotation_words(Q)} off the configured frame"
+                if sgn != m.sign:
+                    snippet += "\n" + sign_snippet(m.name, sgn)
+                    text += f", and its sign is {sgn}"
+                attempt("rotation", m.name, text, snippet, holds, rotated)
+    inv = holds.with_poses(np.transpose(holds.R_w_r, (0, 2, 1)))
+    attempt(
+        "inverted_pose",
+        None,
+        "the pose is given as its inverse (R_r_w instead of R_w_r)",
+        "[calibration]\ninvert_pose = true",
+        inv,
+        mounts,
+    )
+    seen: list[Array] = [np.array([0.0, 0.0, -1.0])]
+    for axis in AXIS_ROTATIONS[1:]:
+        # gravity along another axis of w: rotate every pose by the same world rotation
+        g_dir = axis @ np.array([0.0, 0.0, -1.0])
+        if any(np.allclose(g_dir, d) for d in seen):
+            continue
+        seen.append(g_dir)
+        rot_holds = holds.with_poses(np.einsum("ij,kjl->kil", axis.T, holds.R_w_r))
+        attempt(
+            "gravity",
+            None,
+            "the pose is in a world frame where gravity points along "
+            + _toml_list(g_dir)
+            + ", not -z (another world frame)",
+            "[static]\nestimate_gravity = true",
+            rot_holds,
+            mounts,
+        )
+    return out
+
+
+def _tare_note(holds: HoldSet, fit: StaticFit, sign: int) -> Suggestion | None:
+    """A force bias as large as the payload's weight: the sensor was tared while loaded.
+
+    Tared in orientation j, the sensor reports ``true - true_j``, so its bias is
+    ``b_f = σ m g_s,j``: a vector of length m g along gravity at that pose.
+    """
+    if len(fit.sensors) != 1 or not fit.mass_kg > 0:
+        return None
+    b = fit.bias[:3]
+    mg = fit.mass_kg * G0_M_S2
+    if abs(float(np.linalg.norm(b)) - mg) > 0.1 * mg:
+        return None
+    g_r = np.einsum("kji,j->ki", holds.R_w_r, fit.gravity_w * G0_M_S2)
+    load = sign * fit.mass_kg * (g_r @ fit.R_r_s)  # σ m g_s,k per hold
+    k = int(np.argmin(np.linalg.norm(load - b[None, :], axis=1)))
+    snippet = f"[calibration]\nbias_{holds.sensors[0]} = {_toml_list(fit.bias)}"
+    return Suggestion(
+        "tared",
+        holds.sensors[0],
+        f"{holds.sensors[0]} was tared while loaded: its force bias ({np.linalg.norm(b):.2f} N) "
+        f"is the payload's weight (nearest pose: hold {k}); this fit accounts for it, later "
+        "recordings need the bias (phri calibrate writes it)",
+        fit.residual_ratio,
+        snippet,
+        fit.mass_kg,
+    )
+
+
+def _static_recording_checks(
+    recording: Recording,
+    holds: HoldSet,
+    mounts: Sequence[SensorMount],
+    config: TrialConfig,
+    st: DiagnosisSettings,
+    hs: Any,
+    do: Callable[[HoldSet, Sequence[SensorMount]], StaticFit],
+    notes: list[str],
+) -> list[Suggestion]:
+    out: list[Suggestion] = []
+    pose = recording["robot_pose"]
+    t = (pose.stamp_ns - pose.stamp_ns[0]) * 1e-9
+    jumps = pose_jumps(t, pose.values[:, :3], pose.values[:, 3:7], st)
+    if jumps:
+        out.append(
+            Suggestion(
+                "pose_jumps",
+                None,
+                _jump_text(jumps) + "; the holds leave them out (exclude them in later fits)",
+                float("nan"),
+                "[estimation]\nexclude_pose_jumps = true",
+            )
+        )
+    configured = config.clock.pose_minus_ft_s or 0.0
+    found = static_clock_offset(recording, holds.sensors[0], search_s=st.clock_search_s)
+    if found is not None and abs(found - configured) > st.min_clock_offset_s:
+        from phri_analysis.estimation.static import detect_holds
+
+        segs = detect_holds(t, pose.values[:, :3], pose.values[:, 3:7], hs)
+        h2 = hold_means(
+            pose,
+            {n: recording[n] for n in holds.sensors},
+            segs,
+            pose_minus_ft_s=found,
+            source=holds.source,
+        )
+        try:
+            ratio = do(h2, mounts).residual_ratio
+        except PhriError:
+            ratio = float("nan")
+        out.append(
+            Suggestion(
+                "clock_offset",
+                None,
+                f"the pose's moves lag the wrench's by {1000 * found:+.0f} ms "
+                f"(configured {1000 * configured:+.0f} ms): the clocks are offset",
+                ratio,
+                f"[clock]\npose_minus_ft_s = {found:.4f}",
+            )
+        )
+    return out
+
+
+# ----------------------------------------------------------------------------- time series
+
+
+class _Solver:
+    """Least squares ``y = [Φ, (I₆)] θ`` (channels scaled by σ) for many ``y`` at one Φ."""
+
+    def __init__(self, Phi: Array, sigma: Array, *, offsets: bool) -> None:
+        n = len(Phi)
+        A = Phi
+        if offsets:
+            A = np.concatenate([Phi, np.broadcast_to(np.eye(6), (n, 6, 6))], axis=2)
+        self.w = 1.0 / sigma
+        M = (A * self.w[None, :, None]).reshape(6 * n, -1)
+        self.scale = np.sqrt(np.maximum(np.sum(M**2, axis=0), 1e-300))
+        U, sv, Vt = np.linalg.svd(M / self.scale, full_matrices=False)
+        keep = sv > 1e-10 * sv[0]
+        self.U, self.sv, self.Vt = U[:, keep], sv[keep], Vt[keep]
+        self.n = n
+
+    def __call__(self, y: Array) -> tuple[float, Array]:
+        """(residual ratio, θ (10,)) for ``y`` (n, 6)."""
+        b = (y * self.w).reshape(-1)
+        c = self.U.T @ b
+        r = (b - self.U @ c).reshape(self.n, 6)
+        sol = (self.Vt.T @ (c / self.sv)) / self.scale
+        return float(np.sqrt(np.mean(r**2))), np.asarray(sol[:10], dtype=np.float64)
+
+
+def _fit_series(Phi: Array, y: Array, sigma: Array, *, offsets: bool) -> tuple[float, Array]:
+    """OLS (channels scaled by σ) -> (residual ratio, θ)."""
+    return _Solver(Phi, sigma, offsets=offsets)(y)
+
+
+def _total(u: dict[str, Array]) -> Array:
+    return np.asarray(np.sum(np.stack(list(u.values())), axis=0), dtype=np.float64)
+
+
+def _physical_theta(theta: Array, st: DiagnosisSettings) -> list[str]:
+    out = []
+    m = float(theta[0])
+    if not m > 0:
+        out.append(f"the mass {m:.4g} kg is not positive")
+    elif np.linalg.norm(theta[1:4] / m) > st.max_com_m:
+        out.append(
+            f"the CoM lies {1000 * np.linalg.norm(theta[1:4] / m):.0f} mm from r's origin, "
+            f"beyond [diagnosis] max_com_m = {st.max_com_m:g} m"
+        )
+    return out
+
+
+def _to_sensor(u_r: Array, m: SensorMount) -> Array:
+    f = u_r[:, :3] @ m.R_r_s
+    tau = (u_r[:, 3:] - np.cross(m.p_r_s, u_r[:, :3])) @ m.R_r_s
+    return np.hstack([f, tau])
+
+
+def _to_r(w_s: Array, m: SensorMount) -> Array:
+    f = w_s[:, :3] @ m.R_r_s.T
+    tau = w_s[:, 3:] @ m.R_r_s.T + np.cross(m.p_r_s, f)
+    return np.hstack([f, tau])
+
+
+def diagnose_trial(
+    recording: Recording,
+    signals: Any,
+    estimate: Any,
+    config: TrialConfig,
+    *,
+    preprocess_fn: Callable[[Recording, TrialConfig], Any] | None = None,
+    max_rows: int = 3000,
+) -> Diagnosis:
+    """Diagnose a time-series fit (``estimate`` of ``signals`` from ``recording``).
+
+    ``preprocess_fn`` : how to preprocess an altered recording (the inverted-pose
+    check; default :func:`phri_analysis.preprocess.preprocess`).
+    """
+    from phri_analysis.preprocess import estimate_pose_offset, preprocess
+
+    st = diagnosis_settings(config)
+    pre = preprocess_fn or (lambda rec, cfg: preprocess(rec, cfg))
+    names = tuple(n for n in ("ft_robot", "ft_human") if n in recording)
+    mounts = {m.name: m for m in _mounts(config, names)}
+    sens = config.sensors
+    sigma = channel_sigma(list(mounts.values()), sens.force_sigma_n, sens.torque_sigma_nm)
+    ratio = float(np.sqrt(np.mean((np.asarray(estimate.residual_rms) / sigma) ** 2)))
+    problems: list[str] = []
+    if ratio > st.residual_ratio:
+        problems.append(
+            f"the residual is {ratio:.3g}× the configured sensor noise (threshold "
+            f"{st.residual_ratio:g}): the model does not fit the data"
+        )
+    problems += _physical_theta(np.asarray(estimate.theta), st)
+    step = max(1, len(signals) // max_rows)
+    sl = slice(None, None, step)
+    Phi = signals.regressor()[sl]
+    u = {
+        "ft_robot": np.asarray(signals.u_robot_r)[sl],
+        "ft_human": np.asarray(signals.u_human_r)[sl],
+    }
+    u = {k: v for k, v in u.items() if k in mounts}
+    offsets = estimate.offsets is not None
+    cands: list[Suggestion] = []
+    jumps = pose_jumps(signals.t_s, signals.p_w_r, signals.q_w_r_xyzw, st)
+    if jumps:
+        keep = jump_mask(signals.t_s, jumps, st.jump_margin_s)[sl]
+        r_j, th_j = _fit_series(Phi[keep], _total(u)[keep], sigma, offsets=offsets)
+        cands.append(
+            Suggestion(
+                "pose_jumps",
+                None,
+                _jump_text(jumps)
+                + f"; the fit without {st.jump_margin_s:g} s around each has ratio {r_j:.3g}",
+                r_j,
+                "[estimation]\nexclude_pose_jumps = true",
+                float(th_j[0]),
+            )
+        )
+    if not problems:
+        return Diagnosis(ratio, st.residual_ratio, (), _rank(cands))
+
+    solvers = {off: _Solver(Phi, sigma, offsets=off) for off in {offsets, True}}
+
+    def attempt(
+        kind: str, sensor: str | None, text: str, snippet: str, Phi_: Array, y: Array, off: bool
+    ) -> None:
+        r, th = solvers[off](y) if Phi_ is Phi else _fit_series(Phi_, y, sigma, offsets=off)
+        if r <= st.residual_ratio and not _physical_theta(th, st):
+            cands.append(Suggestion(kind, sensor, text, r, snippet, float(th[0])))
+
+    total = _total(u)
+    for name, m in mounts.items():
+        ui = u[name]
+        attempt(
+            "sign",
+            name,
+            f"{name} reports the reaction: its sign is {-m.sign}, not {m.sign}",
+            sign_snippet(name, -m.sign),
+            Phi,
+            total - 2 * ui,
+            offsets,
+        )
+        w_s = _to_sensor(ui, m)
+        for Q in AXIS_ROTATIONS[1:]:
+            for sgn in (1, -1):
+                ui2 = sgn * _to_r(w_s, m.with_rotation(Q))
+                snippet = rotation_snippet(m, Q, config)
+                text = f"{name} is mounted {_rotation_words(Q)} off the configured frame"
+                if sgn < 0:
+                    snippet += "\n" + sign_snippet(name, -m.sign)
+                    text += f", and its sign is {-m.sign}"
+                attempt("rotation", name, text, snippet, Phi, total - ui + ui2, offsets)
+    if not offsets:
+        attempt(
+            "tared",
+            None,
+            "a constant offset explains the data: a sensor tared while loaded (or its bias); "
+            "estimate the offsets, or run phri calibrate on a static set",
+            "[estimation]\noffsets = true",
+            Phi,
+            total,
+            True,
+        )
+    _clock_candidate(signals, config, st, sigma, offsets, sl, total, cands, estimate_pose_offset)
+    _inverted_candidate(recording, config, pre, st, sigma, offsets, max_rows, cands)
+    best: dict[tuple[str, str | None], Suggestion] = {}
+    for s in _rank(cands):
+        best.setdefault((s.kind, s.sensor), s)
+    return Diagnosis(ratio, st.residual_ratio, tuple(problems), _rank(list(best.values())))
+
+
+def _mounts(config: TrialConfig, names: Sequence[str]) -> tuple[SensorMount, ...]:
+    from phri_analysis.estimation.static import sensor_mounts
+
+    return sensor_mounts(config, names)
+
+
+def _clock_candidate(
+    signals: Any,
+    config: TrialConfig,
+    st: DiagnosisSettings,
+    sigma: Array,
+    offsets: bool,
+    sl: slice,
+    total: Array,
+    cands: list[Suggestion],
+    search: Callable[..., Any],
+) -> None:
+    try:
+        res = search(
+            signals.t_s,
+            signals.y,
+            signals.a,
+            signals.g,
+            signals.omega,
+            signals.omega_dot,
+            range_s=st.clock_search_s,
+            sigma=sigma,
+        )
+    except PhriError:
+        return
+    if not res.identifiable or res.offset_s is None or abs(res.offset_s) < st.min_clock_offset_s:
+        return
+    from scipy.interpolate import CubicSpline
+
+    from phri_analysis.dynamics import regressor
+
+    t = np.asarray(signals.t_s)
+    kin = np.hstack(
+        [np.asarray(x) for x in (signals.a, signals.g, signals.omega, signals.omega_dot)]
+    )
+    inner = (t[sl] + res.offset_s >= t[0]) & (t[sl] + res.offset_s <= t[-1])
+    k = CubicSpline(t, kin, axis=0)(t[sl][inner] + res.offset_s)
+    Phi = regressor(k[:, 0:3], k[:, 3:6], k[:, 6:9], k[:, 9:12])
+    r, th = _fit_series(Phi, total[inner], sigma, offsets=offsets)
+    if r <= st.residual_ratio and not _physical_theta(th, st):
+        applied = signals.log.clock_offset_s or 0.0
+        new = applied + float(res.offset_s)
+        cands.append(
+            Suggestion(
+                "clock_offset",
+                None,
+                f"the pose clock is {1000 * new:+.0f} ms off the wrench clock (applied "
+                f"{1000 * applied:+.0f} ms), beyond the search range",
+                r,
+                f"[clock]\npose_minus_ft_s = {new:.4f}",
+                float(th[0]),
+            )
+        )
+
+
+def invert_pose_stream(recording: Recording, name: str = "robot_pose") -> Recording:
+    """The recording with the pose stream replaced by its inverse transform."""
+    p = recording[name]
+    R_inv = Rotation.from_quat(np.array(p.values[:, 3:7])).inv()
+    pos = -R_inv.apply(np.array(p.values[:, :3]))
+    from phri_analysis.frames import continuous_q_xyzw
+
+    return recording.with_streams(
+        **{name: p.with_values(values=np.hstack([pos, continuous_q_xyzw(R_inv.as_quat())]))}
+    )
+
+
+def _inverted_candidate(
+    recording: Recording,
+    config: TrialConfig,
+    pre: Callable[[Recording, TrialConfig], Any],
+    st: DiagnosisSettings,
+    sigma: Array,
+    offsets: bool,
+    max_rows: int,
+    cands: list[Suggestion],
+) -> None:
+    try:
+        sig = pre(invert_pose_stream(recording), config)
+    except PhriError:
+        return
+    step = max(1, len(sig) // max_rows)
+    y = (np.asarray(sig.u_robot_r) + np.asarray(sig.u_human_r))[::step]
+    r, th = _fit_series(sig.regressor()[::step], y, sigma, offsets=offsets)
+    if r <= st.residual_ratio and not _physical_theta(th, st):
+        cands.append(
+            Suggestion(
+                "inverted_pose",
+                None,
+                "the pose is given as its inverse (T_r_w instead of T_w_r)",
+                r,
+                "[calibration]\ninvert_pose = true",
+                float(th[0]),
+            )
+        )
