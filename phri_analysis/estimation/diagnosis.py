@@ -259,19 +259,31 @@ def _toml_list(v: ArrayLike) -> str:
     return "[" + ", ".join(f"{float(x):.6g}" for x in np.asarray(v).ravel()) + "]"
 
 
-def sign_snippet(sensor: str, sign: int) -> str:
-    """Config lines that set a sensor's sign."""
-    key = {"ft_robot": "robot_sign", "ft_human": "human_sign"}.get(sensor, f"{sensor}_sign")
-    return f"[sensors]\n{key} = {sign}"
-
-
-def rotation_snippet(mount: SensorMount, Q: Array, config: TrialConfig) -> str:
-    """Config lines mounting ``mount``'s sensor rotated by ``Q`` (R_r_s Q)."""
-    if mount.name == "ft_human":
-        R_h_sh = Rotation.from_quat(config.frames.array("q_h_sh_xyzw")).as_matrix()
-        return f"[frames]\nq_h_sh_xyzw = {_toml_list(q_xyzw_from_R(R_h_sh @ Q))}"
-    R_r_sr = Rotation.from_quat(config.frames.array("q_r_sr_xyzw")).as_matrix()
-    return f"[frames]\nq_r_sr_xyzw = {_toml_list(q_xyzw_from_R(R_r_sr @ Q))}"
+def sensor_snippet(
+    config: TrialConfig, mount: SensorMount, *, sign: int | None = None, Q: Array | None = None
+) -> str:
+    """Config lines that give sensor ``mount`` another sign and/or mounting ``R_r_s Q``."""
+    new_sign = mount.sign if sign is None else sign
+    R_new = mount.R_r_s if Q is None else mount.R_r_s @ Q
+    declared = {s.name: s for s in config.ft_sensors}
+    if mount.name in declared:
+        s = declared[mount.name]
+        return (
+            f"[ft_sensors.{s.name}]\ntopic = {s.topic!r}\nsign = {new_sign}\n"
+            f"p_r_s_m = {_toml_list(s.p_r_s_m)}\nq_r_s_xyzw = {_toml_list(q_xyzw_from_R(R_new))}"
+        ).replace("'", '"')
+    lines: list[str] = []
+    if Q is not None:
+        if mount.name == "ft_human":
+            R_h_sh = Rotation.from_quat(config.frames.array("q_h_sh_xyzw")).as_matrix()
+            lines += ["[frames]", f"q_h_sh_xyzw = {_toml_list(q_xyzw_from_R(R_h_sh @ Q))}"]
+        else:
+            R_r_sr = Rotation.from_quat(config.frames.array("q_r_sr_xyzw")).as_matrix()
+            lines += ["[frames]", f"q_r_sr_xyzw = {_toml_list(q_xyzw_from_R(R_r_sr @ Q))}"]
+    if sign is not None:
+        key = "human_sign" if mount.name == "ft_human" else "robot_sign"
+        lines += ["[sensors]", f"{key} = {new_sign}"]
+    return "\n".join(lines)
 
 
 def _rotation_words(Q: Array) -> str:
@@ -464,7 +476,7 @@ def _static_candidates(
             "sign",
             m.name,
             f"{m.name} reports the reaction: its sign is {-m.sign}, not {m.sign}",
-            sign_snippet(m.name, -m.sign),
+            sensor_snippet(config, m, sign=-m.sign),
             holds,
             flipped,
         )
@@ -472,11 +484,10 @@ def _static_candidates(
             for sgn in (m.sign, -m.sign):
                 rotated = [*mounts]
                 rotated[i] = replace(m.with_rotation(Q), sign=sgn)
-                snippet = rotation_snippet(m, Q, config)
                 text = f"{m.name} is mounted {_rotation_words(Q)} off the configured frame"
                 if sgn != m.sign:
-                    snippet += "\n" + sign_snippet(m.name, sgn)
                     text += f", and its sign is {sgn}"
+                snippet = sensor_snippet(config, m, sign=None if sgn == m.sign else sgn, Q=Q)
                 attempt("rotation", m.name, text, snippet, holds, rotated)
     inv = holds.with_poses(np.transpose(holds.R_w_r, (0, 2, 1)))
     attempt(
@@ -670,7 +681,7 @@ def diagnose_trial(
 
     st = diagnosis_settings(config)
     pre = preprocess_fn or (lambda rec, cfg: preprocess(rec, cfg))
-    names = tuple(n for n in ("ft_robot", "ft_human") if n in recording)
+    names = tuple(s.name for s in config.wrench_sensors() if s.name in recording)
     mounts = {m.name: m for m in _mounts(config, names)}
     sens = config.sensors
     sigma = channel_sigma(list(mounts.values()), sens.force_sigma_n, sens.torque_sigma_nm)
@@ -685,11 +696,16 @@ def diagnose_trial(
     step = max(1, len(signals) // max_rows)
     sl = slice(None, None, step)
     Phi = signals.regressor()[sl]
-    u = {
-        "ft_robot": np.asarray(signals.u_robot_r)[sl],
-        "ft_human": np.asarray(signals.u_human_r)[sl],
-    }
-    u = {k: v for k, v in u.items() if k in mounts}
+    # preprocessing keeps the human sensor apart and sums the others into u_robot_r:
+    # one wrench per sensor only when at most one sensor is not the human's
+    others = [n for n in mounts if n != "ft_human"]
+    u: dict[str, Array] = {}
+    if "ft_human" in mounts:
+        u["ft_human"] = np.asarray(signals.u_human_r)[sl]
+    if len(others) == 1:
+        u[others[0]] = np.asarray(signals.u_robot_r)[sl]
+    elif others:
+        u["+".join(others)] = np.asarray(signals.u_robot_r)[sl]
     offsets = estimate.offsets is not None
     cands: list[Suggestion] = []
     jumps = pose_jumps(signals.t_s, signals.p_w_r, signals.q_w_r_xyzw, st)
@@ -721,12 +737,14 @@ def diagnose_trial(
 
     total = _total(u)
     for name, m in mounts.items():
+        if name not in u:
+            continue  # summed with other sensors: not separable from the signals
         ui = u[name]
         attempt(
             "sign",
             name,
             f"{name} reports the reaction: its sign is {-m.sign}, not {m.sign}",
-            sign_snippet(name, -m.sign),
+            sensor_snippet(config, m, sign=-m.sign),
             Phi,
             total - 2 * ui,
             offsets,
@@ -735,11 +753,10 @@ def diagnose_trial(
         for Q in AXIS_ROTATIONS[1:]:
             for sgn in (1, -1):
                 ui2 = sgn * _to_r(w_s, m.with_rotation(Q))
-                snippet = rotation_snippet(m, Q, config)
                 text = f"{name} is mounted {_rotation_words(Q)} off the configured frame"
                 if sgn < 0:
-                    snippet += "\n" + sign_snippet(name, -m.sign)
                     text += f", and its sign is {-m.sign}"
+                snippet = sensor_snippet(config, m, sign=None if sgn > 0 else -m.sign, Q=Q)
                 attempt("rotation", name, text, snippet, Phi, total - ui + ui2, offsets)
     if not offsets:
         attempt(

@@ -79,8 +79,44 @@ _ESTIMATION_KEYS = frozenset(
         "p_max",
         "rotation_floor_rad_s",
         "acceleration_floor_m_s2",
+        "offsets",
+        "exclude_pose_jumps",
     }
 )
+
+
+def _flag(opts: Mapping[str, Any], key: str) -> bool:
+    value = opts.get(key, False)
+    if not isinstance(value, bool):
+        msg = f"[estimation] {key}: expected true or false, got {value!r}"
+        raise ConfigError(msg)
+    return value
+
+
+def _without_pose_jumps(
+    signals: TrialSignals, config: TrialConfig | None
+) -> tuple[TrialSignals, str | None]:
+    """``signals`` without the samples near pose jumps (docs/MATH.md), and a note."""
+    from dataclasses import fields as dc_fields
+    from dataclasses import replace as dc_replace
+
+    from phri_analysis.estimation.diagnosis import diagnosis_settings, jump_mask, pose_jumps
+
+    st = diagnosis_settings(config)
+    jumps = pose_jumps(signals.t_s, signals.p_w_r, signals.q_w_r_xyzw, st)
+    if not jumps:
+        return signals, None
+    keep = jump_mask(signals.t_s, jumps, st.jump_margin_s)
+    arrays = {
+        f.name: getattr(signals, f.name)[keep]
+        for f in dc_fields(signals)
+        if isinstance(getattr(signals, f.name), np.ndarray)
+    }
+    note = (
+        f"{len(jumps)} pose jump(s) excluded with {st.jump_margin_s:g} s on each side "
+        f"({int((~keep).sum())} samples): at " + ", ".join(f"{j.t_s:.3f} s" for j in jumps[:5])
+    )
+    return dc_replace(signals, **arrays), note
 
 
 def _finite_or_none(x: float) -> float | None:
@@ -327,7 +363,9 @@ def estimate(
     ``tls``, ``consistent`` or ``rls`` (the paper's run); offsets : also estimate a
     constant wrench offset in r (batch methods); config : for sensor weights and
     the ``[estimation]`` section (rtol, window, weights = "residual" | "sensors",
-    forgetting, forgetting_breaks_s, p0, p_max); require : parameters or groups
+    forgetting, forgetting_breaks_s, p0, p_max, offsets = true to estimate them,
+    exclude_pose_jumps = true to leave out the samples near pose jumps, see
+    :mod:`phri_analysis.estimation.diagnosis`); require : parameters or groups
     (``mass``, ``com``, ``inertia``, ``all``) the recording must identify, else
     :class:`ExcitationError`; chunk_samples : ``ols``, ``wls`` and ``consistent``
     sum over chunks of this many samples and never form the (N, 6, p) regressor
@@ -338,6 +376,10 @@ def estimate(
     Raises EstimationError for fewer samples than parameters or a singular problem.
     """
     opts = _options(config)
+    offsets = offsets or _flag(opts, "offsets")
+    jump_note = None
+    if _flag(opts, "exclude_pose_jumps"):
+        signals, jump_note = _without_pose_jumps(signals, config)
     meth = method if method is not None else str(opts.get("method", "wls"))
     if meth not in ALL_METHODS:
         msg = f"unknown estimation method {meth!r}; expected one of {', '.join(ALL_METHODS)}"
@@ -389,7 +431,7 @@ def estimate(
         )
         raise ExcitationError(msg)
     traj: RLSTrajectory | None = None
-    warnings: list[str] = []
+    warnings: list[str] = [jump_note] if jump_note else []
     if meth == "rls":
         theta, cov, rms, traj, L = _rls_fit(Phi, y, signals.t_s, opts, tol)
         std = np.sqrt(np.maximum(np.diag(cov), 0.0))

@@ -149,24 +149,16 @@ class SensorMount:
 
 
 def sensor_mounts(config: TrialConfig, names: Sequence[str]) -> tuple[SensorMount, ...]:
-    """The mounts of the wrench streams ``names`` from the config's frames and signs."""
-    fr, s = config.frames, config.sensors
-    R_r_h = R_from_q_xyzw(fr.array("q_r_h_xyzw"))
-    table = {
-        "ft_robot": (s.robot_sign, R_from_q_xyzw(fr.array("q_r_sr_xyzw")), fr.array("p_r_sr_m")),
-        "ft_human": (
-            s.human_sign,
-            R_r_h @ R_from_q_xyzw(fr.array("q_h_sh_xyzw")),
-            fr.array("p_r_h_m") + R_r_h @ fr.array("p_h_sh_m"),
-        ),
-    }
+    """The mounts of the wrench streams ``names`` from the setup's F/T sensors."""
+    table = {s.name: s for s in config.wrench_sensors()}
     out = []
     for n in names:
         if n not in table:
-            msg = f"no mounting known for wrench stream {n!r}; known: {', '.join(table)}"
+            msg = f"no F/T sensor {n!r} in the {config.setup_name()}; known: {', '.join(table)}"
             raise ConfigError(msg)
-        sign, R, p = table[n]
-        out.append(SensorMount(n, int(sign), np.asarray(R), np.asarray(p)))
+        s = table[n]
+        R = R_from_q_xyzw(s.array("q_r_s_xyzw"))
+        out.append(SensorMount(n, int(s.sign), np.asarray(R), s.array("p_r_s_m")))
     return tuple(out)
 
 
@@ -322,11 +314,15 @@ def hold_means(
     )
 
 
-def _wrench_names(recording: Recording) -> tuple[str, ...]:
-    names = tuple(n for n in ("ft_robot", "ft_human") if n in recording and len(recording[n]))
+def _wrench_names(recording: Recording, config: TrialConfig) -> tuple[str, ...]:
+    wanted = [s.name for s in config.wrench_sensors()]
+    names = tuple(n for n in wanted if n in recording and len(recording[n]))
     if not names:
         src = recording.metadata.get("source_path", "recording")
-        msg = f"{src}: no wrench stream (ft_robot, ft_human) for a static fit"
+        msg = (
+            f"{src}: none of the F/T streams of the {config.setup_name()} is in the "
+            f"recording (streams: {', '.join(sorted(recording.streams))})"
+        )
         raise RecordingError(msg)
     return names
 
@@ -337,7 +333,7 @@ def holds_from_recording(
     """Detect the holds of ``recording`` (its ``robot_pose``) and average every wrench stream."""
     st = settings or static_settings(config)
     pose = recording["robot_pose"]
-    names = _wrench_names(recording)
+    names = _wrench_names(recording, config)
     if len(pose) < 3:
         msg = f"{pose.source or 'robot_pose'}: {len(pose)} pose samples, too few for holds"
         raise RecordingError(msg)
@@ -841,7 +837,7 @@ def _orientations_to_add(
     return tuple(chosen)
 
 
-def holds_from_table(table: HoldTable, *, sensor: str = "ft_robot") -> HoldSet:
+def holds_from_table(table: HoldTable, *, sensor: str) -> HoldSet:
     """A :class:`HoldSet` of one sensor from a table of holds (io.holds).
 
     Joint-angle tables need the robot's forward kinematics first.

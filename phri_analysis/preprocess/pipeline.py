@@ -32,6 +32,7 @@ from phri_analysis.config import TrialConfig, paper_setup
 from phri_analysis.errors import MissingStreamError, PreprocessError
 from phri_analysis.frames import R_from_q_xyzw, continuous_q_xyzw, transform_wrench
 from phri_analysis.preprocess.align import estimate_mocap_offset, estimate_pose_offset
+from phri_analysis.preprocess.calibration import apply_calibration
 from phri_analysis.preprocess.filtering import make_signal_filter
 from phri_analysis.preprocess.resample import (
     TimedStream,
@@ -342,6 +343,7 @@ def preprocess(
     not overlap, stop early, have long gaps or NaN values.
     """
     cfg = config or paper_setup()
+    recording = apply_calibration(recording, cfg)  # [calibration]: biases, payload, pose
     settings = settings_from_config(cfg, mode=mode)
     names = (*(sensor.name for sensor in cfg.wrench_sensors()), "robot_pose")
     _check_present(recording, cfg, names)
@@ -551,6 +553,7 @@ def preprocess_human_force(
     has the same stamps as ``ft_human``.
     """
     cfg = config or paper_setup()
+    recording = apply_calibration(recording, cfg)  # [calibration]: biases, payload, pose
     settings = settings_from_config(cfg, mode=mode)
     if "ft_human" not in {sensor.name for sensor in cfg.wrench_sensors()}:
         msg = (

@@ -1,6 +1,7 @@
 """Simulated static calibration sets: holds with movement between, bias, noise, truth.
 
-A wrist sensor (stream ``ft_robot``) carries a payload; the robot stops in K
+A wrist sensor (the setup's first F/T sensor, e.g. ``ft_wrist`` of
+:func:`~phri_analysis.simulate.setups.wrist_config`) carries a payload; the robot stops in K
 orientations for ``hold_s`` and moves between them in ``move_s`` (a smooth
 slerp, so the moves carry real inertial wrenches).  The sensor reports
 ``sign · w_s + bias + noise`` in its true frame, which may differ from the
@@ -16,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from phri_analysis.config import TrialConfig, paper_setup
+from phri_analysis.config import TrialConfig
 from phri_analysis.dynamics import InertialParameters, regressor
 from phri_analysis.errors import ConfigError
 from phri_analysis.frames import R_from_q_xyzw, continuous_q_xyzw
@@ -123,14 +124,18 @@ def simulate_static_set(
     sign: int | None = None,
     seed: int | None = None,
 ) -> SimulatedTrial:
-    """A static set recorded by the wrist sensor ``ft_robot`` and the pose ``robot_pose``.
+    """A static set recorded by one wrist sensor and the pose ``robot_pose``.
 
     body : the payload in r (default :func:`light_payload`); orientations :
     (K, 3, 3) R_w_r of the holds (default :func:`default_orientations`);
-    config : frames (the assumed mounting ``q_r_sr``, ``p_r_sr``) and sign;
-    sign : the sign the sensor really has (default: the config's).
+    config : the setup (default: the wrist setup); its first F/T sensor records,
+    mounted as configured (times ``R_s_err``); sign : the sign the sensor
+    really has (default: the config's).
     """
-    cfg = config or paper_setup()
+    from phri_analysis.simulate.setups import wrist_config
+
+    cfg = config or wrist_config()
+    sensor = cfg.wrench_sensors()[0]
     opts = options or StaticSetOptions()
     payload = body if body is not None else light_payload()
     R_h = (
@@ -155,12 +160,12 @@ def simulate_static_set(
     g_w = np.asarray(opts.gravity_w, dtype=np.float64)
     g_r = np.einsum("nji,j->ni", R_w_r, g_w)
     y_r = regressor(np.zeros_like(g_r), g_r, omega, omega_dot) @ payload.theta  # (18)
-    R_r_s0 = R_from_q_xyzw(cfg.frames.array("q_r_sr_xyzw"))
+    R_r_s0 = R_from_q_xyzw(sensor.array("q_r_s_xyzw"))
     R_err = np.eye(3) if opts.R_s_err is None else np.asarray(opts.R_s_err, dtype=np.float64)
     R_r_s = R_r_s0 @ R_err
-    p_r_s = cfg.frames.array("p_r_sr_m")
+    p_r_s = sensor.array("p_r_s_m")
     w_s = wrench_to_sensor(y_r, R_r_s, p_r_s)
-    sgn = cfg.sensors.robot_sign if sign is None else int(sign)
+    sgn = sensor.sign if sign is None else int(sign)
     bias = (
         rng.normal(size=6) * np.array([2.0, 2.0, 2.0, 0.1, 0.1, 0.1])
         if opts.bias is None
@@ -179,8 +184,13 @@ def simulate_static_set(
     pose_stamps = stamps + round(opts.clock_offset_s * 1e9)
     recording = Recording(
         {
-            "ft_robot": Stream(
-                stamps, reading, "wrench", WRENCH_COLUMNS, frame="s_r", source="simulate:ft_robot"
+            sensor.name: Stream(
+                stamps,
+                reading,
+                "wrench",
+                WRENCH_COLUMNS,
+                frame=f"s_{sensor.name}",
+                source=f"simulate:{sensor.name}",
             ),
             "robot_pose": Stream(
                 pose_stamps,
@@ -213,6 +223,7 @@ def simulate_static_set(
             "com_s_m": (R_r_s.T @ (payload.com_m - p_r_s)).tolist(),
             "gravity_w": g_w.tolist(),
             "sign": sgn,
+            "sensor": sensor.name,
         },
     )
     return SimulatedTrial(recording, truth)
