@@ -23,7 +23,7 @@ def _num(v: float, std: float | None = None, *, fmt: str = "{:+.5f}") -> str:
     return f"{s} ± {std:.2g}"
 
 
-def _print_estimate(est: Any, source: str) -> None:
+def _print_estimate(est: Any, source: str, verdict: str | None = None) -> None:
     from phri_analysis.dynamics import PARAMETER_NAMES
 
     typer.echo(
@@ -61,15 +61,85 @@ def _print_estimate(est: Any, source: str) -> None:
         + (f": {'; '.join(est.consistency.failures)}" if not est.physically_consistent else "")
     )
     exc = est.excitation
+    verdict = exc.verdict if verdict is None else verdict
     typer.echo(
-        f"  excitation: {exc.verdict} (λ_min {exc.min_eigenvalue:.3g}, "
+        f"  excitation: {verdict} (λ_min {exc.min_eigenvalue:.3g}, "
         f"condition number {exc.condition_number:.3g})"
     )
-    if exc.unidentifiable:
+    if exc.unidentifiable and not verdict.startswith("not assessed"):
         ok = [n for n in PARAMETER_NAMES if n not in exc.unidentifiable]
         typer.echo(f"  identifiable from this recording: {', '.join(ok)}")
     for w in est.warnings:
         typer.echo(f"warning: {w}", err=True)
+
+
+def print_static(fit: Any, source: str, verdict: str) -> None:
+    typer.echo(
+        f"{source}: static fit of {fit.n_holds} holds ({', '.join(fit.sensors)})"
+        + (f", mounting rotation {fit.rotation_deg:.3f}° fitted" if fit.rotation_deg else "")
+        + (f", gravity {fit.gravity_deg:.3f}° off -z fitted" if fit.gravity_deg else "")
+    )
+    typer.echo(f"  mass        {_num(fit.mass_kg, fit.mass_std_kg, fmt='{:.4f}')} kg")
+    for k in range(3):
+        typer.echo(
+            f"  c_{_AX[k]}         "
+            f"{_num(1000 * fit.com_r_m[k], 1000 * fit.com_r_std_m[k], fmt='{:+.2f}')} mm"
+        )
+    names = ("f_x", "f_y", "f_z", "t_x", "t_y", "t_z")
+    parts = [
+        f"{n} {_num(v, s, fmt='{:+.3f}')}"
+        for n, v, s in zip(names, fit.bias, fit.bias_std, strict=True)
+    ]
+    where = "in its frame" if len(fit.sensors) == 1 else "combined, in r"
+    typer.echo(f"  sensor bias {where} (N, N m): " + ", ".join(parts))
+    typer.echo(
+        "  per hold, residual / sensor noise: "
+        + ", ".join(f"{k}:{r:.2g}" for k, r in enumerate(fit.hold_ratio))
+    )
+    if fit.outliers:
+        typer.echo("  outlier holds: " + ", ".join(map(str, fit.outliers)))
+    typer.echo(f"  excitation: {verdict}")
+    if fit.add_orientations and not verdict.startswith("not assessed"):
+        for d, rpy in fit.add_orientations:
+            typer.echo(
+                f"  add a hold with gravity along [{d[0]:+.2f}, {d[1]:+.2f}, {d[2]:+.2f}] in r "
+                f"(e.g. roll, pitch, yaw of r in w = {rpy[0]:.0f}°, {rpy[1]:.0f}°, {rpy[2]:.0f}°)"
+            )
+    for w in fit.warnings:
+        typer.echo(f"warning: {w}", err=True)
+
+
+def print_diagnosis(diag: Any) -> None:
+    """The diagnosis, after every fit: trusted or not, and the fixes that explain the data."""
+    if diag.trusted and not diag.suggestions:
+        typer.echo(
+            f"  diagnosis: the residual is {diag.residual_ratio:.2g}× the configured sensor noise;"
+            " no sign of a wrong setup"
+        )
+        return
+    if not diag.trusted:
+        typer.echo("  DIAGNOSIS: this result is NOT to be trusted")
+    for p in diag.problems:
+        typer.echo(f"    - {p}")
+    for n in diag.notes:
+        typer.echo(f"    note: {n}")
+    if diag.suggestions:
+        typer.echo("  what explains the data, best first:")
+    elif diag.problems:
+        typer.echo(
+            "  no single likely mistake explains the data (sign, mounting, tare, pose, clock)"
+        )
+    for k, s in enumerate(diag.suggestions, 1):
+        extra = []
+        if math.isfinite(s.residual_ratio):
+            extra.append(f"residual {s.residual_ratio:.2g}× noise with the fix")
+        if s.mass_kg is not None:
+            extra.append(f"mass {s.mass_kg:.4f} kg")
+        tail = f" ({', '.join(extra)})" if extra else ""
+        typer.echo(f"  {k}. {s.text}{tail}")
+        typer.echo("     paste into the config:")
+        for line in s.snippet.splitlines():
+            typer.echo(f"       {line}")
 
 
 def _write_plot(path: Path, est: Any, signals: Any, *, force: bool) -> None:
@@ -129,15 +199,32 @@ def register(app: typer.Typer) -> None:
         plot: Path | None = typer.Option(
             None, "--plot", help="Write the RLS trajectory figure (.png or .svg)."
         ),
+        static: bool | None = typer.Option(
+            None,
+            "--static/--no-static",
+            help="Fit static holds / a time series (default: chosen from the recording).",
+        ),
+        rotation: bool | None = typer.Option(
+            None, "--rotation", help="Static: also fit the sensor's mounting rotation."
+        ),
+        gravity: bool | None = typer.Option(
+            None, "--gravity", help="Static: also fit the gravity direction."
+        ),
+        strict: bool = typer.Option(
+            False, "--strict", help="Exit 1 when the diagnosis says not to trust the result."
+        ),
         force: bool = typer.Option(False, "--force", help="Replace existing outputs."),
     ) -> None:
-        """Mass, centre of mass and inertia of the carried object, with standard errors."""
+        """Mass, centre of mass and inertia of the carried object, with standard errors.
+
+        A recording of static holds (or a table of holds, one CSV row per pose) gets
+        the static fit: mass, centre of mass and the sensor's biases.  Every fit is
+        followed by a diagnosis of the residual and of the likely setup mistakes.
+        """
         from phri_analysis.config import load_config
         from phri_analysis.errors import EstimationError
-        from phri_analysis.estimation import estimate
         from phri_analysis.fsutil import check_output
-        from phri_analysis.preprocess import preprocess
-        from phri_analysis.sources import read_trial
+        from phri_analysis.identify import identify
 
         if method is not None and method not in _METHODS:
             msg = f"--method: expected one of {', '.join(_METHODS)}, got {method!r}"
@@ -146,20 +233,34 @@ def register(app: typer.Typer) -> None:
             if out is not None and str(out) != "-":
                 check_output(out, force=force)
         cfg = load_config(config)
-        rec = read_trial(recording, cfg, method=method)
-        signals = preprocess(rec, cfg, mode="causal" if causal else "smoothed")
-        est = estimate(signals, method=method, offsets=offsets, config=cfg, require=require)
-        if json_out != "-":
-            _print_estimate(est, str(recording))
-        emit_json(
-            {"recording": str(recording), "mode": signals.log.mode, **est.to_dict()},
-            json_out,
-            force=force,
+        ident = identify(
+            recording,
+            cfg,
+            method=method,
+            offsets=offsets,
+            causal=causal,
+            require=require,
+            static=static,
+            estimate_rotation=rotation,
+            estimate_gravity=gravity,
         )
-        if plot is not None:
-            _write_plot(plot, est, signals, force=force)
+        if plot is not None and ident.estimate is None:
+            msg = f"--plot: a static fit has no trajectory over time ({ident.mode_reason})"
+            raise EstimationError(msg)
+        if json_out != "-":
+            typer.echo(f"mode: {ident.mode_reason}")
+            if ident.static is not None:
+                print_static(ident.static, str(recording), ident.excitation_verdict())
+            else:
+                _print_estimate(ident.estimate, str(recording), ident.excitation_verdict())
+            print_diagnosis(ident.diagnosis)
+        emit_json(ident.to_dict(), json_out, force=force)
+        if plot is not None and ident.estimate is not None:
+            _write_plot(plot, ident.estimate, ident.signals, force=force)
             if json_out != "-":
                 typer.echo(f"wrote {plot}")
+        if strict and not ident.trusted:
+            raise typer.Exit(1)
 
     @app.command("excitation")
     @handle_errors

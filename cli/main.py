@@ -6,6 +6,7 @@ import typer
 
 from cli import (
     batch_cmd,
+    calibrate_cmd,
     demo_cmd,
     estimate_cmd,
     io_cmd,
@@ -49,6 +50,7 @@ for _module in (
     io_cmd,
     estimate_cmd,
     online_cmd,
+    calibrate_cmd,
     study_cmd,
     batch_cmd,
     demo_cmd,

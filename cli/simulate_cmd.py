@@ -123,6 +123,31 @@ def register(app: typer.Typer) -> None:
         files = ", ".join(sorted(p.name for p in written.folder.iterdir()))
         typer.echo(f"wrote {written.folder} ({files})")
 
+    @sim.command("static")
+    @handle_errors
+    def static(
+        out_dir: Path = typer.Argument(..., help="Folder to create: recording, holds.csv, ..."),
+        holds: int = typer.Option(7, "--holds", help="Number of orientations held."),
+        seed: int = typer.Option(0, "--seed", help="Random seed."),
+        fmt: str = typer.Option("mcap", "--format", help="mcap, rosbag2, db3 or bag."),
+        force: bool = typer.Option(False, "--force", help="Replace an existing folder."),
+    ) -> None:
+        """Simulate a static calibration set on the wrist setup (a ≈1.1 kg payload, ATI noise)."""
+        import numpy as np
+
+        from phri_analysis.simulate.static import write_static_set
+
+        path = write_static_set(
+            out_dir,
+            rng=np.random.default_rng(seed),
+            n_holds=holds,
+            fmt=fmt,
+            seed=seed,
+            force=force,
+        )
+        files = ", ".join(sorted(p.name for p in path.parent.iterdir()))
+        typer.echo(f"wrote {path.parent} ({files})")
+
     @sim.command("study")
     @handle_errors
     def study(

@@ -153,6 +153,10 @@ class Suggestion:
         }
 
 
+#: Suggestions that do not make a fit untrustworthy (the static fit absorbs a tare).
+_INFORMATIONAL = frozenset({"tared"})
+
+
 @dataclass(frozen=True)
 class Diagnosis:
     """Whether a fit is to be trusted, and what explains it when it is not.
@@ -170,7 +174,8 @@ class Diagnosis:
 
     @property
     def trusted(self) -> bool:
-        return not self.problems and not self.suggestions
+        """No problem and no suggestion but informational ones (a tare the fit absorbed)."""
+        return not self.problems and all(s.kind in _INFORMATIONAL for s in self.suggestions)
 
     def to_list(self) -> list[dict[str, Any]]:
         """The ``diagnosis: [...]`` of the JSON output (suggestions, best first)."""
@@ -360,7 +365,7 @@ def static_clock_offset(
         ]
     )
     i = int(np.argmax(corr))
-    if corr[i] < 0.5 or i in (0, len(lags) - 1):
+    if corr[i] < 0.7 or i in (0, len(lags) - 1):
         return None
     # parabolic refinement around the peak
     y0, y1, y2 = corr[i - 1], corr[i], corr[i + 1]
@@ -415,7 +420,7 @@ def diagnose_static(
     problems += _physical_static(fit, st)
     cands: list[Suggestion] = []
     if recording is not None:
-        cands += _static_recording_checks(recording, holds, mounts, config, st, hs, do, notes)
+        cands += _static_recording_checks(recording, holds, fit, mounts, config, st, hs, do, notes)
     if fit.outliers and not problems:
         keep = np.setdiff1d(np.arange(len(holds)), fit.outliers)
         try:
@@ -550,6 +555,7 @@ def _tare_note(holds: HoldSet, fit: StaticFit, sign: int) -> Suggestion | None:
 def _static_recording_checks(
     recording: Recording,
     holds: HoldSet,
+    fit: StaticFit,
     mounts: Sequence[SensorMount],
     config: TrialConfig,
     st: DiagnosisSettings,
@@ -572,7 +578,14 @@ def _static_recording_checks(
             )
         )
     configured = config.clock.pose_minus_ft_s or 0.0
-    found = static_clock_offset(recording, holds.sensors[0], search_s=st.clock_search_s)
+    # the moves show in the wrench only when it carries a load well above its noise
+    # (after a payload calibration it does not: what is left are the moves' inertia)
+    loaded = abs(fit.mass_kg) * G0_M_S2 > 50 * max(config.sensors.force_sigma_n, 1e-9)
+    found = (
+        static_clock_offset(recording, holds.sensors[0], search_s=st.clock_search_s)
+        if loaded
+        else None
+    )
     if found is not None and abs(found - configured) > st.min_clock_offset_s:
         from phri_analysis.estimation.static import detect_holds
 

@@ -11,7 +11,9 @@ The truth's ``extra`` holds what a static fit should find.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -227,3 +229,63 @@ def simulate_static_set(
         },
     )
     return SimulatedTrial(recording, truth)
+
+
+def hold_table_of(
+    sim: SimulatedTrial, *, trim_s: float = 0.3
+) -> tuple[Array, Array, NDArray[np.int64]]:
+    """What a calibration script writes of a simulated set: per true hold the mean
+    reading (K, 6), the mean orientation R_w_r (K, 3, 3) and the sample count (K,)."""
+    extra = sim.truth.extra
+    w = sim.recording[str(extra["sensor"])]
+    pose = sim.recording["robot_pose"]
+    t0 = int(w.stamp_ns[0])
+    tw = (w.stamp_ns - t0) * 1e-9
+    tp = (pose.stamp_ns - t0) * 1e-9 - sim.truth.clock_offset_s
+    means, Rs, counts = [], [], []
+    for a, b in extra["hold_windows_s"]:
+        sw = (tw >= a + trim_s) & (tw <= b - trim_s)
+        sp = (tp >= a + trim_s) & (tp <= b - trim_s)
+        means.append(w.values[sw].mean(axis=0))
+        Rs.append(Rotation.from_quat(pose.values[sp, 3:7]).mean().as_matrix())
+        counts.append(int(sw.sum()))
+    return np.array(means), np.array(Rs), np.array(counts, dtype=np.int64)
+
+
+def write_static_set(
+    folder: str | os.PathLike[str],
+    *,
+    rng: np.random.Generator,
+    n_holds: int = 7,
+    fmt: str = "mcap",
+    seed: int | None = None,
+    force: bool = False,
+) -> Path:
+    """Write a simulated static set into ``folder``: ``static.<ext>`` (the recording),
+    ``holds.csv`` (its table of holds), ``setup.toml`` (the wrist setup) and ``truth.json``."""
+    from phri_analysis.fsutil import atomic_dir
+    from phri_analysis.io import write_recording
+    from phri_analysis.io.holds import write_hold_table
+    from phri_analysis.simulate.setups import wrist_config
+    from phri_analysis.simulate.truth import write_truth
+
+    suffix = {"mcap": ".mcap", "bag": ".bag", "rosbag2": "", "db3": ""}
+    if fmt not in suffix:
+        msg = f"static set: format {fmt!r} not written; expected one of {', '.join(suffix)}"
+        raise ConfigError(msg)
+    cfg = wrist_config()
+    sim = simulate_static_set(rng=rng, n_holds=n_holds, config=cfg, seed=seed)
+    out = Path(folder)
+    with atomic_dir(out, force=force) as tmp:
+        write_recording(sim.recording, tmp / f"static{suffix[fmt]}", fmt=fmt, config=cfg)
+        wrench, R, n = hold_table_of(sim)
+        write_hold_table(tmp / "holds.csv", wrench, R, n_samples=n)
+        write_truth(tmp / "truth.json", sim.truth)
+        (tmp / "setup.toml").write_text(
+            "# phri simulate static: the wrist setup that reads static"
+            + suffix[fmt]
+            + "\n"
+            + cfg.to_toml(),
+            encoding="utf-8",
+        )
+    return out / f"static{suffix[fmt]}"

@@ -1,0 +1,270 @@
+"""Diagnosis: each planted mistake's top suggestion is the planted fix, and the fix works.
+
+Static sets (the wrist setup, a ≈1.1 kg load) and time series (the paper's two
+sensors): a sign, a 90° mounting about each axis, a tared sensor, an inverted
+pose, a 200 ms clock offset, pose jumps.  A correct recording gets no suggestion.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from typing import Any
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from phri_analysis.config import TrialConfig
+from phri_analysis.estimation import estimate
+from phri_analysis.estimation.diagnosis import (
+    AXIS_ROTATIONS,
+    diagnose_static,
+    diagnose_trial,
+    invert_pose_stream,
+)
+from phri_analysis.estimation.static import fit_static, holds_from_recording, sensor_mounts
+from phri_analysis.preprocess import preprocess
+from phri_analysis.preprocess.calibration import apply_calibration
+from phri_analysis.recording import Recording
+from phri_analysis.simulate import simulate_identification
+from phri_analysis.simulate.setups import wrist_config
+from phri_analysis.simulate.static import StaticSetOptions, simulate_static_set
+
+WRIST = wrist_config()
+
+
+def with_snippet(cfg: TrialConfig, snippet: str) -> TrialConfig:
+    """The config with a diagnosis snippet pasted in (tables merged key by key)."""
+    data = cfg.to_dict()
+    for section, table in tomllib.loads(snippet).items():
+        if section == "ft_sensors":
+            data.setdefault("ft_sensors", {}).update(table)
+        else:
+            data.setdefault(section, {}).update(table)
+    return TrialConfig.from_mapping(data, source="pasted")
+
+
+def static_diagnosis(rec: Recording, cfg: TrialConfig = WRIST) -> tuple[Any, Any]:
+    rec = apply_calibration(rec, cfg)
+    holds = holds_from_recording(rec, cfg)
+    mounts = sensor_mounts(cfg, holds.sensors)
+    fit = fit_static(holds, mounts, config=cfg)
+    return fit, diagnose_static(holds, fit, mounts, cfg, recording=rec)
+
+
+def test_the_24_axis_rotations() -> None:
+    Rs = np.array(AXIS_ROTATIONS)
+    assert len(Rs) == 24
+    np.testing.assert_allclose(Rs[0], np.eye(3))
+    assert len({tuple(R.ravel()) for R in Rs}) == 24
+    np.testing.assert_allclose(np.linalg.det(Rs), 1.0)
+
+
+# ----------------------------------------------------------------------------- static
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_correct_static_set_gets_no_suggestion(seed: int) -> None:
+    sim = simulate_static_set(rng=np.random.default_rng(seed))
+    fit, d = static_diagnosis(sim.recording)
+    assert d.suggestions == ()
+    assert d.problems == ()
+    assert d.trusted
+    assert fit.residual_ratio < 0.1
+
+
+def _static_fixed(sim: Any, cfg: TrialConfig) -> None:
+    """After the fix the fit is trusted and right."""
+    fit, d = static_diagnosis(sim.recording, cfg)
+    assert d.trusted, (d.problems, d.suggestions)
+    assert fit.mass_kg == pytest.approx(sim.truth.mass_kg, rel=2e-3)
+
+
+def test_static_sign() -> None:
+    sim = simulate_static_set(rng=np.random.default_rng(10), sign=-1)
+    fit, d = static_diagnosis(sim.recording)
+    assert fit.mass_kg < 0
+    assert not d.trusted
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("sign", "ft_wrist")
+    assert top.mass_kg == pytest.approx(sim.truth.mass_kg, rel=2e-3)
+    _static_fixed(sim, with_snippet(WRIST, top.snippet))
+
+
+@pytest.mark.parametrize("axis", ["x", "y", "z"])
+def test_static_sensor_mounted_90_degrees_off(axis: str) -> None:
+    Q = Rotation.from_euler(axis, 90, degrees=True).as_matrix()
+    sim = simulate_static_set(
+        rng=np.random.default_rng(11), options=StaticSetOptions(R_s_err=tuple(map(tuple, Q)))
+    )
+    fit, d = static_diagnosis(sim.recording)
+    assert fit.residual_ratio > 10
+    top = d.suggestions[0]
+    assert top.kind == "rotation"
+    assert f"90° about +{axis}" in top.text
+    _static_fixed(sim, with_snippet(WRIST, top.snippet))
+
+
+def test_static_sensor_tared_while_loaded() -> None:
+    sim = simulate_static_set(rng=np.random.default_rng(12))
+    w = sim.recording["ft_wrist"]
+    tared = w.values - w.values[:300].mean(axis=0)  # zeroed in the first hold
+    rec = sim.recording.with_streams(ft_wrist=w.with_values(values=tared))
+    fit, d = static_diagnosis(rec)
+    assert fit.mass_kg == pytest.approx(sim.truth.mass_kg, rel=2e-3)  # the fit absorbs it
+    top = d.suggestions[0]
+    assert top.kind == "tared"
+    assert "hold 0" in top.text
+    cfg = with_snippet(WRIST, top.snippet)
+    fit2, d2 = static_diagnosis(rec, cfg)
+    assert d2.suggestions == ()
+    assert np.abs(fit2.bias[:3]).max() < 0.01  # the pasted bias took the tare out
+
+
+def test_static_inverted_pose() -> None:
+    sim = simulate_static_set(rng=np.random.default_rng(13))
+    rec = invert_pose_stream(sim.recording)
+    fit, d = static_diagnosis(rec)
+    assert not d.trusted
+    assert d.suggestions[0].kind == "inverted_pose"
+    fixed = with_snippet(WRIST, d.suggestions[0].snippet)
+    fit2, d2 = static_diagnosis(rec, fixed)
+    assert d2.trusted
+    assert fit2.mass_kg == pytest.approx(sim.truth.mass_kg, rel=2e-3)
+
+
+def test_static_clock_offset_of_200_ms() -> None:
+    sim = simulate_static_set(
+        rng=np.random.default_rng(14), options=StaticSetOptions(clock_offset_s=0.2)
+    )
+    _fit, d = static_diagnosis(sim.recording)
+    top = d.suggestions[0]
+    assert top.kind == "clock_offset"
+    found = tomllib.loads(top.snippet)["clock"]["pose_minus_ft_s"]
+    assert found == pytest.approx(0.2, abs=0.02)
+    _fit2, d2 = static_diagnosis(sim.recording, with_snippet(WRIST, top.snippet))
+    assert d2.suggestions == ()
+
+
+def test_static_pose_jumps() -> None:
+    sim = simulate_static_set(rng=np.random.default_rng(15))
+    p = sim.recording["robot_pose"]
+    v = p.values.copy()
+    v[6000:6003, 0] += 0.05  # a 5 cm glitch of three samples inside hold 1
+    rec = sim.recording.with_streams(robot_pose=p.with_values(values=v))
+    _fit, d = static_diagnosis(rec)
+    top = d.suggestions[0]
+    assert top.kind == "pose_jumps"
+    assert "6.000 s" in top.text
+    assert not d.trusted
+
+
+# ----------------------------------------------------------------------------- time series
+
+PAPER = TrialConfig()
+
+
+@pytest.fixture(scope="module")
+def paper_trial() -> Any:
+    return simulate_identification(rng=np.random.default_rng(3), duration_s=10.0, config=PAPER)
+
+
+def series_diagnosis(rec: Recording, cfg: TrialConfig = PAPER) -> tuple[Any, Any]:
+    sig = preprocess(rec, cfg)
+    est = estimate(sig, config=cfg)
+    return est, diagnose_trial(rec, sig, est, cfg)
+
+
+def test_a_correct_trial_gets_no_suggestion(paper_trial: Any) -> None:
+    est, d = series_diagnosis(paper_trial.recording)
+    assert d.trusted
+    assert d.suggestions == ()
+    assert d.residual_ratio < 1.0
+    assert est.mass_kg == pytest.approx(paper_trial.truth.mass_kg, rel=0.02)
+
+
+@pytest.mark.parametrize("sensor", ["ft_robot", "ft_human"])
+def test_series_sign(paper_trial: Any, sensor: str) -> None:
+    rec = paper_trial.recording
+    st = rec[sensor]
+    _est, d = series_diagnosis(rec.with_streams(**{sensor: st.with_values(values=-st.values)}))
+    assert not d.trusted
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("sign", sensor)
+    assert top.mass_kg == pytest.approx(paper_trial.truth.mass_kg, rel=0.02)
+    key = "robot_sign" if sensor == "ft_robot" else "human_sign"
+    assert tomllib.loads(top.snippet)["sensors"][key] == -1
+
+
+@pytest.mark.parametrize("axis", ["x", "y", "z"])
+def test_series_human_sensor_mounted_90_degrees_off(paper_trial: Any, axis: str) -> None:
+    Q = Rotation.from_euler(axis, 90, degrees=True).as_matrix()
+    rec = paper_trial.recording
+    h = rec["ft_human"]
+    # the sensor's true frame is s Q: it reports Qᵀ w_s
+    v = np.hstack([h.values[:, :3] @ Q, h.values[:, 3:] @ Q])
+    _est, d = series_diagnosis(rec.with_streams(ft_human=h.with_values(values=v)))
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("rotation", "ft_human")
+    assert f"90° about +{axis}" in top.text
+    q = tomllib.loads(top.snippet)["frames"]["q_h_sh_xyzw"]
+    np.testing.assert_allclose(Rotation.from_quat(q).as_matrix(), Q, atol=1e-5)
+
+
+def test_series_tared_sensor(paper_trial: Any) -> None:
+    # tared at the start: the robot sensor's reading then is its zero
+    tare = -paper_trial.truth.u_robot_r[0]  # ft_robot sits at r, identity mounting
+    sim = simulate_identification(
+        rng=np.random.default_rng(3),
+        duration_s=10.0,
+        config=PAPER,
+        sensor_offsets={"ft_robot": tare},
+    )
+    _est, d = series_diagnosis(sim.recording)
+    assert not d.trusted
+    top = d.suggestions[0]
+    assert top.kind == "tared"
+    assert top.mass_kg == pytest.approx(sim.truth.mass_kg, rel=0.02)
+    est2, d2 = series_diagnosis(sim.recording, with_snippet(PAPER, top.snippet))
+    assert d2.trusted
+    assert est2.offsets is not None
+
+
+def test_series_inverted_pose(paper_trial: Any) -> None:
+    # without the mocap body (whose alignment would already fail on an inverted pose)
+    streams = {k: v for k, v in paper_trial.recording.streams.items() if k != "mocap/human"}
+    rec = invert_pose_stream(Recording(streams, paper_trial.recording.metadata))
+    _est, d = series_diagnosis(rec)
+    assert d.suggestions[0].kind == "inverted_pose"
+    est2, d2 = series_diagnosis(rec, with_snippet(PAPER, d.suggestions[0].snippet))
+    assert d2.trusted
+    assert est2.mass_kg == pytest.approx(paper_trial.truth.mass_kg, rel=0.02)
+
+
+def test_series_clock_offset_of_200_ms() -> None:
+    sim = simulate_identification(
+        rng=np.random.default_rng(4), duration_s=10.0, config=PAPER, clock_offset_s=0.2
+    )
+    # the user configured the offset as zero: no search, the fit runs with it
+    cfg = TrialConfig.from_mapping({"clock": {"pose_minus_ft_s": 0.0}})
+    _est, d = series_diagnosis(sim.recording, cfg)
+    assert not d.trusted
+    top = d.suggestions[0]
+    assert top.kind == "clock_offset"
+    assert tomllib.loads(top.snippet)["clock"]["pose_minus_ft_s"] == pytest.approx(0.2, abs=2e-3)
+
+
+def test_series_pose_jumps(paper_trial: Any) -> None:
+    rec = paper_trial.recording
+    p = rec["robot_pose"]
+    v = p.values.copy()
+    v[4000:4003, 2] += 0.05  # a 5 cm glitch of three samples
+    rec2 = rec.with_streams(robot_pose=p.with_values(values=v))
+    _est, d = series_diagnosis(rec2)
+    assert not d.trusted
+    top = d.suggestions[0]
+    assert top.kind == "pose_jumps"
+    est2, d2 = series_diagnosis(rec2, with_snippet(PAPER, top.snippet))
+    assert d2.residual_ratio < d2.threshold
+    assert any("pose jump" in w for w in est2.warnings)
+    assert est2.mass_kg == pytest.approx(paper_trial.truth.mass_kg, rel=0.02)
