@@ -124,7 +124,7 @@ def test_static_sensor_tared_while_loaded() -> None:
 def test_static_inverted_pose() -> None:
     sim = simulate_static_set(rng=np.random.default_rng(13))
     rec = invert_pose_stream(sim.recording)
-    fit, d = static_diagnosis(rec)
+    _fit, d = static_diagnosis(rec)
     assert not d.trusted
     assert d.suggestions[0].kind == "inverted_pose"
     fixed = with_snippet(WRIST, d.suggestions[0].snippet)

@@ -1,0 +1,144 @@
+"""``phri simulate static``, ``phri estimate`` on static sets and tables, ``phri calibrate``,
+``--strict``, and the calibration applied to later recordings."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cli.main import app
+from phri_analysis.config import load_config
+from phri_analysis.io import write_recording
+from phri_analysis.simulate import read_truth
+from phri_analysis.simulate.setups import wrist_config
+from phri_analysis.simulate.static import simulate_static_set
+
+runner = CliRunner()
+
+
+def _run(*args: object) -> object:
+    return runner.invoke(app, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def static_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("static") / "set"
+    res = _run("simulate", "static", out, "--seed", "2")
+    assert res.exit_code == 0, res.output
+    return out
+
+
+def test_estimate_chooses_the_static_mode_and_says_so(static_dir: Path) -> None:
+    res = _run("estimate", static_dir / "static.mcap", "--config", static_dir / "setup.toml")
+    assert res.exit_code == 0, res.output
+    assert "mode: static holds" in res.output
+    assert "static fit of 7 holds" in res.output
+    assert "no sign of a wrong setup" in res.output
+    res = _run(
+        "estimate",
+        static_dir / "static.mcap",
+        "--config",
+        static_dir / "setup.toml",
+        "--json",
+        "-",
+    )
+    data = json.loads(res.output)
+    truth = read_truth(static_dir / "truth.json")
+    assert data["fit_mode"] == "static"
+    assert data["diagnosis"] == []
+    assert data["trusted"] is True
+    assert abs(data["mass_kg"] - truth.mass_kg) / truth.mass_kg < 2e-3
+    assert np.max(np.abs(np.array(data["com_m"]) - truth.body.com_m)) < 1e-3
+    assert data["excitation"]["verdict"] == "all parameters identifiable"
+
+
+def test_the_table_of_holds_gives_the_same_estimate(static_dir: Path) -> None:
+    cfg = static_dir / "setup.toml"
+    a = json.loads(
+        _run("estimate", static_dir / "static.mcap", "--config", cfg, "--json", "-").output
+    )
+    b = json.loads(
+        _run("estimate", static_dir / "holds.csv", "--config", cfg, "--json", "-").output
+    )
+    assert b["mode_reason"] == "a table of holds"
+    # the table averages the simulator's true windows, the recording the detected ones
+    assert abs(a["mass_kg"] - b["mass_kg"]) < 3 * a["mass_std_kg"] + 1e-5
+    np.testing.assert_allclose(a["bias"], b["bias"], atol=0.01)
+
+
+def test_a_wrong_sign_is_not_trusted_and_strict_exits_1(tmp_path: Path) -> None:
+    cfg = wrist_config()
+    sim = simulate_static_set(rng=np.random.default_rng(5), sign=-1, config=cfg)
+    path = write_recording(sim.recording, tmp_path / "flipped.mcap", fmt="mcap", config=cfg)
+    (tmp_path / "setup.toml").write_text(cfg.to_toml())
+    res = _run("estimate", path, "--config", tmp_path / "setup.toml")
+    assert res.exit_code == 0, res.output
+    assert "NOT to be trusted" in res.output
+    assert "all parameters identifiable" not in res.output
+    assert "sign = -1" in res.output
+    res = _run("estimate", path, "--config", tmp_path / "setup.toml", "--json", "-", "--strict")
+    assert res.exit_code == 1
+    data = json.loads(res.output)
+    assert data["trusted"] is False
+    assert data["diagnosis"][0]["kind"] == "sign"
+    assert data["excitation"]["verdict"].startswith("not assessed")
+
+
+def test_static_mode_can_be_forced_and_refused(static_dir: Path) -> None:
+    cfg = static_dir / "setup.toml"
+    res = _run("estimate", static_dir / "static.mcap", "--config", cfg, "--static")
+    assert "static holds (--static)" in res.output
+    res = _run("estimate", static_dir / "holds.csv", "--config", cfg, "--plot", "x.png")
+    assert res.exit_code == 2
+    assert "no trajectory" in res.output
+
+
+def test_calibrate_writes_a_snippet_that_later_recordings_get(
+    static_dir: Path, tmp_path: Path
+) -> None:
+    snippet = tmp_path / "cal.toml"
+    res = _run(
+        "calibrate",
+        static_dir / "static.mcap",
+        "--config",
+        static_dir / "setup.toml",
+        "--out",
+        snippet,
+    )
+    assert res.exit_code == 0, res.output
+    text = snippet.read_text()
+    assert "[calibration]" in text
+    assert "bias_ft_wrist" in text
+    assert "payload_mass_kg_ft_wrist" in text
+    # never overwritten without --force
+    res = _run(
+        "calibrate",
+        static_dir / "static.mcap",
+        "--config",
+        static_dir / "setup.toml",
+        "--out",
+        snippet,
+    )
+    assert res.exit_code == 2
+    truth = read_truth(static_dir / "truth.json")
+    combined = tmp_path / "calibrated.toml"
+    combined.write_text((static_dir / "setup.toml").read_text() + "\n" + text)
+    cfg = load_config(combined)
+    cal = cfg.section("calibration")
+    np.testing.assert_allclose(cal["bias_ft_wrist"], truth.sensor_offsets_robot, atol=0.01)
+    assert cal["payload_mass_kg_ft_wrist"] == pytest.approx(truth.mass_kg, rel=2e-3)
+    # the same set seen through the calibration: nothing left but noise
+    res = _run("estimate", static_dir / "static.mcap", "--config", combined, "--json", "-")
+    data = json.loads(res.output)
+    assert abs(data["mass_kg"]) < 1e-3
+    assert np.max(np.abs(data["bias"])) < 0.01
+
+
+def test_calibrate_refuses_a_two_sensor_setup(static_dir: Path) -> None:
+    res = _run("calibrate", static_dir / "holds.csv")
+    assert res.exit_code == 2
+    assert "not separable" in res.output
