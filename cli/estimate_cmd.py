@@ -23,7 +23,7 @@ def _num(v: float, std: float | None = None, *, fmt: str = "{:+.5f}") -> str:
     return f"{s} ± {std:.2g}"
 
 
-def _print_estimate(est: Any, source: str, verdict: str | None = None) -> None:
+def _print_estimate(est: Any, source: str, exc_verdict: str | None = None) -> None:
     from phri_analysis.dynamics import PARAMETER_NAMES
 
     typer.echo(
@@ -61,12 +61,12 @@ def _print_estimate(est: Any, source: str, verdict: str | None = None) -> None:
         + (f": {'; '.join(est.consistency.failures)}" if not est.physically_consistent else "")
     )
     exc = est.excitation
-    verdict = exc.verdict if verdict is None else verdict
+    exc_verdict = exc.verdict if exc_verdict is None else exc_verdict
     typer.echo(
-        f"  excitation: {verdict} (λ_min {exc.min_eigenvalue:.3g}, "
+        f"  excitation: {exc_verdict} (λ_min {exc.min_eigenvalue:.3g}, "
         f"condition number {exc.condition_number:.3g})"
     )
-    if exc.unidentifiable and not verdict.startswith("not assessed"):
+    if exc.unidentifiable and not exc_verdict.startswith("not assessed"):
         ok = [n for n in PARAMETER_NAMES if n not in exc.unidentifiable]
         typer.echo(f"  identifiable from this recording: {', '.join(ok)}")
     for w in est.warnings:
@@ -116,6 +116,8 @@ def print_diagnosis(diag: Any) -> None:
             f"  diagnosis: the residual is {diag.residual_ratio:.2g}× the configured sensor noise;"
             " no sign of a wrong setup"
         )
+        for n in diag.notes:
+            typer.echo(f"    note: {n}")
         return
     if not diag.trusted:
         typer.echo("  DIAGNOSIS: this result is NOT to be trusted")

@@ -737,7 +737,15 @@ def diagnose_trial(
             )
         )
     if not problems:
-        return Diagnosis(ratio, st.residual_ratio, (), _rank(cands))
+        notes = ()
+        if not estimate.physically_consistent:
+            notes = (
+                "the estimate is not physically consistent ("
+                + "; ".join(estimate.consistency.failures)
+                + ") although the model fits: noise on a body near the bound; "
+                "--method consistent enforces it",
+            )
+        return Diagnosis(ratio, st.residual_ratio, (), _rank(cands), notes)
 
     solvers = {off: _Solver(Phi, sigma, offsets=off) for off in {offsets, True}}
 
