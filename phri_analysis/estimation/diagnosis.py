@@ -737,7 +737,7 @@ def diagnose_trial(
             )
         )
     if not problems:
-        notes = ()
+        notes: tuple[str, ...] = ()
         if not estimate.physically_consistent:
             notes = (
                 "the estimate is not physically consistent ("

@@ -17,6 +17,7 @@ from phri_analysis.estimation.static import (
     sensor_mounts,
     static_settings,
 )
+from phri_analysis.simulate.setups import wrist_config
 from phri_analysis.simulate.static import (
     StaticSetOptions,
     default_orientations,
@@ -24,7 +25,7 @@ from phri_analysis.simulate.static import (
 )
 from phri_analysis.simulate.truth import SensorNoise
 
-CFG = TrialConfig()
+CFG = wrist_config()
 
 
 def _fit(sim, **kw):

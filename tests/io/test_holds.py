@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from phri_analysis.config import TrialConfig
 from phri_analysis.errors import ConfigError, FormatError, RecordingError
 from phri_analysis.estimation.static import (
     fit_static,
@@ -17,9 +16,10 @@ from phri_analysis.estimation.static import (
     sensor_mounts,
 )
 from phri_analysis.io.holds import is_hold_table, read_hold_table, write_hold_table
+from phri_analysis.simulate.setups import wrist_config
 from phri_analysis.simulate.static import simulate_static_set
 
-CFG = TrialConfig()
+CFG = wrist_config()
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +43,7 @@ def test_table_of_holds_gives_the_same_fit(tmp_path: Path, static_set, form: str
     table = read_hold_table(path)
     assert table.orientation == form.removesuffix("_deg")
     np.testing.assert_allclose(table.R_w_r, holds.R_w_r, atol=1e-12)
-    from_table = holds_from_table(table)
+    from_table = holds_from_table(table, sensor="ft_wrist")
     fit2 = fit_static(from_table, sensor_mounts(CFG, from_table.sensors), config=CFG)
     assert fit2.mass_kg == pytest.approx(fit.mass_kg, rel=1e-10)
     np.testing.assert_allclose(fit2.com_r_m, fit.com_r_m, atol=1e-10)
@@ -100,7 +100,7 @@ def test_joint_angle_table_without_urdf_says_so(tmp_path: Path) -> None:
     assert t.joints is not None
     assert t.joints.shape == (1, 6)
     with pytest.raises(ConfigError, match="URDF"):
-        holds_from_table(t)
+        holds_from_table(t, sensor="ft_wrist")
 
 
 def test_writer_never_overwrites_without_force(tmp_path: Path) -> None:
