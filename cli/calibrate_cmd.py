@@ -36,7 +36,7 @@ def register(app: typer.Typer) -> None:
         ),
         force: bool = typer.Option(False, "--force", help="Replace existing outputs."),
     ) -> None:
-        """Fit a static set of a one-sensor setup; print (or write) the [calibration]
+        """Fit a static set of a one-sensor setup; print (or write) the calibration
         snippet that estimate and study run then apply to later recordings."""
         from cli.estimate_cmd import print_diagnosis, print_static
         from phri_analysis.config import load_config
