@@ -39,7 +39,7 @@ __all__ = [
     "write_parquet",
 ]
 
-StreamKind = Literal["wrench", "pose", "twist", "markers", "other"]
+StreamKind = Literal["wrench", "pose", "twist", "markers", "joints", "other"]
 StampSource = Literal["header", "log", "file", "rate"]
 
 WRENCH_COLUMNS = ("fx", "fy", "fz", "tx", "ty", "tz")
@@ -49,7 +49,12 @@ MARKER_COLUMNS = ("x", "y", "z")
 KIND_COLUMNS: Mapping[str, tuple[str, ...]] = MappingProxyType(
     {"wrench": WRENCH_COLUMNS, "pose": POSE_COLUMNS, "twist": TWIST_COLUMNS}
 )
-_UNITS = {"wrench": "N, N m", "pose": "m, unit quaternion xyzw", "twist": "m/s, rad/s"}
+_UNITS = {
+    "wrench": "N, N m",
+    "pose": "m, unit quaternion xyzw",
+    "twist": "m/s, rad/s",
+    "joints": "rad (revolute), m (prismatic)",
+}
 
 _FORMAT_VERSION = "1"
 
@@ -61,7 +66,8 @@ class Stream:
     stamp_ns : shape (N,), int64 — nanoseconds in the stream's ``clock``
     values : shape (N, K), float64 — SI units; columns named by ``columns``
     kind : ``wrench`` (fx..tz, N and N m), ``pose`` (x, y, z, qx, qy, qz, qw; m),
-        ``twist`` (vx..wz; m/s, rad/s), ``markers`` (x, y, z per marker; m)
+        ``twist`` (vx..wz; m/s, rad/s), ``markers`` (x, y, z per marker; m),
+        ``joints`` (one column per joint, named as in the JointState; rad or m)
     frame : the frame the values are expressed in (``s_r``, ``w``, ...)
     source : where it came from (``trial.mcap:/ft/robot``)
     clock : which clock the stamps are in (streams of one clock share it)

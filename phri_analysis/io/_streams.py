@@ -60,7 +60,32 @@ _READ_KIND = {
     "geometry_msgs/msg/TransformStamped": "pose",
     "nav_msgs/msg/Odometry": "pose",
     "geometry_msgs/msg/TwistStamped": "twist",
+    # header-less: stamped with the log time, and said so (assemble)
+    "geometry_msgs/msg/Pose": "pose",
+    "sensor_msgs/msg/JointState": "joints",
 }
+_POSE = "geometry_msgs/msg/Pose"
+_JOINT_STATE = "sensor_msgs/msg/JointState"
+#: TF topics read edge by edge for ``[pose] source = "tf"``: stream ``tf:<parent>-><child>``.
+TF_TOPICS: Mapping[str, str] = {"/tf": "tf", "/tf_static": "tf_static"}
+#: Stream name of the joint positions for ``[pose] source = "joints"``.
+JOINTS_STREAM = "joint_states"
+
+
+def tf_edge_name(prefix: str, parent: str, child: str) -> str:
+    """Stream name of one TF edge: ``tf:base_link->tool0`` (``tf_static:`` for /tf_static)."""
+    return f"{prefix}:{parent.lstrip('/')}->{child.lstrip('/')}"
+
+
+def parse_tf_edge_name(name: str) -> tuple[bool, str, str] | None:
+    """(static, parent, child) of a TF edge stream name, else None."""
+    prefix, sep, rest = name.partition(":")
+    if not sep or prefix not in TF_TOPICS.values() or "->" not in rest:
+        return None
+    parent, _, child = rest.partition("->")
+    return prefix == "tf_static", parent, child
+
+
 _TF_TYPES = {"tf2_msgs/msg/TFMessage", "tf/msg/tfMessage"}
 _MOCAP_RE = re.compile(r"^/?qualisys/([^/]+)/pose$")
 
@@ -211,6 +236,7 @@ def plan_requests(
             have.add(name)
             if name in absent:
                 absent.remove(name)
+    reqs += _pose_source_requests(topics, config)
     if extras:
         reqs.extend(_extra_requests(topics, reqs))
     return reqs, absent
@@ -231,6 +257,30 @@ def _extra_requests(
             continue  # a role of that name is read from another topic
         names.add(name)
         out.append(StreamRequest(name, topic, extra=True))
+    return out
+
+
+def pose_source_topics(config: TrialConfig) -> set[str]:
+    """Topics the ``[pose]`` source reads besides ``[streams]``: /tf + /tf_static or joints."""
+    if config.pose.source == "tf":
+        return set(TF_TOPICS)
+    if config.pose.source == "joints":
+        return {config.pose.topic or "/joint_states"}
+    return set()
+
+
+def _pose_source_requests(topics: Mapping[str, str], config: TrialConfig) -> list[StreamRequest]:
+    """Every TF edge (``[pose] source = "tf"``) or the JointState topic (``joints``)."""
+    out = []
+    if config.pose.source == "tf":
+        for wanted, prefix in TF_TOPICS.items():
+            found = match_topic(wanted, topics)
+            if found is not None and normalize_type(topics[found]) in _TF_TYPES:
+                out.append(StreamRequest(prefix, found, "*"))
+    elif config.pose.source == "joints":
+        found = match_topic(config.pose.topic or "/joint_states", topics)
+        if found is not None:
+            out.append(StreamRequest(JOINTS_STREAM, found))
     return out
 
 
@@ -267,8 +317,15 @@ def _q(q: Any) -> list[float]:
 
 
 def message_values(msgtype: str, msg: Any) -> tuple[int, list[float], str, str | None]:
-    """(stamp ns, values, frame_id, child_frame_id) of one deserialized message."""
+    """(stamp ns, values, frame_id, child_frame_id) of one deserialized message.
+
+    A header-less ``geometry_msgs/Pose`` has stamp 0 (the log time replaces it).
+    """
     t = normalize_type(msgtype)
+    if t == _POSE:
+        return 0, _v3(msg.position) + _q(msg.orientation), "", None
+    if t == _JOINT_STATE:
+        return _stamp(msg.header), [float(x) for x in msg.position], str(msg.header.frame_id), None
     stamp = _stamp(msg.header)
     frame = str(msg.header.frame_id)
     if t == "geometry_msgs/msg/WrenchStamped":
@@ -309,13 +366,17 @@ class Accumulator:
         self.types: dict[str, str] = {}
         self.warnings: list[str] = []
         self._pending: dict[str, list[tuple[int, int, list[float]]]] = {}
+        #: TF edge stream name -> its topic (requests with child frame ``*``)
+        self.edges: dict[str, str] = {}
+        #: joint names of JointState streams (columns), from the first message
+        self.joint_names: dict[str, tuple[str, ...]] = {}
 
     def set_type(self, topic: str, msgtype: str) -> None:
         """Check ``topic``'s type is readable as the requested streams."""
         kind = kind_of_type(msgtype)
         for r in self.by_topic.get(topic, []):
             if kind is None:
-                readable = ", ".join(sorted({*FIXED_TYPES, "tf2_msgs/msg/TFMessage"}))
+                readable = ", ".join(sorted({*FIXED_TYPES, *_READ_KIND, "tf2_msgs/msg/TFMessage"}))
                 msg = (
                     f"{self.source}: topic {topic} (stream {r.name}) has type {msgtype}, "
                     f"which phri cannot read as a stream; readable types: {readable}"
@@ -369,11 +430,14 @@ class Accumulator:
         reqs = self.by_topic.get(topic, [])
         if not reqs:
             return
+        self._log_ns = log_ns
         if is_tf(msgtype):
             for tr in msg.transforms:
                 child = str(tr.child_frame_id).lstrip("/")
                 for r in reqs:
-                    if r.child_frame is not None and r.child_frame.lstrip("/") == child:
+                    if r.child_frame == "*":
+                        self._edge(r, tr)
+                    elif r.child_frame is not None and r.child_frame.lstrip("/") == child:
                         st, vals, frame, _ = message_values(
                             "geometry_msgs/msg/TransformStamped", tr
                         )
@@ -381,7 +445,42 @@ class Accumulator:
             return
         st, vals, frame, _ = message_values(msgtype, msg)
         for r in reqs:
+            if normalize_type(msgtype) == _JOINT_STATE:
+                vals = self._joint_order(r.name, topic, [str(n) for n in msg.name], vals)
             self._one(r.name, log_ns, st, vals, frame)
+
+    def _edge(self, r: StreamRequest, tr: Any) -> None:
+        """One transform of a TF message into its edge's stream (created on first sight)."""
+        st, vals, parent, _ = message_values("geometry_msgs/msg/TransformStamped", tr)
+        name = tf_edge_name(r.name, parent, str(tr.child_frame_id))
+        if name not in self.parts:
+            self.parts[name] = _Parts()
+            self.kinds[name] = "pose"
+            self.types[name] = "tf2_msgs/msg/TFMessage"
+            self.edges[name] = r.topic
+        self._one(name, self._log_ns, st, vals, parent.lstrip("/"))
+
+    def _joint_order(
+        self, name: str, topic: str, names: list[str], vals: list[float]
+    ) -> list[float]:
+        """Positions in the first message's joint order; other joint sets are an error."""
+        first = self.joint_names.setdefault(name, tuple(names))
+        if len(vals) != len(names):
+            msg = (
+                f"{self.source}: {topic}: a JointState with {len(names)} names but "
+                f"{len(vals)} positions"
+            )
+            raise RecordingError(msg)
+        if tuple(names) == first:
+            return vals
+        if sorted(names) != sorted(first):
+            msg = (
+                f"{self.source}: {topic}: the JointState joint names change from "
+                f"{', '.join(first)} to {', '.join(names)}"
+            )
+            raise RecordingError(msg)
+        by_name = dict(zip(names, vals, strict=True))
+        return [by_name[n] for n in first]
 
     def _one(self, name: str, log_ns: int, stamp: int, vals: list[float], frame: str) -> None:
         self.parts[name].frame_ids.add(frame)
@@ -398,6 +497,25 @@ class Accumulator:
         p.stamp.append(np.array([b for _, b, _ in items], dtype=np.int64))
         p.values.append(np.array([c for _, _, c in items], dtype=np.float64))
 
+    def _edge_stream(self, name: str, topic: str) -> tuple[Stream, list[str]]:
+        """One TF edge as a pose stream in its parent frame (static: its last value)."""
+        p = self.parts[name]
+        src = f"{self.source}:{topic}[{name.partition(':')[2]}]"
+        log = np.concatenate(p.log).astype(np.int64)
+        stamp = np.concatenate(p.stamp).astype(np.int64)
+        values = np.concatenate(p.values).astype(np.float64)
+        warnings: list[str] = []
+        edge = parse_tf_edge_name(name)
+        if edge is not None and edge[0]:
+            stamp = np.where(stamp == 0, log, stamp)
+            stamp, values, warnings = _static_last(stamp, values, src)
+            log = stamp
+        stream, w = assemble(
+            name=name, kind="pose", log=[log], stamp=[stamp], values=[values], source=src
+        )
+        parent = sorted(p.frame_ids)[0] if p.frame_ids else ""
+        return stream.with_values(frame=parent), warnings + w
+
     def finish(self, config: TrialConfig, metadata: Mapping[str, Any]) -> Recording:
         """All requested streams that got a type, assembled (see :func:`assemble`)."""
         for name in list(self._pending):
@@ -406,7 +524,7 @@ class Accumulator:
         warnings = list(self.warnings)
         frame_ids: dict[str, str] = {}
         for r in self.requests:
-            if r.name in streams or r.name not in self.kinds:
+            if r.name in streams or r.name not in self.kinds or r.child_frame == "*":
                 continue
             p = self.parts[r.name]
             if r.child_frame is not None and not any(len(x) for x in p.stamp):
@@ -421,6 +539,8 @@ class Accumulator:
                 values=p.values,
                 source=src,
                 frame=sorted(p.frame_ids)[0] if r.extra and p.frame_ids else None,
+                columns=self.joint_names.get(r.name),
+                headerless=self.types.get(r.name) == _POSE,
             )
             warnings.extend(w)
             streams[r.name] = stream
@@ -430,11 +550,25 @@ class Accumulator:
                     warnings.append(
                         f"{src}: header.frame_id varies ({', '.join(sorted(p.frame_ids))})"
                     )
+        for name, topic in self.edges.items():
+            stream, w = self._edge_stream(name, topic)
+            streams[name] = stream
+            warnings.extend(w)
         meta = dict(metadata)
         meta["warnings"] = [*meta.get("warnings", []), *warnings]
         meta["ros_frame_ids"] = frame_ids
         meta.setdefault("config", config.to_dict())
         return Recording(streams, meta)
+
+
+def _static_last(
+    stamp: NDArray[np.int64], values: NDArray[np.float64], source: str
+) -> tuple[NDArray[np.int64], NDArray[np.float64], list[str]]:
+    """A static transform is one value: the last published (republished copies are common)."""
+    if len(values) > 1 and not np.all(values == values[-1]):
+        changed = f"{source}: the static transform changes; the last is used"
+        return stamp[-1:], values[-1:], [changed]
+    return stamp[-1:], values[-1:], []
 
 
 def assemble(
@@ -446,8 +580,13 @@ def assemble(
     values: Iterable[NDArray[np.float64]],
     source: str,
     frame: str | None = None,
+    columns: Sequence[str] | None = None,
+    headerless: bool = False,
 ) -> tuple[Stream, list[str]]:
     """Concatenate decoded parts into a Stream, with the bounded repairs.
+
+    columns : the value columns when the kind has none fixed (JointState names);
+    headerless : the type has no header (``geometry_msgs/Pose``): log time, said so.
 
     * a zero ``header.stamp`` is replaced by the log time (stamp_source
       ``log`` when every stamp was zero), with a warning;
@@ -460,7 +599,7 @@ def assemble(
     ``frame`` overrides the phri frame of a role (:func:`default_frame`); a
     topic read under its own name keeps its ``header.frame_id``.
     """
-    cols = KIND_COLUMNS[kind]
+    cols = tuple(columns) if columns is not None else KIND_COLUMNS[kind]
     k = len(cols)
     log_l, st_l, v_l = list(log), list(stamp), list(values)
     logs = np.concatenate(log_l) if log_l else np.zeros(0, np.int64)
@@ -474,7 +613,11 @@ def assemble(
     stamp_source = "header"
     zero = st == 0
     nz = int(zero.sum())
-    if nz:
+    if headerless:
+        st = logs
+        stamp_source = "log"
+        warnings.append(f"{source}: geometry_msgs/Pose has no header; stamps are the log time")
+    elif nz:
         st = np.where(zero, logs, st)
         if nz == len(st):
             stamp_source = "log"

@@ -26,6 +26,7 @@ from phri_analysis.io._streams import (
     Required,
     is_tf,
     kind_of_type,
+    pose_source_topics,
     read_connections,
     stream_topics,
 )
@@ -81,7 +82,7 @@ def _wanted_topic(config: TrialConfig) -> set[str]:
     wanted = {t.lstrip("/") for t in stream_topics(config).values()}
     if config.streams.tf_child_frames:
         wanted |= {"tf", "tf_static"}
-    return wanted
+    return wanted | {t.lstrip("/") for t in pose_source_topics(config)}
 
 
 def _want(config: TrialConfig, *, extras: bool = False) -> Any:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,8 +30,12 @@ from phri_analysis.config import TrialConfig, paper_setup
 from phri_analysis.errors import FormatError, RecordingError
 from phri_analysis.fsutil import atomic_dir, atomic_path
 from phri_analysis.io._cdr import encode_block
-from phri_analysis.io._streams import KIND_TYPES, topic_for_stream
-from phri_analysis.recording import Recording
+from phri_analysis.io._streams import (
+    KIND_TYPES,
+    parse_tf_edge_name,
+    topic_for_stream,
+)
+from phri_analysis.recording import Recording, Stream
 
 __all__ = ["FORMATS", "write_recording"]
 
@@ -59,6 +64,9 @@ def _payloads(recording: Recording, config: TrialConfig, *, ros1: bool) -> list[
     outs: list[_Out] = []
     topics_used: dict[str, str] = {}
     for name, stream in recording.streams.items():
+        if parse_tf_edge_name(name) is not None or stream.kind == "joints":
+            outs.append(_message_payloads(name, stream, config, ros1=ros1))
+            continue
         if stream.kind not in KIND_TYPES:
             msg = (
                 f"stream {name}: kind {stream.kind!r} cannot be written to a ROS recording "
@@ -83,6 +91,73 @@ def _payloads(recording: Recording, config: TrialConfig, *, ros1: bool) -> list[
     return outs
 
 
+def ros_typestore(*, ros1: bool) -> Any:
+    """rosbags' typestore (ROS 1 Noetic or ROS 2 latest) with tf2_msgs/TFMessage in both."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    ts = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.LATEST)
+    if "tf2_msgs/msg/TFMessage" not in ts.types:
+        ts.register(
+            get_types_from_msg(
+                "geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"
+            )
+        )
+    return ts
+
+
+def _message_payloads(name: str, stream: Stream, config: TrialConfig, *, ros1: bool) -> _Out:
+    """A TF edge (one TFMessage per sample on /tf or /tf_static) or a JointState stream."""
+    ts = ros_typestore(ros1=ros1)
+    T = ts.types
+    edge = parse_tf_edge_name(name)
+
+    def header(stamp: int, frame: str) -> Any:
+        t = T["builtin_interfaces/msg/Time"](
+            sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000
+        )
+        kw = {"seq": 0} if ros1 else {}
+        return T["std_msgs/msg/Header"](**kw, stamp=t, frame_id=frame)
+
+    msgs: list[Any] = []
+    if edge is not None:
+        static, parent, child = edge
+        topic = "/tf_static" if static else "/tf"
+        msgtype = "tf2_msgs/msg/TFMessage"
+        V, Q = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
+        for stamp, v in zip(stream.stamp_ns.tolist(), stream.values.tolist(), strict=True):
+            tr = T["geometry_msgs/msg/Transform"](translation=V(*v[:3]), rotation=Q(*v[3:]))
+            msgs.append(
+                T[msgtype](
+                    transforms=[
+                        T["geometry_msgs/msg/TransformStamped"](
+                            header=header(stamp, parent), child_frame_id=child, transform=tr
+                        )
+                    ]
+                )
+            )
+    else:
+        topic = config.pose.topic or "/joint_states"
+        msgtype = "sensor_msgs/msg/JointState"
+        empty = np.zeros(0)
+        for stamp, v in zip(stream.stamp_ns.tolist(), stream.values, strict=True):
+            msgs.append(
+                T[msgtype](
+                    header=header(stamp, ""),
+                    name=list(stream.columns),
+                    position=np.asarray(v, np.float64),
+                    velocity=empty,
+                    effort=empty,
+                )
+            )
+    ser = ts.serialize_ros1 if ros1 else ts.serialize_cdr
+    blobs = [bytes(ser(m, msgtype)) for m in msgs]
+    if len({len(b) for b in blobs}) > 1:  # pragma: no cover - one edge, one frame pair
+        msg = f"stream {name}: messages of different lengths cannot be written as one block"
+        raise RecordingError(msg)
+    rows = np.frombuffer(b"".join(blobs), np.uint8).reshape(len(blobs), -1)
+    return _Out(topic, msgtype, np.asarray(stream.stamp_ns, np.int64), rows)
+
+
 def _merged(outs: list[_Out]) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
     """(output index, row index, log time) of all messages in log-time order."""
     if not outs:
@@ -96,11 +171,9 @@ def _merged(outs: list[_Out]) -> tuple[NDArray[np.int64], NDArray[np.int64], NDA
 
 
 def _write_mcap(recording: Recording, path: Path, config: TrialConfig, force: bool) -> Path:
-    from rosbags.typesys import Stores, get_typestore
-
     from phri_analysis.io._mcapfile import ChannelSpec, write_mcap_fast
 
-    ts = get_typestore(Stores.LATEST)
+    ts = ros_typestore(ros1=False)
     outs = _payloads(recording, config, ros1=False)
     specs = [
         ChannelSpec(
@@ -132,9 +205,8 @@ def _write_rosbag2(
     recording: Recording, path: Path, config: TrialConfig, force: bool, *, storage: str
 ) -> Path:
     from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
 
-    ts = get_typestore(Stores.LATEST)
+    ts = ros_typestore(ros1=False)
     outs = _payloads(recording, config, ros1=False)
     which, row, log = _merged(outs)
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
@@ -159,9 +231,8 @@ def _write_rosbag2(
 
 def _write_bag(recording: Recording, path: Path, config: TrialConfig, force: bool) -> Path:
     from rosbags.rosbag1 import Writer
-    from rosbags.typesys import Stores, get_typestore
 
-    ts = get_typestore(Stores.ROS1_NOETIC)
+    ts = ros_typestore(ros1=True)
     outs = _payloads(recording, config, ros1=True)
     which, row, log = _merged(outs)
     with atomic_path(path, force=force) as tmp:

@@ -6,7 +6,12 @@ it), ``truth.json`` and whatever else the setup needs (a URDF):
 
 * ``paper`` — the paper's two sensors, PoseStamped, mocap (the baseline);
 * ``wrist`` — one F/T sensor between flange and object, no human, no mocap
-  (:func:`wrist_config`, equal to ``data/configs/wrist_setup.toml``).
+  (:func:`wrist_config`, equal to ``data/configs/wrist_setup.toml``);
+* ``tf`` — the wrist sensor, the pose only as a TF chain ``world -> base_link``
+  (/tf_static) ``-> tool0`` (/tf) ``-> grasp`` (/tf_static), plus an unrelated
+  ``base_link -> camera_link``;
+* ``joints`` — the wrist sensor, the pose only as the JointState of the 6-joint
+  arm of :mod:`phri_analysis.simulate.arm`, its URDF written beside (``arm6.urdf``).
 
 Every setup runs the identification motion of :func:`simulate_identification`
 (the paper's excitation), so their estimates compare one to one.
@@ -21,17 +26,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from phri_analysis.config import TrialConfig, paper_setup
+from phri_analysis.config import TrialConfig, load_config, paper_setup
 from phri_analysis.dynamics import InertialParameters
 from phri_analysis.errors import ConfigError
 from phri_analysis.fsutil import atomic_dir
+from phri_analysis.recording import POSE_COLUMNS, Recording, Stream
+from phri_analysis.simulate.arm import ARM6, arm6_urdf, ik
 from phri_analysis.simulate.trial import simulate_identification
 from phri_analysis.simulate.truth import SensorNoise, Truth, write_truth
 
-__all__ = ["SETUPS", "WrittenSetup", "simulate_setup", "wrist_config"]
+__all__ = ["SETUPS", "WrittenSetup", "setup_config", "simulate_setup", "wrist_config"]
 
-SETUPS: tuple[str, ...] = ("paper", "wrist")
+SETUPS: tuple[str, ...] = ("paper", "wrist", "tf", "joints")
 
 _SUFFIX = {"mcap": ".mcap", "bag": ".bag", "rosbag2": "", "db3": ""}
 
@@ -52,6 +60,75 @@ WRIST_MAPPING: Mapping[str, Any] = {
 def wrist_config() -> TrialConfig:
     """One F/T sensor on the wrist (data/configs/wrist_setup.toml)."""
     return TrialConfig.from_mapping(WRIST_MAPPING, source="wrist setup")
+
+
+#: The TF setup's static transforms (p xyz m, q xyzw): world -> base_link, tool0 -> grasp.
+T_WORLD_BASE = ((0.3, -0.2, 0.5), tuple(Rotation.from_euler("z", 0.5).as_quat()))
+T_TOOL0_GRASP = (
+    (0.01, -0.02, 0.05),
+    tuple(Rotation.from_euler("xyz", [0.3, -0.2, 0.1]).as_quat()),
+)
+T_BASE_CAMERA = ((0.5, 0.0, 1.2), tuple(Rotation.from_euler("y", 0.6).as_quat()))
+
+
+def setup_config(name: str) -> TrialConfig:
+    """The trial config of setup ``name`` (see the module docstring)."""
+    if name == "paper":
+        return paper_setup()
+    data = {k: dict(v) for k, v in WRIST_MAPPING.items()}
+    if name == "tf":
+        data["pose"] = {"source": "tf", "parent_frame": "world", "child_frame": "grasp"}
+    elif name == "joints":
+        data["pose"] = {
+            "source": "joints",
+            "parent_frame": "world",
+            "child_frame": "grasp",
+            "topic": "/joint_states",
+            "urdf": "arm6.urdf",
+        }
+    return TrialConfig.from_mapping(data, source=f"{name} setup")
+
+
+def _static(stamp_ns: int, pq: tuple[tuple[float, ...], tuple[float, ...]], parent: str) -> Stream:
+    return Stream(
+        np.array([stamp_ns]), np.array([[*pq[0], *pq[1]]]), "pose", POSE_COLUMNS, frame=parent
+    )
+
+
+def _tf_streams(pose: Stream) -> dict[str, Stream]:
+    """The robot pose as TF: T_base_tool0 = T_world_base⁻¹ T_w_r T_tool0_grasp⁻¹ on /tf."""
+    wb_p, wb_q = (np.asarray(x) for x in T_WORLD_BASE)
+    tg_p, tg_q = (np.asarray(x) for x in T_TOOL0_GRASP)
+    R_wb, R_tg = Rotation.from_quat(wb_q), Rotation.from_quat(tg_q)
+    R_wr = Rotation.from_quat(pose.values[:, 3:7])
+    R_bt = R_wb.inv() * R_wr * R_tg.inv()
+    p_bt = R_wb.inv().apply(pose.values[:, :3] - wb_p) - R_bt.apply(tg_p)
+    t0 = int(pose.stamp_ns[0])
+    return {
+        "tf_static:world->base_link": _static(t0, T_WORLD_BASE, "world"),
+        "tf:base_link->tool0": Stream(
+            pose.stamp_ns,
+            np.hstack([p_bt, R_bt.as_quat()]),
+            "pose",
+            POSE_COLUMNS,
+            frame="base_link",
+        ),
+        "tf_static:tool0->grasp": _static(t0, T_TOOL0_GRASP, "tool0"),
+        "tf_static:base_link->camera_link": _static(t0, T_BASE_CAMERA, "base_link"),
+    }
+
+
+def _joint_stream(pose: Stream, noise: SensorNoise, rng: np.random.Generator) -> Stream:
+    """JointState of the arm following the (noise-free) pose, plus encoder noise.
+
+    The pose stream's own noise is replaced: the encoders are what is noisy
+    here, σ = pose_rotation_sigma_rad / 10 per joint (an arm of ~1 m turns that
+    into about the pose stream's position noise).
+    """
+    q = ik(pose.values[:, :3], Rotation.from_quat(pose.values[:, 3:7]).as_matrix())
+    q = q + rng.normal(scale=noise.pose_rotation_sigma_rad / 10, size=q.shape)
+    names = tuple(j.name for j in ARM6 if j.kind == "revolute")
+    return Stream(pose.stamp_ns, q, "joints", names, source="simulate:joint_states")
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,17 +166,35 @@ def simulate_setup(
     if fmt not in _SUFFIX:
         msg = f"setup {name}: format {fmt!r} not written; expected one of {', '.join(_SUFFIX)}"
         raise ConfigError(msg)
-    cfg = wrist_config() if name == "wrist" else paper_setup()
+    cfg = setup_config(name)
+    noise = noise if noise is not None else SensorNoise()
     sim = simulate_identification(
         rng=rng, duration_s=duration_s, body=body, config=cfg, noise=noise, seed=seed
     )
+    rec = sim.recording
+    if name in ("tf", "joints"):  # the pose only through its source
+        streams = {k: v for k, v in rec.streams.items() if k != "robot_pose"}
+        if name == "tf":
+            streams.update(_tf_streams(rec["robot_pose"]))
+        else:
+            clean = Stream(
+                rec["robot_pose"].stamp_ns,
+                np.hstack([sim.truth.p_w_r, sim.truth.q_w_r_xyzw]),
+                "pose",
+                POSE_COLUMNS,
+            )
+            streams["joint_states"] = _joint_stream(clean, noise, rng)
+        rec = Recording(streams, rec.metadata)
     out = Path(folder)
     trial = f"trial{_SUFFIX[fmt]}"
     with atomic_dir(out, force=force) as tmp:
-        write_recording(sim.recording, tmp / trial, fmt=fmt, config=cfg)
+        write_recording(rec, tmp / trial, fmt=fmt, config=cfg)
+        if name == "joints":
+            (tmp / "arm6.urdf").write_text(arm6_urdf(), encoding="utf-8")
         write_truth(tmp / "truth.json", sim.truth)
         (tmp / "setup.toml").write_text(
             f"# phri simulate setup {name}: the config that reads {trial}\n" + cfg.to_toml(),
             encoding="utf-8",
         )
-    return WrittenSetup(out, out / trial, cfg, sim.truth)
+    # the config as the user would load it: relative paths from the folder
+    return WrittenSetup(out, out / trial, load_config(out / "setup.toml"), sim.truth)

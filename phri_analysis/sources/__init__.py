@@ -6,28 +6,70 @@ one ``robot_pose`` stream):
 
 * :func:`required_roles` — the streams a setup needs for estimation, each with its role
 * :func:`read_trial` — read a recording for estimation: every role present, the
-  pose built from its source (``[pose] source``: a topic, a TF chain, joints + URDF),
-  else one MissingStreamError naming the missing role, the setup and the method
+  pose built from its source (``[pose] source``: a topic — PoseStamped,
+  TransformStamped, Odometry or header-less Pose —, a TF chain
+  (:mod:`~phri_analysis.sources.tf`), joints + URDF
+  (:mod:`~phri_analysis.sources.joints`)), else one MissingStreamError naming
+  the missing role, the setup and the method
 """
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 from phri_analysis.config import TrialConfig
+from phri_analysis.io._streams import JOINTS_STREAM
 from phri_analysis.recording import Recording
 
-__all__ = ["read_trial", "required_roles"]
+__all__ = ["pose_source_path", "read_trial", "required_roles"]
 
 
 def required_roles(config: TrialConfig) -> dict[str, str]:
-    """Stream name -> its role in the setup, for the streams estimation needs."""
+    """Stream name -> its role in the setup, for the streams the reader must find.
+
+    The pose is the ``robot_pose`` topic, or for ``[pose] source = "joints"``
+    the JointState stream; a TF chain is checked edge by edge after reading.
+    """
     roles = {
         s.name: f"F/T sensor {s.name} (topic {s.topic}, sign {s.sign:+d})"
         for s in config.wrench_sensors()
     }
-    roles["robot_pose"] = f"robot pose (topic {config.streams.robot_pose})"
+    pose = config.pose
+    if pose.source == "topic":
+        roles["robot_pose"] = f"robot pose (topic {config.streams.robot_pose})"
+    elif pose.source == "joints":
+        roles[JOINTS_STREAM] = (
+            f"robot joints (JointState on {pose.topic or '/joint_states'} for the URDF "
+            f"{pose.urdf}, {pose.parent_frame} -> {pose.child_frame})"
+        )
     return roles
+
+
+def pose_source_path(config: TrialConfig) -> Path:
+    """The URDF of ``[pose] urdf``, relative to the config file's folder."""
+    urdf = Path(config.pose.urdf)
+    if urdf.is_absolute() or config.source is None:
+        return urdf
+    return Path(config.source).parent / urdf
+
+
+def _with_pose(rec: Recording, config: TrialConfig) -> Recording:
+    """``robot_pose`` from the configured source (a topic needs nothing more)."""
+    pose = config.pose
+    if pose.source == "tf":
+        from phri_analysis.sources.tf import tf_chain_pose
+
+        return rec.with_streams(robot_pose=tf_chain_pose(rec, pose.parent_frame, pose.child_frame))
+    if pose.source == "joints":
+        from phri_analysis.sources.joints import joints_pose, load_chain
+
+        chain = load_chain(pose_source_path(config), pose.parent_frame, pose.child_frame)
+        stream, warnings = joints_pose(rec[JOINTS_STREAM], chain)
+        return rec.with_streams(robot_pose=stream).with_metadata(
+            warnings=[*rec.warnings, *warnings]
+        )
+    return rec
 
 
 def read_trial(
@@ -48,8 +90,13 @@ def read_trial(
     """
     from phri_analysis.io import read_recording
 
+    if config.pose.source == "joints":  # a broken URDF fails before the recording is read
+        from phri_analysis.sources.joints import load_chain
+
+        load_chain(pose_source_path(config), config.pose.parent_frame, config.pose.child_frame)
     roles = required_roles(config)
     meth = str(config.section("estimation").get("method", "wls")) if method is None else method
     how = f" (method {meth})" if meth else ""
     needed_by = f"needed by {command}{how} on the {config.setup_name()}"
-    return read_recording(path, config, require=roles, needed_by=needed_by)
+    rec = read_recording(path, config, require=roles, needed_by=needed_by)
+    return _with_pose(rec, config)

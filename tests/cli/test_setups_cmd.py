@@ -49,3 +49,77 @@ def test_estimate_names_the_missing_role_setup_and_method(tmp_path: Path) -> Non
     ):
         assert word in lines[0]
     assert not out.exists()
+
+
+def _one_error(res: object, *words: str) -> str:
+    assert res.exit_code == 2, res.output
+    lines = res.output.strip().splitlines()
+    assert len(lines) == 1, res.output
+    assert lines[0].startswith("error: ")
+    for word in words:
+        assert word in lines[0], lines[0]
+    return lines[0]
+
+
+def _setup(tmp_path: Path, name: str) -> Path:
+    folder = tmp_path / name
+    res = _run("simulate", "setup", name, folder, "--duration", "2")
+    assert res.exit_code == 0, res.output
+    return folder
+
+
+def test_tf_and_joints_setups_estimate(tmp_path: Path) -> None:
+    for name in ("tf", "joints"):
+        folder = _setup(tmp_path, name)
+        out = tmp_path / f"{name}.json"
+        res = _run(
+            "estimate", folder / "trial.mcap", "--config", folder / "setup.toml", "--json", out
+        )
+        assert res.exit_code == 0, res.output
+        truth = read_truth(folder / "truth.json")
+        assert abs(json.loads(out.read_text())["mass_kg"] - truth.theta[0]) < 0.01 * truth.theta[0]
+
+
+def test_bad_urdf_and_joint_names_one_error_line(tmp_path: Path) -> None:
+    folder = _setup(tmp_path, "joints")
+    trial, cfg, urdf = folder / "trial.mcap", folder / "setup.toml", folder / "arm6.urdf"
+    out = tmp_path / "est.json"
+    good = urdf.read_text()
+    urdf.write_text(good.replace("</robot>", ""))
+    _one_error(_run("estimate", trial, "--config", cfg, "--json", out), "arm6.urdf", "URDF")
+    urdf.write_text("this is not a URDF")
+    _one_error(_run("estimate", trial, "--config", cfg, "--json", out), "does not parse")
+    urdf.write_text(good.replace('"wrist_3_joint"', '"joint_6"'))
+    _one_error(
+        _run("estimate", trial, "--config", cfg, "--json", out),
+        "JointState names",
+        "joint_6",
+        "do not match",
+    )
+    urdf.write_text(good)
+    cfg.write_text(cfg.read_text().replace('child_frame = "grasp"', 'child_frame = "tool0"'))
+    _one_error(
+        _run("estimate", trial, "--config", cfg, "--json", out), "no link 'tool0'", "links:"
+    )
+    assert not out.exists()
+
+
+def test_tf_chain_missing_edge_one_error_line(tmp_path: Path) -> None:
+    from phri_analysis.config import load_config
+    from phri_analysis.io import read_recording, write_recording
+
+    folder = _setup(tmp_path, "tf")
+    cfg = load_config(folder / "setup.toml")
+    rec = read_recording(folder / "trial.mcap", cfg, require=())
+    cut = type(rec)(
+        {k: v for k, v in rec.streams.items() if k != "tf:base_link->tool0"}, rec.metadata
+    )
+    broken = write_recording(cut, tmp_path / "cut.mcap", fmt="mcap", config=cfg)
+    out = tmp_path / "est.json"
+    _one_error(
+        _run("estimate", broken, "--config", folder / "setup.toml", "--json", out),
+        "TF chain world -> grasp: missing edge",
+        "'tool0'",
+        "frames in the recording: base_link, camera_link, grasp, tool0, world",
+    )
+    assert not out.exists()
