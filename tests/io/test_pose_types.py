@@ -151,7 +151,9 @@ def test_joint_state_columns_in_first_order(bag: Path) -> None:
     js = read_recording(bag, cfg, require=("joint_states",))["joint_states"]
     assert js.kind == "joints"
     assert js.columns == ("j1", "j2", "j3")
+    np.testing.assert_allclose(js.column("j1"), 0.1 * np.arange(N))
     np.testing.assert_allclose(js.column("j2"), -0.2 * np.arange(N))
+    np.testing.assert_allclose(js.column("j3"), 0.3)
 
 
 def test_joint_names_that_change_are_an_error(tmp_path: Path) -> None:
