@@ -50,6 +50,12 @@ def _print_info(d: dict[str, Any]) -> None:
         typer.echo(f"warning: {w}")
 
 
+_SALVAGE_HELP = (
+    "Read past integrity problems (MCAP CRC mismatch: the chunk is skipped; message "
+    "counts that disagree with the file's statistics/index) with a warning."
+)
+
+
 def register(app: typer.Typer) -> None:
     """Add ``info`` and ``import`` to ``app``."""
 
@@ -59,12 +65,13 @@ def register(app: typer.Typer) -> None:
         recording: Path = typer.Argument(..., help="Recording file or folder."),
         config: Path | None = typer.Option(None, "--config", help="Trial config (TOML)."),
         as_json: bool = typer.Option(False, "--json", help="Machine-readable JSON on stdout."),
+        salvage: bool = typer.Option(False, "--salvage", help=_SALVAGE_HELP),
     ) -> None:
         """Streams, types, counts, rates, time span, gaps and stamp source of a recording."""
         from phri_analysis.config import load_config
         from phri_analysis.io import inspect_recording
 
-        result = inspect_recording(recording, load_config(config)).to_dict()
+        result = inspect_recording(recording, load_config(config), salvage=salvage).to_dict()
         if as_json:
             emit_json(result, "-")
         else:
@@ -77,6 +84,7 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Argument(..., help="Output .parquet file."),
         config: Path | None = typer.Option(None, "--config", help="Trial config (TOML)."),
         force: bool = typer.Option(False, "--force", help="Replace an existing output."),
+        salvage: bool = typer.Option(False, "--salvage", help=_SALVAGE_HELP),
     ) -> None:
         """Import a recording (any supported format) into one Parquet file.
 
@@ -86,7 +94,7 @@ def register(app: typer.Typer) -> None:
         from phri_analysis.config import load_config
         from phri_analysis.io import import_recording
 
-        rec = import_recording(recording, out, load_config(config), force=force)
+        rec = import_recording(recording, out, load_config(config), force=force, salvage=salvage)
         n = sum(len(s) for s in rec.streams.values())
         typer.echo(f"wrote {out}: {len(rec.streams)} streams, {n} samples")
         for w in rec.warnings:

@@ -312,45 +312,148 @@ def write_parquet(
 
 
 def read_parquet(path: str | os.PathLike[str]) -> Recording:
-    """Read a Parquet file written by :func:`write_parquet`."""
+    """Read a Parquet file written by :func:`write_parquet`.
+
+    Nothing in the file is trusted: the schema metadata, the column types, the
+    dictionary indices and the list offsets are checked (RecordingError naming
+    the file, the stream or row and the value).  A file without samples is an error.
+    """
     p = Path(path)
     try:
         table = pq.read_table(p)
     except FileNotFoundError as err:
         msg = f"{p}: file not found"
         raise RecordingError(msg) from err
-    except (OSError, pa.ArrowInvalid) as err:
+    except (OSError, pa.ArrowException) as err:
         msg = f"{p}: not a readable Parquet file: {err}"
         raise RecordingError(msg) from err
-    raw = (table.schema.metadata or {}).get(b"phri")
-    if raw is None:
-        msg = f"{p}: Parquet file has no phri metadata (not written by phri import)"
+    meta = _parquet_meta(p, (table.schema.metadata or {}).get(b"phri"))
+    idx, names, stamps, flat, offs = _parquet_columns(p, table)
+    if len(stamps) == 0:
+        msg = f"{p}: the Parquet file holds no samples"
         raise RecordingError(msg)
-    meta = json.loads(raw)
-    stream_col = table.column("stream").combine_chunks()
-    idx = np.asarray(stream_col.indices)
-    names = list(stream_col.dictionary.to_pylist())
-    stamps = np.asarray(table.column("stamp_ns").combine_chunks())
-    values_col = table.column("values").combine_chunks()
-    flat = np.asarray(values_col.values)
-    offs = np.asarray(values_col.offsets)
     streams: dict[str, Stream] = {}
+    widths = np.diff(offs)
     for i, name in enumerate(names):
+        m = meta["streams"].get(name)
+        if m is None:
+            msg = f"{p}: stream {name!r} has rows but no entry in the phri metadata"
+            raise RecordingError(msg)
         rows = np.flatnonzero(idx == i)
-        m = meta["streams"][name]
         k = len(m["columns"])
-        if len(rows):
-            start, stop = int(offs[rows[0]]), int(offs[rows[-1] + 1])
-            vals = flat[start:stop].reshape(-1, k)
+        bad = rows[widths[rows] != k]
+        if len(bad):
+            msg = (
+                f"{p}: row {int(bad[0])} (stream {name}) has {int(widths[bad[0]])} values, "
+                f"expected {k} ({', '.join(m['columns'])})"
+            )
+            raise RecordingError(msg)
+        if len(rows) and rows[-1] - rows[0] + 1 == len(rows):  # as written: one run of rows
+            start = int(offs[rows[0]])
+            vals = flat[start : start + len(rows) * k].reshape(-1, k)
         else:
-            vals = np.zeros((0, k))
+            vals = flat[(offs[rows][:, None] + np.arange(k)).ravel()].reshape(-1, k)
         streams[name] = _stream_from_meta(stamps[rows], vals, m)
     for name, m in meta["streams"].items():
         if name not in streams:
             streams[name] = _stream_from_meta(
                 np.zeros(0, np.int64), np.zeros((0, len(m["columns"]))), m
             )
-    return Recording(streams, meta.get("metadata", {}))
+    return Recording(streams, meta["metadata"])
+
+
+_META_TEXT = ("kind", "frame", "source", "clock", "stamp_source", "unit")
+
+
+def _parquet_meta(p: Path, raw: bytes | None) -> dict[str, Any]:
+    """The ``phri`` schema metadata, parsed and type-checked."""
+    if raw is None:
+        msg = f"{p}: Parquet file has no phri metadata (not written by phri import)"
+        raise RecordingError(msg)
+    try:
+        meta = json.loads(raw)
+    except (ValueError, RecursionError) as err:  # JSONDecodeError, UnicodeDecodeError
+        msg = f"{p}: the phri metadata is not valid JSON: {err}"
+        raise RecordingError(msg) from None
+    if not isinstance(meta, dict) or not isinstance(meta.get("streams"), dict):
+        msg = f"{p}: the phri metadata is not an object with a 'streams' object"
+        raise RecordingError(msg)
+    meta.setdefault("metadata", {})
+    if not isinstance(meta["metadata"], dict):
+        msg = f"{p}: phri metadata 'metadata' is {type(meta['metadata']).__name__}, not an object"
+        raise RecordingError(msg)
+    warnings = meta["metadata"].get("warnings", [])
+    if not isinstance(warnings, list) or not all(isinstance(w, str) for w in warnings):
+        msg = f"{p}: phri metadata 'warnings' is not a list of text: {warnings!r:.80}"
+        raise RecordingError(msg)
+    for name, m in meta["streams"].items():
+        where = f"{p}: stream {name!r} in the phri metadata"
+        if not isinstance(m, dict):
+            msg = f"{where} is {type(m).__name__}, not an object"
+            raise RecordingError(msg)
+        cols = m.get("columns")
+        if not isinstance(cols, list) or not cols or not all(isinstance(c, str) for c in cols):
+            msg = f"{where}: 'columns' is {cols!r:.80}, not a list of names"
+            raise RecordingError(msg)
+        for key in _META_TEXT:
+            if not isinstance(m.get(key), str):
+                msg = f"{where}: {key!r} is {m.get(key)!r:.80}, not text"
+                raise RecordingError(msg)
+        if m["kind"] not in ("wrench", "pose", "twist", "markers", "other"):
+            msg = f"{where}: kind {m['kind']!r:.40} is not a stream kind"
+            raise RecordingError(msg)
+        if m["stamp_source"] not in ("header", "log", "file", "rate"):
+            msg = f"{where}: stamp_source {m['stamp_source']!r:.40} is not known"
+            raise RecordingError(msg)
+    return meta
+
+
+def _parquet_columns(
+    p: Path, table: pa.Table
+) -> tuple[
+    NDArray[np.int64], list[str], NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]
+]:
+    """(stream index per row, stream names, stamps, flat values, value offsets), checked."""
+    want = {
+        "stream": pa.types.is_dictionary,
+        "stamp_ns": pa.types.is_int64,
+        "values": lambda t: (
+            (pa.types.is_list(t) or pa.types.is_large_list(t))
+            and pa.types.is_float64(t.value_type)
+        ),
+    }
+    for col, ok in want.items():
+        if col not in table.column_names or not ok(table.schema.field(col).type):
+            found = table.schema.field(col).type if col in table.column_names else "absent"
+            msg = f"{p}: column {col!r} is {found}, not what phri import writes"
+            raise RecordingError(msg)
+    try:
+        stream_col = table.column("stream").combine_chunks()
+        values_col = table.column("values").combine_chunks()
+        names = stream_col.dictionary.to_pylist()
+        idx = np.asarray(stream_col.indices.fill_null(-1), dtype=np.int64)
+        stamps_col = table.column("stamp_ns").combine_chunks()
+        if stamps_col.null_count or values_col.null_count:
+            msg = f"{p}: null stamps or values"
+            raise RecordingError(msg)
+        stamps = np.asarray(stamps_col, dtype=np.int64)
+        flat = np.asarray(values_col.values, dtype=np.float64)
+        offs = np.asarray(values_col.offsets, dtype=np.int64)
+    except (pa.ArrowException, TypeError, ValueError) as err:
+        if isinstance(err, RecordingError):
+            raise
+        msg = f"{p}: the columns cannot be read: {err}"
+        raise RecordingError(msg) from err
+    if not all(isinstance(n, str) for n in names) or len(set(names)) != len(names):
+        msg = f"{p}: stream names {names!r:.80} are not distinct text"
+        raise RecordingError(msg)
+    if len(idx) and (idx.min() < 0 or idx.max() >= len(names)):
+        msg = f"{p}: a row's stream index is outside the {len(names)} stream names"
+        raise RecordingError(msg)
+    if len(offs) != len(stamps) + 1 or np.any(np.diff(offs) < 0) or offs[-1] > len(flat):
+        msg = f"{p}: the value offsets do not match the {len(stamps)} rows"
+        raise RecordingError(msg)
+    return idx, names, stamps, flat, offs
 
 
 def _stream_from_meta(

@@ -132,6 +132,7 @@ def read_recording(
     require: Sequence[str] | Mapping[str, str] = ("ft_robot", "ft_human", "robot_pose"),
     needed_by: str = "",
     extras: bool = False,
+    salvage: bool = False,
 ) -> Recording:
     """Read any supported recording into a :class:`Recording`.
 
@@ -143,6 +144,9 @@ def read_recording(
     there, with or without its leading slash), the config's ``[csv]`` section
     the column map of CSV folders.  ``extras`` also reads every other topic
     of a readable type under its own name (``phri info`` / ``phri import``).
+    Integrity problems (MCAP CRCs, message counts against the file's
+    statistics, metadata.yaml or ROS 1 index) are RecordingErrors, or with
+    ``salvage`` warnings (damaged MCAP chunks skipped).
     """
     from phri_analysis.config import paper_setup
 
@@ -152,13 +156,18 @@ def read_recording(
         from phri_analysis.io.mcap import read_mcap
 
         rec = _with_unit_warnings(
-            read_mcap(path, cfg, require=require, extras=extras, needed_by=needed_by), path
+            read_mcap(
+                path, cfg, require=require, extras=extras, needed_by=needed_by, salvage=salvage
+            ),
+            path,
         )
     elif fmt in ("rosbag2", "db3", "bag"):
         from phri_analysis.io.rosbag import read_rosbag
 
         rec = _with_unit_warnings(
-            read_rosbag(path, cfg, require=require, extras=extras, needed_by=needed_by),
+            read_rosbag(
+                path, cfg, require=require, extras=extras, needed_by=needed_by, salvage=salvage
+            ),
             path,
         )
     elif fmt == "csv":
@@ -214,19 +223,21 @@ def import_recording(
     config: TrialConfig | None = None,
     *,
     force: bool = False,
+    salvage: bool = False,
 ) -> Recording:
     """``phri import``: every stream of ``path`` into the Parquet file ``out``.
 
     Any subset of streams: the configured roles that are present and every
     other topic of a readable type under its own name (``extras`` of
     :func:`read_recording`).  RecordingError when nothing is readable;
-    OutputExistsError before any reading when ``out`` exists without ``force``.
+    OutputExistsError before any reading when ``out`` exists without ``force``;
+    ``salvage`` as in :func:`read_recording`.
     """
     from phri_analysis.fsutil import check_output
     from phri_analysis.recording import write_parquet
 
     check_output(out, force=force)  # fail before the (possibly long) import
-    rec = read_recording(path, config, require=(), extras=True)
+    rec = read_recording(path, config, require=(), extras=True, salvage=salvage)
     if not rec.streams:
         topics = rec.metadata.get("topics") or {}
         listed = ", ".join(f"{t} ({m})" for t, m in sorted(topics.items())) or "(none)"

@@ -337,6 +337,8 @@ class McapRaw:
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     log_times: dict[int, list[NDArray[np.int64]]] = field(default_factory=dict)
     span_ns: tuple[int, int] | None = None
+    #: integrity problems read past with ``salvage`` (CRC mismatches, skipped chunks, counts)
+    warnings: list[str] = field(default_factory=list)
 
 
 class _Truncated(Exception):
@@ -374,7 +376,8 @@ def _decompress(data: Any, compression: str, size: int, where: str) -> Any:
         if compression == "lz4":
             import lz4.frame
 
-            return lz4.frame.decompress(bytes(data))
+            # at most one byte more than declared: a size lie cannot allocate more
+            return lz4.frame.LZ4FrameDecompressor().decompress(bytes(data), max_length=size + 1)
     except Exception as err:
         msg = f"{where}: cannot decompress a {compression} chunk: {err}"
         raise RecordingError(msg) from err
@@ -385,9 +388,12 @@ def _decompress(data: Any, compression: str, size: int, where: str) -> Any:
 class _Collector:
     """Accumulates channels, counts and payload blocks while walking."""
 
-    def __init__(self, raw: McapRaw, want: Callable[[ChannelInfo], bool]) -> None:
+    def __init__(
+        self, raw: McapRaw, want: Callable[[ChannelInfo], bool], *, salvage: bool = False
+    ) -> None:
         self.raw = raw
         self.want = want
+        self.salvage = salvage
         self.schemas: dict[int, tuple[str, str, bytes]] = {}
         self.pending: dict[int, tuple[str, str, int, dict[str, str]]] = {}
         self.wanted: dict[int, bool] = {}
@@ -407,6 +413,13 @@ class _Collector:
         enc, p = _str(buf, p)
         meta, p = _map(buf, p)
         self.pending[cid] = (topic, enc, sid, meta)
+
+    def damaged(self, text: str) -> None:
+        """An integrity problem: RecordingError, or with ``salvage`` a warning (and the
+        caller skips what is damaged)."""
+        if not self.salvage:
+            raise RecordingError(text + " (--salvage reads past it)")
+        self.raw.warnings.append(text + "; skipped" if "chunk at byte" in text else text)
 
     def info(self, cid: int) -> ChannelInfo | None:
         if cid in self.raw.channels:
@@ -450,8 +463,8 @@ def _walk(buf: Any, start: int, end: int, col: _Collector, where: str) -> None:
         elif op == _OP_CHANNEL:
             col.channel(buf, body)
         elif op == _OP_MESSAGE:
-            cid, _seq, log = struct.unpack_from("<HIQ", buf, body)
-            msgs.setdefault(cid, []).append((log, body + 22, length - 22))
+            cid, log, off, n = _message(buf, body, length, where)
+            msgs.setdefault(cid, []).append((log, off, n))
         pos = body + length
     if msgs:
         _gather_messages(col, np.frombuffer(buf, dtype=np.uint8), msgs)
@@ -502,6 +515,72 @@ def _gather(
         col.add(cid, logs[m], windows[data_off[m]])
 
 
+#: Largest ratio of a chunk's declared uncompressed size to its compressed size that is
+#: believed before allocating (zstd on sensor data reaches ~10; on zeros far more).
+_MAX_CHUNK_RATIO = 1024
+_INT64_MAX = 2**63 - 1
+
+
+def _chunk_data(buf: Any, body: int, length: int, col: _Collector, where: str) -> Any | None:
+    """The chunk's records, decompressed and CRC-checked; None when skipped (salvage)."""
+    t0, _t1, usize, crc = struct.unpack_from("<QQQI", buf, body)
+    compression, p = _str(buf, body + 28)
+    (rlen,) = struct.unpack_from("<Q", buf, p)
+    p += 8
+    if p + rlen > body + length:
+        raise _Truncated
+    at = f"{where}: chunk at byte {body - 9}"
+    if compression and usize > _MAX_CHUNK_RATIO * rlen + 65536:
+        col.damaged(
+            f"{at} declares {usize} uncompressed bytes from {rlen} compressed "
+            f"(more than {_MAX_CHUNK_RATIO}x): corrupt size field"
+        )
+        return None
+    try:
+        data = _decompress(memoryview(buf)[p : p + rlen], compression, usize, where)
+    except RecordingError as err:
+        col.damaged(f"{at}: {err}")
+        return None
+    if len(data) != usize:
+        col.damaged(f"{at} decompressed to {len(data)} bytes, expected {usize}")
+        return None
+    if crc and zlib.crc32(data) != crc:
+        col.damaged(
+            f"{at} (messages from {t0} ns): CRC mismatch (stored {crc:#010x}, "
+            f"computed {zlib.crc32(data):#010x}): the chunk is corrupt"
+        )
+        return None
+    return data
+
+
+def _index_lengths(
+    arr: NDArray[np.uint8], indexes: list[tuple[int, NDArray[np.uint64]]]
+) -> NDArray[np.int64] | None:
+    """Body lengths of the message records the indexes point at; None when any entry does
+    not point at a whole message record of its channel (then the chunk is walked)."""
+    if not indexes:
+        return None
+    all_off_u = np.concatenate([e[:, 1] for _, e in indexes])
+    if not len(all_off_u) or int(all_off_u.max()) + _MSG_HEAD > len(arr):
+        return None
+    all_off = all_off_u.astype(np.int64)
+    windows = sliding_window_view(arr, 8)
+    lens_u = np.ascontiguousarray(windows[all_off + 1]).view("<u8")[:, 0]
+    cids = np.concatenate([np.full(len(e), cid, np.int64) for cid, e in indexes])
+    rec_cid = np.ascontiguousarray(windows[all_off + 9][:, :2]).view("<u2")[:, 0]
+    if (
+        np.any(arr[all_off] != _OP_MESSAGE)
+        or np.any(lens_u < 22)
+        or np.any(lens_u > len(arr))
+        or np.any(rec_cid != cids)
+    ):
+        return None
+    lens = lens_u.astype(np.int64)
+    if np.any(all_off + 9 + lens > len(arr)):
+        return None
+    return lens
+
+
 def _chunk(
     buf: Any,
     body: int,
@@ -510,31 +589,21 @@ def _chunk(
     col: _Collector,
     where: str,
 ) -> None:
-    _t0, _t1, usize, _crc = struct.unpack_from("<QQQI", buf, body)
-    compression, p = _str(buf, body + 28)
-    (rlen,) = struct.unpack_from("<Q", buf, p)
-    p += 8
-    if p + rlen > body + length:
-        raise _Truncated
-    data = _decompress(memoryview(buf)[p : p + rlen], compression, usize, where)
-    if len(data) != usize:
-        msg = f"{where}: chunk decompressed to {len(data)} bytes, expected {usize}"
-        raise RecordingError(msg)
+    data = _chunk_data(buf, body, length, col, where)
+    if data is None:
+        return
     arr = np.frombuffer(data, dtype=np.uint8)
-    if not indexes:
+    lens_all = _index_lengths(arr, indexes)
+    if lens_all is None:  # no (usable) indexes: walk every record
+        if indexes:  # the chunk's CRC held: its records are sound, its index is not
+            col.raw.warnings.append(
+                f"{where}: chunk at byte {body - 9}: the message index does not point at "
+                "its message records (corrupt index); the chunk was read record by record"
+            )
         _walk(data, 0, len(data), col, where)
         return
     # records the indexes cover are messages; the gaps hold schemas/channels
     all_off = np.concatenate([e[:, 1] for _, e in indexes]).astype(np.int64)
-    if len(all_off) and (all_off.max() + 9 > len(arr) or all_off.min() < 0):
-        _walk(data, 0, len(data), col, where)
-        return
-    # the u64 record length after each opcode, read through a strided window view
-    lens_all = (
-        np.ascontiguousarray(sliding_window_view(arr, 8)[all_off + 1])
-        .view("<u8")[:, 0]
-        .astype(np.int64)
-    )
     order = np.argsort(all_off)
     so = all_off[order]
     ends = so + 9 + lens_all[order]
@@ -544,7 +613,7 @@ def _chunk(
         if b > a:
             _walk(data, int(a), int(b), col, where)
         elif b < a:  # overlapping index entries: the indexes are corrupt
-            msg = f"{where}: MCAP message index overlaps records"
+            msg = f"{where}: MCAP message index overlaps records (chunk at byte {body - 9})"
             raise RecordingError(msg)
     first = 0
     for cid, entries in indexes:
@@ -554,7 +623,7 @@ def _chunk(
         info = col.info(cid)
         if info is None:
             continue
-        logs = entries[:, 0].astype(np.int64)
+        logs = _log_times(entries[:, 0], where, cid)
         if not col.wanted.get(cid):
             col.count_only(cid, logs)
             continue
@@ -562,12 +631,28 @@ def _chunk(
         _gather(col, cid, arr, logs, offs + _MSG_HEAD, lens - 22)
 
 
-def read_mcap_raw(path: str | os.PathLike[str], *, want: Callable[[ChannelInfo], bool]) -> McapRaw:
-    """Read the channels, counts, metadata and (for ``want``-ed channels) raw payloads."""
+def _log_times(logs: Any, where: str, cid: int) -> NDArray[np.int64]:
+    """u64 log times -> int64 ns; a time beyond int64 (year 2262) is corrupt."""
+    u = np.asarray(logs, dtype=np.uint64)
+    if len(u) and int(u.max()) > _INT64_MAX:
+        msg = f"{where}: channel {cid}: log time {int(u.max())} ns is beyond int64 (corrupt)"
+        raise RecordingError(msg)
+    return u.astype(np.int64)
+
+
+def read_mcap_raw(
+    path: str | os.PathLike[str], *, want: Callable[[ChannelInfo], bool], salvage: bool = False
+) -> McapRaw:
+    """Read the channels, counts, metadata and (for ``want``-ed channels) raw payloads.
+
+    Chunk CRCs, the data section CRC and the statistics' message counts are
+    checked: a mismatch is a RecordingError, or with ``salvage`` a warning in
+    ``McapRaw.warnings`` (a damaged chunk is then skipped).
+    """
     p = Path(path)
     where = str(p)
     raw = McapRaw()
-    col = _Collector(raw, want)
+    col = _Collector(raw, want, salvage=salvage)
     try:
         fh = p.open("rb")
     except FileNotFoundError as err:
@@ -583,7 +668,8 @@ def read_mcap_raw(path: str | os.PathLike[str], *, want: Callable[[ChannelInfo],
             raise RecordingError(msg)
         mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
         try:
-            _read_all(mm, size, col, where)
+            end = _read_all(mm, size, col, where)
+            _check_summary(mm, size, end, col, where)
         except _Truncated:
             msg = f"{p}: truncated MCAP file ({size} bytes): a record runs past the end"
             raise RecordingError(msg) from None
@@ -598,7 +684,20 @@ def read_mcap_raw(path: str | os.PathLike[str], *, want: Callable[[ChannelInfo],
     return raw
 
 
-def _read_all(mm: Any, size: int, col: _Collector, where: str) -> None:
+def _message(buf: Any, body: int, length: int, where: str) -> tuple[int, int, int, int]:
+    """(channel id, log time, data offset, data length) of a message record."""
+    if length < 22:
+        msg = f"{where}: message record at byte {body - 9} has a body of {length} bytes (< 22)"
+        raise RecordingError(msg)
+    cid, _seq, log = struct.unpack_from("<HIQ", buf, body)
+    if log > _INT64_MAX:
+        msg = f"{where}: message at byte {body - 9}: log time {log} ns is beyond int64"
+        raise RecordingError(msg)
+    return int(cid), int(log), body + 22, length - 22
+
+
+def _read_all(mm: Any, size: int, col: _Collector, where: str) -> int:
+    """Walk the data section; return the offset of the DataEnd (or Footer) record."""
     if size < 8 or mm[:8] != MAGIC:
         msg = f"{where}: not an MCAP file (no MCAP magic at the start)"
         raise FormatError(msg)
@@ -606,7 +705,7 @@ def _read_all(mm: Any, size: int, col: _Collector, where: str) -> None:
     pending_chunk: tuple[int, int] | None = None
     indexes: list[tuple[int, NDArray[np.uint64]]] = []
     loose: dict[int, list[tuple[int, int, int]]] = {}
-    done = False
+    end: int | None = None
 
     def flush_chunk() -> None:
         nonlocal pending_chunk
@@ -619,6 +718,12 @@ def _read_all(mm: Any, size: int, col: _Collector, where: str) -> None:
         op, body, length = _record(mm, pos, size)
         if op == _OP_MSGINDEX:
             cid, rlen = struct.unpack_from("<HI", mm, body)
+            if 6 + rlen > length or rlen % 16:
+                msg = (
+                    f"{where}: message index at byte {pos}: {rlen} bytes of entries "
+                    f"in a record of {length}"
+                )
+                raise RecordingError(msg)
             entries = np.frombuffer(mm, dtype="<u8", count=rlen // 8, offset=body + 6).reshape(
                 -1, 2
             )
@@ -635,21 +740,70 @@ def _read_all(mm: Any, size: int, col: _Collector, where: str) -> None:
             elif op == _OP_CHUNK:
                 pending_chunk = (body, length)
             elif op == _OP_MESSAGE:
-                cid, _seq, log = struct.unpack_from("<HIQ", mm, body)
-                loose.setdefault(cid, []).append((log, body + 22, length - 22))
+                cid, log, off, n = _message(mm, body, length, where)
+                loose.setdefault(cid, []).append((log, off, n))
             elif op == _OP_METADATA:
                 name, q = _str(mm, body)
                 values, _ = _map(mm, q)
                 col.raw.metadata[name] = values
             elif op in (_OP_DATAEND, _OP_FOOTER):
-                done = True
+                end = pos
                 break
         pos = body + length
     flush_chunk()
-    if not done:
+    if end is None:
         raise _Truncated
     if loose:
         _gather_messages(col, np.frombuffer(mm, dtype=np.uint8), loose)
     # channels that never had a message still count
     for cid in list(col.pending):
         col.info(cid)
+    return end
+
+
+def _check_summary(mm: Any, size: int, end: int, col: _Collector, where: str) -> None:
+    """Data section CRC (DataEnd) and per-channel counts of the Statistics record."""
+    op, body, length = _record(mm, end, size)
+    if op == _OP_DATAEND and length >= 4:
+        (crc,) = struct.unpack_from("<I", mm, body)
+        if crc and zlib.crc32(memoryview(mm)[:end]) != crc:
+            col.damaged(f"{where}: data section CRC mismatch (stored {crc:#010x}): corrupt bytes")
+    if size < 8 + 29 + 8 or mm[size - 8 : size] != MAGIC:
+        return  # no footer to find the summary by: nothing declared, nothing to check
+    fop, fbody, flen = _record(mm, size - 8 - 29, size - 8)
+    if fop != _OP_FOOTER or flen != 20:
+        return
+    summary_start, _offsets, _crc = struct.unpack_from("<QQI", mm, fbody)
+    if not end < summary_start <= size - 8 - 29:
+        return
+    stats = _statistics(mm, int(summary_start), size - 8 - 29)
+    if stats is None:
+        return
+    for cid, declared in sorted(stats.items()):
+        found = col.raw.counts.get(cid, 0)
+        if found != declared:
+            topic = col.raw.channels[cid].topic if cid in col.raw.channels else f"channel {cid}"
+            col.damaged(
+                f"{where}: {topic}: {found} messages found but the MCAP statistics declare "
+                f"{declared} (messages lost or damaged)"
+            )
+
+
+_OP_STATISTICS = 11
+
+
+def _statistics(mm: Any, start: int, stop: int) -> dict[int, int] | None:
+    """channel id -> message count of the summary's Statistics record (None: none)."""
+    pos = start
+    while pos < stop:
+        op, body, length = _record(mm, pos, stop)
+        if op == _OP_STATISTICS:
+            (n,) = struct.unpack_from("<I", mm, body + 42)
+            if 42 + 4 + n > length or n % 10:
+                raise _Truncated
+            pairs = np.frombuffer(mm, dtype=np.uint8, count=n, offset=body + 46).reshape(-1, 10)
+            cids = np.ascontiguousarray(pairs[:, :2]).view("<u2")[:, 0]
+            counts = np.ascontiguousarray(pairs[:, 2:]).view("<u8")[:, 0]
+            return {int(c): int(k) for c, k in zip(cids, counts, strict=True)}
+        pos = body + length
+    return None

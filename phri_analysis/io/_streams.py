@@ -816,7 +816,15 @@ def make_deserializer(conn: Conn, source: str) -> Callable[[bytes], Any]:
     import json
 
     if conn.encoding == "json":
-        return lambda raw: _wrap(json.loads(raw))
+
+        def from_json(raw: bytes) -> Any:
+            try:
+                return _wrap(json.loads(raw))
+            except (ValueError, RecursionError) as err:  # JSONDecodeError, UnicodeDecodeError
+                msg = f"{source}: topic {conn.topic}: a message is not valid JSON: {err}"
+                raise RecordingError(msg) from None
+
+        return from_json
     from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
     ros1 = conn.encoding == "ros1"
@@ -911,7 +919,18 @@ def read_connections(
         if c.encoding == "json":
             d = desers[c.key]
             for i in range(len(log)):
-                acc.add_message(c.topic, c.msgtype, int(log[i]), d(rows[i].tobytes()))
+                msg = d(rows[i].tobytes())
+                try:
+                    acc.add_message(c.topic, c.msgtype, int(log[i]), msg)
+                except RecordingError:
+                    raise
+                except (AttributeError, TypeError, ValueError, OverflowError) as err:
+                    # a JSON message is untyped: any field may be missing or of another type
+                    text = (
+                        f"{source}: topic {c.topic}: the JSON message logged at {int(log[i])} ns "
+                        f"does not have the fields of {c.msgtype}: {type(err).__name__}: {err}"
+                    )
+                    raise RecordingError(text) from None
         else:
             acc.add_block(
                 c.topic, c.msgtype, log, rows, ros1=c.encoding == "ros1", deserialize=desers[c.key]

@@ -38,12 +38,23 @@ def seconds_text_to_ns(text: str, *, digits: int = 9) -> int:
             ns += int(fp[:digits].ljust(digits, "0"))
         if len(fp) > digits and fp[digits] >= "5":
             ns += 1
-        return -ns if neg else ns
+        return _in_int64(-ns if neg else ns, text)
     value = float(s)
     if not math.isfinite(value):
         msg = f"not a finite time: {text!r}"
         raise ValueError(msg)
-    return round(value * float(10**digits))
+    scaled = value * float(10**digits)
+    if not math.isfinite(scaled):
+        msg = f"time {text!r} is beyond the int64 nanosecond range (±292 years)"
+        raise ValueError(msg)
+    return _in_int64(round(scaled), text)
+
+
+def _in_int64(ns: int, text: str) -> int:
+    if not -(2**63) <= ns < 2**63:
+        msg = f"time {text!r} is beyond the int64 nanosecond range (±292 years)"
+        raise ValueError(msg)
+    return ns
 
 
 def ns_to_seconds_text(ns: int) -> str:

@@ -128,6 +128,7 @@ _GLOBAL_KEYS = (
     "rate_hz",
     "mocap_file",
     "markers_file",
+    "max_gap_s",
     "streams",
 )
 _STREAM_KEYS = (
@@ -328,6 +329,7 @@ def csv_specs_from_config(
         msg = f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(_GLOBAL_KEYS)}"
         raise ConfigError(msg)
     streams = section.pop("streams", None)
+    section.pop("max_gap_s", None)  # applied to the whole folder by read_csv_folder
     files: dict[str, Any] = {}
     for key, default in (("mocap_file", "mocap.tsv"), ("markers_file", "markers.tsv")):
         val = section.pop(key, None)
@@ -422,6 +424,18 @@ def _fast_table(
     return values, stamps
 
 
+def _csv_rows(p: Path, lines: Sequence[str], start: int, delimiter: str) -> list[list[str]]:
+    """``csv.reader`` over ``lines[start:]``; its errors (a cell beyond the field size
+    limit, a NUL byte) name the file and line."""
+    rows: list[list[str]] = []
+    try:
+        rows.extend(csv.reader(lines[start:], delimiter=delimiter))
+    except csv.Error as err:
+        msg = f"{p}:{start + len(rows) + 1}: not CSV: {err}"
+        raise RecordingError(msg) from None
+    return rows
+
+
 def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[Stream, list[str]]:
     """Read one CSV file as the stream ``spec`` describes.
 
@@ -457,7 +471,7 @@ def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[
     first = 0
     while not lines[first].strip():
         first += 1
-    first_row = next(csv.reader([lines[first]], delimiter=spec.delimiter))
+    first_row = _csv_rows(p, lines[first : first + 1], 0, spec.delimiter)[0]
     width: int
     if spec.header:
         names = [c.strip() for c in first_row]
@@ -500,7 +514,7 @@ def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[
         line_nos = list(range(start + 1, start + 1 + n))
         missing = np.zeros(n, dtype=bool)
     else:
-        body = list(csv.reader(lines[start:], delimiter=spec.delimiter))
+        body = _csv_rows(p, lines, start, spec.delimiter)
         line_nos = list(range(start + 1, start + 1 + len(body)))
         for j, r in enumerate(body):
             if len(r) != width:
@@ -534,12 +548,18 @@ def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[
                 cell = r[t_idx]
                 try:
                     stamp_ns[j] = seconds_text_to_ns(cell, digits=spec.time_digits)
-                except ValueError:
+                except ValueError as err:
                     if cell.strip().lower() in ("", "nan", "null", "na", "n/a"):
                         missing[j] = True
                         continue
-                    msg = f"{p}:{line_nos[j]}: column {spec.time_column!r}: not a time: {cell!r}"
+                    msg = (
+                        f"{p}:{line_nos[j]}: column {spec.time_column!r}: not a time: "
+                        f"{cell[:40]!r} ({err})"
+                    )
                     raise RecordingError(msg) from None
+    # ±inf is no measurement (a saturated or broken driver): dropped like NaN, with the
+    # warning below, instead of turning into NaN when a quaternion is normalised
+    missing |= np.any(np.isinf(values), axis=1)
     stamp_source: StampSource = "file" if t_idx is not None else "rate"
     if t_idx is None:
         rate = float(spec.rate_hz or 0.0)
@@ -552,8 +572,8 @@ def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[
     if np.any(missing):
         bad_lines = [line_nos[j] for j in np.flatnonzero(missing)]
         warnings.append(
-            f"{p}: {len(bad_lines)} of {n} rows with missing values (NaN, empty or a zero "
-            f"quaternion) dropped: line {_line_list(bad_lines)}"
+            f"{p}: {len(bad_lines)} of {n} rows with missing values (NaN, inf, empty or a "
+            f"zero quaternion) dropped: line {_line_list(bad_lines)}"
         )
     keep = ~missing
     kept_lines = [line_nos[j] for j in np.flatnonzero(keep)]
@@ -621,7 +641,63 @@ def _load_sidecar(folder: Path) -> dict[str, Any] | None:
     if not isinstance(data, dict) or data.get("format") != _SIDECAR_FORMAT:
         msg = f"{sp}: not a phri CSV sidecar (format {_SIDECAR_FORMAT!r} expected)"
         raise RecordingError(msg)
+    _check_sidecar(sp, data)
     return data
+
+
+_SIDE_TEXT = ("file", "kind", "frame", "clock", "unit", "source")
+
+
+def _side_bad(sp: Path, where: str, value: Any, expected: str) -> RecordingError:
+    return RecordingError(f"{sp}: {where} is {value!r:.80}, expected {expected}")
+
+
+def _is_int64(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and -(2**63) <= v < 2**63
+
+
+def _check_sidecar(sp: Path, data: Mapping[str, Any]) -> None:
+    """Type-check a sidecar: every value it holds is used as the writer wrote it."""
+    streams = data.get("streams", {})
+    if not isinstance(streams, dict):
+        raise _side_bad(sp, "'streams'", streams, "an object of stream objects")
+    for name, m in streams.items():
+        where = f"streams.{name}"
+        if not isinstance(m, dict):
+            raise _side_bad(sp, where, m, "an object")
+        for key in _SIDE_TEXT:
+            if key in m and not isinstance(m[key], str):
+                raise _side_bad(sp, f"{where}.{key}", m[key], "text")
+        if m.get("stamp_source", "file") not in ("header", "log", "file", "rate"):
+            raise _side_bad(sp, f"{where}.stamp_source", m["stamp_source"], "header|log|file|rate")
+        if m.get("file", "").endswith(".csv"):
+            cols = m.get("columns")
+            if "kind" not in m or not isinstance(cols, list):
+                raise _side_bad(sp, f"{where}.kind/columns", cols, "a kind and a list of columns")
+        q = m.get("q_first_xyzw")
+        if q is not None and not (
+            isinstance(q, list)
+            and len(q) == 4
+            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in q)
+        ):
+            raise _side_bad(sp, f"{where}.q_first_xyzw", q, "4 numbers")
+        for key in ("n", "span_ns"):
+            v = m.get(key)
+            if v is None:
+                continue
+            ok = _is_int64(v) if key == "n" else isinstance(v, list) and len(v) == 2
+            if not ok or (key == "span_ns" and not all(_is_int64(x) for x in v)):
+                raise _side_bad(sp, f"{where}.{key}", v, "integers")
+    for prefix in ("mocap", "markers"):
+        side = data.get(prefix)
+        if side is None:
+            continue
+        if not isinstance(side, dict) or not isinstance(side.get("file"), str):
+            raise _side_bad(sp, prefix, side, "an object with a 'file' name")
+        if not _is_int64(side.get("t0_ns")):
+            raise _side_bad(sp, f"{prefix}.t0_ns", side.get("t0_ns"), "an integer (ns)")
+    if not isinstance(data.get("metadata", {}), dict):
+        raise _side_bad(sp, "'metadata'", data.get("metadata"), "an object")
 
 
 def read_csv_folder(
@@ -632,7 +708,9 @@ def read_csv_folder(
 ) -> Recording:
     """Read a CSV trial folder into a Recording (see the module docstring).
 
-    config : its ``[csv]`` section is the column map (ConfigError when invalid)
+    config : its ``[csv]`` section is the column map (ConfigError when invalid);
+        with a ``phri.json`` sidecar its global options still apply to the files
+        the sidecar lists, and ``mocap_file`` / ``markers_file`` given there win
     require : stream names that must be present (MissingStreamError naming the
         files present otherwise); files named by the config are always required
     """
@@ -645,20 +723,14 @@ def read_csv_folder(
         raise RecordingError(msg)
     specs, files = csv_specs_from_config(config)
     sidecar = _load_sidecar(folder)
-    configured = config is not None and "streams" in config.section("csv")
-    if sidecar is not None and not configured:
-        specs = []
-        for name, m in sidecar.get("streams", {}).items():
-            if m.get("file", "").endswith(".csv"):
-                specs.append(
-                    _make_spec(
-                        name,
-                        {"file": m["file"], "kind": m["kind"], "columns": list(m["columns"])},
-                        {},
-                        explicit=True,
-                        where=str(folder / SIDECAR),
-                    )
-                )
+    section = dict(config.section("csv")) if config is not None else {}
+    use_sidecar = sidecar is not None and "streams" not in section
+    if sidecar is not None and use_sidecar:
+        specs = _sidecar_specs(folder, sidecar, section)
+        for key, prefix in (("mocap_file", "mocap"), ("markers_file", "markers")):
+            if key not in section:  # the config did not say: the sidecar's file
+                side = sidecar.get(prefix)
+                files[key] = (side["file"], True) if side else None
     warnings: list[str] = []
     streams: dict[str, Stream] = {}
     for spec in specs:
@@ -668,38 +740,7 @@ def read_csv_folder(
         stream, w = read_csv_stream(fp, spec)
         streams[spec.name] = stream
         warnings.extend(w)
-    qtm_meta: dict[str, Any] = {}
-    for key, prefix in (("mocap_file", "mocap"), ("markers_file", "markers")):
-        entry = files[key]
-        if sidecar is not None and not configured:
-            side = sidecar.get(prefix)
-            entry = (side["file"], True) if side else None
-        if entry is None:
-            continue
-        fname, explicit = entry
-        fp = folder / fname
-        if not fp.is_file():
-            if explicit:
-                msg = f"{fp}: QTM export not found; files present in {folder}: {_present(folder)}"
-                raise MissingStreamError(msg)
-            continue
-        export = read_qtm_tsv(fp)
-        warnings.extend(export.warnings)
-        shift = 0
-        if sidecar is not None and sidecar.get(prefix):
-            shift = int(sidecar[prefix]["t0_ns"])
-        for body, s in export.bodies.items():
-            streams[f"mocap/{body}"] = s.with_values(stamp_ns=s.stamp_ns + shift)
-        for marker, s in export.markers.items():
-            streams[f"markers/{marker}"] = s.with_values(stamp_ns=s.stamp_ns + shift)
-        qtm_meta[fname] = {
-            "frequency_hz": export.frequency_hz,
-            "n_frames": export.n_frames,
-            "time_stamp": export.time_stamp,
-            "time_stamp_s": export.time_stamp_s,
-            "n_lost": dict(export.n_lost),
-            "t0_ns": shift,
-        }
+    qtm_meta = _read_qtm_files(folder, files, sidecar, streams, warnings)
     missing = [r for r in require if r not in streams]
     if missing:
         msg = (
@@ -717,35 +758,145 @@ def read_csv_folder(
     metadata: dict[str, Any] = {}
     if sidecar is not None:
         metadata.update(sidecar.get("metadata", {}))
-        for name, m in sidecar.get("streams", {}).items():
-            if name in streams:
-                q_first = m.get("q_first_xyzw")
-                st = streams[name]
-                if (
-                    q_first is not None
-                    and len(st)
-                    and st.kind == "pose"
-                    and float(np.dot(st.values[0, 3:7], np.asarray(q_first, float))) < 0
-                ):
-                    vals = st.values.copy()
-                    vals[:, 3:7] *= -1.0
-                    streams[name] = st.with_values(values=vals)
-                streams[name] = streams[name].with_values(
-                    frame=m.get("frame", streams[name].frame),
-                    clock=m.get("clock", streams[name].clock),
-                    stamp_source=m.get("stamp_source", streams[name].stamp_source),
-                    unit=m.get("unit", streams[name].unit),
-                )
-    metadata.update(
-        {
-            "source_path": str(folder),
-            "format": "csv",
-            "warnings": warnings,
-        }
-    )
+        _apply_sidecar(folder, sidecar, streams, warnings)
+    warnings.extend(_gap_warnings(streams, _max_gap_s(section, config)))
+    metadata.update({"source_path": str(folder), "format": "csv", "warnings": warnings})
     if qtm_meta:
         metadata["qtm"] = qtm_meta
     return Recording(streams, metadata)
+
+
+def _sidecar_specs(
+    folder: Path, sidecar: Mapping[str, Any], section: Mapping[str, Any]
+) -> list[CsvStreamSpec]:
+    """The CSV streams a sidecar lists, read with the config's global ``[csv]`` options."""
+    base = {k: v for k, v in section.items() if k in _STREAM_KEYS}
+    specs = []
+    for name, m in sidecar.get("streams", {}).items():
+        if m.get("file", "").endswith(".csv"):
+            opts = {"file": m["file"], "kind": m["kind"], "columns": list(m["columns"])}
+            specs.append(_make_spec(name, opts, base, explicit=True, where=str(folder / SIDECAR)))
+    return specs
+
+
+def _read_qtm_files(
+    folder: Path,
+    files: Mapping[str, Any],
+    sidecar: Mapping[str, Any] | None,
+    streams: dict[str, Stream],
+    warnings: list[str],
+) -> dict[str, Any]:
+    """Add the ``mocap/`` and ``markers/`` streams of the folder's QTM exports."""
+    qtm_meta: dict[str, Any] = {}
+    for key, prefix in (("mocap_file", "mocap"), ("markers_file", "markers")):
+        entry = files[key]
+        if entry is None:
+            continue
+        fname, explicit = entry
+        fp = folder / fname
+        if not fp.is_file():
+            if explicit:
+                msg = f"{fp}: QTM export not found; files present in {folder}: {_present(folder)}"
+                raise MissingStreamError(msg)
+            continue
+        export = read_qtm_tsv(fp)
+        warnings.extend(export.warnings)
+        side = sidecar.get(prefix) if sidecar is not None else None
+        shift = int(side["t0_ns"]) if side and side.get("file") == fname else 0
+        for body, s in export.bodies.items():
+            streams[f"mocap/{body}"] = _shifted(s, shift, fp)
+        for marker, s in export.markers.items():
+            streams[f"markers/{marker}"] = _shifted(s, shift, fp)
+        qtm_meta[fname] = {
+            "frequency_hz": export.frequency_hz,
+            "n_frames": export.n_frames,
+            "time_stamp": export.time_stamp,
+            "time_stamp_s": export.time_stamp_s,
+            "n_lost": dict(export.n_lost),
+            "t0_ns": shift,
+        }
+    return qtm_meta
+
+
+def _shifted(s: Stream, shift: int, fp: Path) -> Stream:
+    if len(s) and not (
+        int(s.stamp_ns[0]) + shift >= -(2**63) and int(s.stamp_ns[-1]) + shift < 2**63
+    ):
+        msg = f"{fp}: the sidecar's t0_ns {shift} puts the stamps beyond int64 nanoseconds"
+        raise RecordingError(msg)
+    return s.with_values(stamp_ns=s.stamp_ns + shift)
+
+
+def _apply_sidecar(
+    folder: Path, sidecar: Mapping[str, Any], streams: dict[str, Stream], warnings: list[str]
+) -> None:
+    """Frames, clocks, stamp sources and quaternion signs the sidecar recorded; its
+    declared sample counts and spans against what the files hold (truncation)."""
+    for name, m in sidecar.get("streams", {}).items():
+        if name not in streams:
+            continue
+        q_first = m.get("q_first_xyzw")
+        st = streams[name]
+        if (
+            q_first is not None
+            and len(st)
+            and st.kind == "pose"
+            and float(np.dot(st.values[0, 3:7], np.asarray(q_first, float))) < 0
+        ):
+            vals = st.values.copy()
+            vals[:, 3:7] *= -1.0
+            st = st.with_values(values=vals)
+        streams[name] = st.with_values(
+            frame=m.get("frame", st.frame),
+            clock=m.get("clock", st.clock),
+            stamp_source=m.get("stamp_source", st.stamp_source),
+            unit=m.get("unit", st.unit),
+        )
+        n, span = m.get("n"), m.get("span_ns")
+        if n is not None and len(st) < n:
+            warnings.append(
+                f"{folder / m.get('file', name)}: stream {name}: {len(st)} samples but "
+                f"{SIDECAR} declares {n}: the file is truncated"
+            )
+        elif span is not None and len(st) and int(st.stamp_ns[-1]) < span[1]:
+            warnings.append(
+                f"{folder / m.get('file', name)}: stream {name}: time ends at "
+                f"{int(st.stamp_ns[-1]) / 1e9:.9f} s but {SIDECAR} declares "
+                f"{span[1] / 1e9:.9f} s: the file is truncated"
+            )
+
+
+#: ``[csv] max_gap_s`` when not given: a step this long in a time column is reported.
+DEFAULT_MAX_GAP_S = 1.0
+
+
+def _max_gap_s(section: Mapping[str, Any], config: TrialConfig | None) -> float:
+    v = section.get("max_gap_s", DEFAULT_MAX_GAP_S)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0 or v != v:
+        where = f"{config.source or 'config'} [csv]" if config is not None else "[csv]"
+        msg = f"{where}: max_gap_s must be a non-negative number of seconds, got {v!r}"
+        raise ConfigError(msg)
+    return float(v)
+
+
+def _gap_warnings(streams: Mapping[str, Stream], max_gap_s: float) -> list[str]:
+    """A warning per stream whose stamps step by more than ``max_gap_s`` (0: off)."""
+    out: list[str] = []
+    if max_gap_s <= 0:
+        return out
+    for name, s in streams.items():
+        if len(s) < 2:
+            continue
+        dt = np.diff(s.stamp_ns)
+        big = np.flatnonzero(dt > max_gap_s * 1e9)
+        if len(big):
+            k = int(big[np.argmax(dt[big])])
+            out.append(
+                f"{s.source}: stream {name}: {len(big)} gap(s) longer than max_gap_s = "
+                f"{max_gap_s:g} s, the longest {dt[k] / 1e9:.6g} s after "
+                f"{s.stamp_ns[k] / 1e9:.9f} s"
+            )
+    return out
 
 
 def _nominal_rate_hz(streams: Sequence[Stream]) -> float:
@@ -785,6 +936,9 @@ def write_csv_folder(
     csv_files: dict[str, str] = {}
     for name, s in recording.streams.items():
         meta = s.meta()
+        meta["n"] = len(s)  # the reader reports a file that holds fewer (truncated)
+        if len(s):
+            meta["span_ns"] = [int(s.stamp_ns[0]), int(s.stamp_ns[-1])]
         if name.startswith("mocap/") and s.kind == "pose" and len(name) > 6:
             bodies[name[6:]] = s
             meta["file"] = "mocap.tsv"

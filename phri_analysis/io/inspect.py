@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from phri_analysis.config import TrialConfig, paper_setup
-from phri_analysis.errors import RecordingError
+from phri_analysis.errors import MissingStreamError
 from phri_analysis.recording import Recording
 
 __all__ = ["GAP_FACTOR", "RecordingInfo", "StreamInfo", "TopicInfo", "inspect_recording"]
@@ -188,14 +188,20 @@ def _readability(conns: list[Any]) -> dict[str, tuple[bool, str]]:
     return out
 
 
-def _file_topics(p: Path, fmt: str) -> tuple[list[Any], list[tuple[Any, ...]], dict[str, Any]]:
-    """(conns, [(topic, type, encoding, log times, key)], extra metadata) of a ROS/MCAP file."""
+def _file_topics(
+    p: Path, fmt: str, *, salvage: bool = False
+) -> tuple[list[Any], list[tuple[Any, ...]], dict[str, Any]]:
+    """(conns, [(topic, type, encoding, log times, key)], extra metadata) of a ROS/MCAP file.
+
+    Integrity problems (CRC, counts) raise RecordingError, or with ``salvage`` are
+    in the metadata's ``integrity`` list.
+    """
     from phri_analysis.io.mcap import mcap_conns, trial_metadata
 
     if fmt == "mcap":
         from phri_analysis.io._mcapfile import read_mcap_raw
 
-        raw = read_mcap_raw(p, want=lambda ch: False)
+        raw = read_mcap_raw(p, want=lambda ch: False, salvage=salvage)
         conns = mcap_conns(raw)
         entries = [
             (
@@ -209,19 +215,25 @@ def _file_topics(p: Path, fmt: str) -> tuple[list[Any], list[tuple[Any, ...]], d
             )
             for c in conns
         ]
-        return conns, entries, {"mcap_profile": raw.profile, **trial_metadata(raw)}
+        return (
+            conns,
+            entries,
+            {"mcap_profile": raw.profile, **trial_metadata(raw), "integrity": raw.warnings},
+        )
     from phri_analysis.io.rosbag import open_ros1, open_ros2
 
     if fmt == "bag":
         b1 = open_ros1(p)
         try:
             entries = [(c.topic, c.msgtype, c.encoding, b1.log_times(c), c.key) for c in b1.conns]
-            return b1.conns, entries, {}
+            return b1.conns, entries, {"integrity": b1.count_warnings(salvage=salvage)}
         finally:
             b1.close()
-    b2 = open_ros2(p)
+    b2 = open_ros2(p, salvage=salvage)
     try:
         by_topic = b2.log_times()
+        found = {c.topic: len(by_topic.get(c.topic, ())) for c in b2.conns}
+        integrity = b2.warnings + b2.count_warnings(found, salvage=salvage)
         n_conn: dict[str, int] = {}
         for c in b2.conns:
             n_conn[c.topic] = n_conn.get(c.topic, 0) + 1
@@ -233,15 +245,20 @@ def _file_topics(p: Path, fmt: str) -> tuple[list[Any], list[tuple[Any, ...]], d
             entries.append(
                 (c.topic, c.msgtype, c.encoding, logs if first else np.zeros(0, np.int64), c.key)
             )
-        return b2.conns, entries, {"storage": b2.storage_id, **b2.custom}
+        return b2.conns, entries, {"storage": b2.storage_id, **b2.custom, "integrity": integrity}
     finally:
         b2.close()
 
 
 def inspect_recording(
-    path: str | os.PathLike[str], config: TrialConfig | None = None
+    path: str | os.PathLike[str], config: TrialConfig | None = None, *, salvage: bool = False
 ) -> RecordingInfo:
-    """Summarise ``path``: every topic (from log times) and the decoded streams."""
+    """Summarise ``path``: every topic (from log times) and the decoded streams.
+
+    Raises RecordingError for a file that cannot be read (like ``read_recording``:
+    corrupt, CRC or count mismatch without ``salvage``); a configured stream that is
+    absent is a warning.
+    """
     from phri_analysis.io import detect_format, read_recording
     from phri_analysis.io._streams import plan_requests
 
@@ -252,7 +269,8 @@ def inspect_recording(
     topics: tuple[TopicInfo, ...] = ()
     extra: dict[str, Any] = {}
     if fmt in ("mcap", "rosbag2", "db3", "bag"):
-        conns, entries, extra = _file_topics(p, fmt)
+        conns, entries, extra = _file_topics(p, fmt, salvage=salvage)
+        warnings.extend(extra.pop("integrity", []))
         types = {c.topic: c.msgtype for c in conns}
         reqs, _ = plan_requests(types, cfg, extras=True)
         by_topic: dict[str, str] = {}
@@ -263,8 +281,8 @@ def inspect_recording(
             fmt = "rosbag2" if extra.get("storage") == "mcap" else "db3"
     rec: Recording | None = None
     try:
-        rec = read_recording(p, cfg, require=(), extras=True)
-    except RecordingError as err:
+        rec = read_recording(p, cfg, require=(), extras=True, salvage=salvage)
+    except MissingStreamError as err:  # the file is readable; a configured stream is not
         warnings.append(f"streams not decoded: {err}")
     streams = _stream_infos(rec) if rec is not None else ()
     if rec is not None:
@@ -289,6 +307,6 @@ def inspect_recording(
         topics=topics,
         streams=streams,
         span_ns=span,
-        warnings=tuple(warnings),
+        warnings=tuple(dict.fromkeys(warnings)),  # salvage: file and reader warn alike
         metadata={k: v for k, v in extra.items() if k != "storage"},
     )

@@ -119,6 +119,7 @@ def read_mcap(
     require: Required = _DEFAULT_REQUIRE,
     extras: bool = False,
     needed_by: str = "",
+    salvage: bool = False,
 ) -> Recording:
     """Read a bare MCAP file into a Recording.
 
@@ -130,11 +131,14 @@ def read_mcap(
         the topics that are there otherwise)
     extras : also read every other readable topic under its own name
     needed_by : what needs the required streams, for the error message
+    salvage : a chunk whose CRC does not match is skipped with a warning, and counts
+        that disagree with the statistics are warnings (RecordingError otherwise)
     """
     cfg = config or paper_setup()
     p = Path(path)
-    raw = read_mcap_raw(p, want=_want(cfg, extras=extras))
+    raw = read_mcap_raw(p, want=_want(cfg, extras=extras), salvage=salvage)
     meta: dict[str, Any] = {
+        "warnings": list(raw.warnings),
         "source_path": str(p),
         "format": "mcap",
         "mcap_profile": raw.profile,

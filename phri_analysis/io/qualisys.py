@@ -57,6 +57,7 @@ from phri_analysis.fsutil import atomic_path
 from phri_analysis.io._timetext import (
     decimals,
     ns_to_seconds_text,
+    seconds_text_to_ns,
     texts_to_ns,
 )
 from phri_analysis.recording import MARKER_COLUMNS, POSE_COLUMNS, Stream
@@ -291,7 +292,16 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
             msg = f"{p}: header {key}: expected a number, got {vals[0]!r}"
             raise RecordingError(msg) from err
 
-    n_frames = int(_num("NO_OF_FRAMES"))
+    def _count(key: str) -> int:
+        # a count is a whole number a file of this size can hold: a header must not
+        # make phri allocate gigabytes (NO_OF_BODIES 300000000 in a 200-byte file)
+        value = _num(key)
+        if not (math.isfinite(value) and value >= 0 and value == int(value)):
+            msg = f"{p}: header {key}: expected a whole number, got {header[key][0]!r}"
+            raise RecordingError(msg)
+        return int(value)
+
+    n_frames = _count("NO_OF_FRAMES")
     frequency_hz = _num("FREQUENCY")
     if not frequency_hz > 0:
         msg = f"{p}: header FREQUENCY must be positive, got {frequency_hz}"
@@ -319,7 +329,13 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
     if not names and col_row is not None:
         names = [re.sub(r"\s+X$", "", col_row[c].strip()) for c in range(2, len(col_row), per)]
     if count_key in header:
-        n_declared = int(_num(count_key))
+        n_declared = _count(count_key)
+        if n_declared * per > len(text):
+            msg = (
+                f"{p}: header {count_key} is {n_declared}: more than a file of "
+                f"{len(text)} characters can hold ({per} columns each)"
+            )
+            raise RecordingError(msg)
         if names and len(names) != n_declared:
             msg = f"{p}: {count_key} is {n_declared} but {names_key} lists {len(names)}: {names}"
             raise RecordingError(msg)
@@ -378,7 +394,16 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
         if len(bad):
             msg = f"{p}:{line_nos[bad[0]]}: {label} is missing ({cells[bad[0]][c]!r})"
             raise RecordingError(msg)
-    stamp_ns = texts_to_ns([r[1] for r in cells])
+    try:
+        stamp_ns = texts_to_ns([r[1] for r in cells])
+    except ValueError:
+        for k, r in enumerate(cells):  # which line: the cell-by-cell parser says why
+            try:
+                seconds_text_to_ns(r[1])
+            except ValueError as err:
+                msg = f"{p}:{line_nos[k]}: Time: {err}"
+                raise RecordingError(msg) from None
+        raise
     if n_rows > 1:
         dt = np.diff(stamp_ns)
         bad = np.flatnonzero(dt <= 0)
@@ -390,8 +415,10 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
             )
             raise RecordingError(msg)
         n_decimals = max(decimals(r[1]) for r in cells)
-        if n_decimals < 6:
-            frame = values[:, 0]
+        frame = values[:, 0]
+        # frame numbers -> ns only where that stays inside int64 (a corrupt Frame cell)
+        span_ns = float(np.max(np.abs(frame - frame[0]))) * (1e9 / frequency_hz)
+        if n_decimals < 6 and span_ns + abs(float(stamp_ns[0])) < 2**62:
             nominal = stamp_ns[0] + np.rint((frame - frame[0]) * (1e9 / frequency_hz)).astype(
                 np.int64
             )

@@ -51,6 +51,37 @@ def _wrap_open(p: Path, err: Exception, what: str) -> RecordingError:
     return RecordingError(f"{p}: cannot read {what}: {text}")
 
 
+def _corrupt(p: Path, topic: str, err: Exception) -> RecordingError:
+    """A decoding failure inside rosbags (or our fast path) on a damaged file."""
+    text = str(err).strip() or "(no message)"
+    return RecordingError(f"{p}: cannot read {topic} (corrupt bag?): {type(err).__name__}: {text}")
+
+
+def _checked_conns(p: Path, conns: list[Conn]) -> list[Conn]:
+    """Connections whose topic and type are non-empty strings (a damaged index gives others)."""
+    for c in conns:
+        for what, value in (("topic name", c.topic), ("message type", c.msgtype)):
+            if not isinstance(value, str) or not value:
+                msg = f"{p}: connection {c.key!r}: {what} {value!r} is not a non-empty string"
+                raise RecordingError(msg)
+        if not isinstance(c.encoding, str) or not isinstance(c.msgdef, str):
+            msg = f"{p}: connection {c.key!r} ({c.topic}): encoding or definition is not text"
+            raise RecordingError(msg)
+    return conns
+
+
+def count_problem(
+    p: Path, topic: str, declared: int, found: int, what: str, *, salvage: bool
+) -> str | None:
+    """None when ``found == declared``; else a warning (``salvage``) or a RecordingError."""
+    if declared == found:
+        return None
+    text = f"{p}: {topic}: {found} messages found but {what} declares {declared}"
+    if not salvage:
+        raise RecordingError(text + " (messages lost or added; --salvage reads what is there)")
+    return text
+
+
 # ------------------------------------------------------------------ ROS 1
 
 
@@ -65,20 +96,44 @@ class _Ros1:
         try:
             self.reader = Reader(path)
             self.reader.open()
+            conns = [
+                Conn(
+                    key=c.id,
+                    topic=c.topic,
+                    msgtype=c.msgtype,
+                    encoding="ros1",
+                    msgdef=c.msgdef.data,
+                    msgdef_format="msg",
+                    count=c.msgcount,
+                )
+                for c in self.reader.connections
+            ]
+            declared: dict[int, int] = defaultdict(int)
+            for info in getattr(self.reader, "chunk_infos", []):
+                for cid, n in info.connection_counts.items():
+                    declared[cid] += int(n)
         except Exception as err:
             raise _wrap_open(path, err, "ROS 1 bag (truncated or corrupt?)") from err
-        self.conns = [
-            Conn(
-                key=c.id,
-                topic=c.topic,
-                msgtype=c.msgtype,
-                encoding="ros1",
-                msgdef=c.msgdef.data,
-                msgdef_format="msg",
-                count=c.msgcount,
+        self.conns = _checked_conns(path, conns)
+        #: connection id -> messages the chunk infos declare (checked against the index)
+        self.declared = dict(declared)
+
+    def count_warnings(self, *, salvage: bool) -> list[str]:
+        """Index entries per connection against the chunk infos' declared counts."""
+        out = []
+        for c in self.conns:
+            found = len(self.reader.indexes.get(c.key, []))
+            w = count_problem(
+                self.path,
+                c.topic,
+                self.declared.get(c.key, 0),
+                found,
+                "the chunk info",
+                salvage=salvage,
             )
-            for c in self.reader.connections
-        ]
+            if w:
+                out.append(w)
+        return out
 
     def close(self) -> None:
         self.reader.close()
@@ -89,15 +144,25 @@ class _Ros1:
 
     def blocks(self, conns: Sequence[Conn]) -> Iterator[Block]:
         for c in conns:
+            # each connection in full before yielding: a fast path that gives up half-way
+            # must not leave its first blocks behind the slow path's
+            found: list[Block] | None
             try:
-                yield from self._fast(c)
+                found = list(self._fast(c))
             except _NotFixed:
-                yield from self._slow(c)
+                found = None
             except RecordingError:
                 raise
             except Exception as err:
-                msg = f"{self.path}: cannot read {c.topic}: {type(err).__name__}: {err}"
-                raise RecordingError(msg) from err
+                raise _corrupt(self.path, c.topic, err) from err
+            if found is None:
+                try:  # rosbags' iterator: outside the handler, its errors are its own
+                    found = list(self._slow(c))
+                except RecordingError:
+                    raise
+                except Exception as err:
+                    raise _corrupt(self.path, c.topic, err) from err
+            yield from found
 
     def _slow(self, c: Conn) -> Iterator[Block]:
         conn = next(x for x in self.reader.connections if x.id == c.key)
@@ -119,7 +184,9 @@ class _Ros1:
         offs = np.fromiter((e.offset for e in entries), dtype=np.int64, count=len(entries))
         for chunk_pos in np.unique(pos):
             m = pos == chunk_pos
-            chunk = reader.chunks[int(chunk_pos)]
+            chunk = reader.chunks.get(int(chunk_pos))
+            if chunk is None:
+                raise _NotFixed
             reader.bio.seek(chunk.datapos)
             data = chunk.decompressor(reader.bio.read(chunk.datasize))
             arr = np.frombuffer(data, np.uint8)
@@ -133,6 +200,8 @@ class _Ros1:
                 og = o[g]
                 _check_msgdata(data, int(og[0]), int(h), og, arr, c.key)
                 dl_pos = og + 4 + h
+                if dl_pos.max() + 4 > len(arr):
+                    raise _NotFixed
                 dl = np.ascontiguousarray(arr[dl_pos[:, None] + np.arange(4)]).view("<u4")[:, 0]
                 dl = dl.astype(np.int64)
                 for d in np.unique(dl):
@@ -154,8 +223,10 @@ def _check_msgdata(
     """Check (vectorised) that the records at ``offs`` are MSGDATA of connection ``cid``."""
     pos = first + 4
     end = pos + hlen
+    if end > len(data) or int(offs.max()) + hlen + 4 > len(data):
+        raise _NotFixed
     op_at = conn_at = -1
-    while pos < end:
+    while pos + 4 <= end:
         (flen,) = struct.unpack_from("<I", data, pos)
         field = data[pos + 4 : pos + 4 + flen]
         name = field.split(b"=", 1)[0]
@@ -165,7 +236,7 @@ def _check_msgdata(
         elif name == b"conn":
             conn_at = value_pos
         pos += 4 + flen
-    if op_at < 0 or conn_at < 0:
+    if op_at < 0 or conn_at < 0 or op_at >= hlen + 4 or conn_at + 4 > hlen + 4:
         raise _NotFixed
     if not np.all(arr[offs + op_at] == 2):
         raise _NotFixed
@@ -183,10 +254,13 @@ def open_ros1(path: Path) -> _Ros1:
 
 
 class _Ros2:
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, *, salvage: bool = False) -> None:
         from rosbags.rosbag2 import Reader
 
         self.path = path
+        self.salvage = salvage
+        #: integrity warnings of MCAP storage files read with ``salvage``
+        self.warnings: list[str] = []
         if path.is_file() and path.stat().st_size == 0:
             msg = f"{path}: empty file (0 bytes), not a ROS 2 bag"
             raise RecordingError(msg)
@@ -195,6 +269,23 @@ class _Ros2:
             self.reader.open()
         except Exception as err:
             raise _wrap_open(path, err, "ROS 2 bag") from err
+        try:
+            self._describe()
+        except RecordingError:
+            raise
+        except Exception as err:  # a metadata.yaml or topics table of the wrong shape
+            raise _wrap_open(path, err, "ROS 2 bag metadata") from err
+        self.conns = _checked_conns(path, self.conns)
+        #: metadata.yaml declares each topic's message count (a bare .db3 does not)
+        self.declares_counts = path.is_dir()
+
+    conns: list[Conn]
+    files: list[Path]
+    storage_id: str
+    message_compressed: bool
+    custom: dict[str, Any]
+
+    def _describe(self) -> None:
         storage: Any = self.reader.storage
         subs = getattr(storage, "storages", None) or [storage]
         self.files = [Path(s.path) for s in subs]
@@ -212,10 +303,22 @@ class _Ros2:
                 encoding=getattr(c.ext, "serialization_format", "cdr"),
                 msgdef=c.msgdef.data,
                 msgdef_format="idl" if c.msgdef.format.name == "IDL" else "msg",
-                count=c.msgcount,
+                count=int(c.msgcount),
             )
             for c in self.reader.connections
         ]
+
+    def count_warnings(self, found: dict[str, int], *, salvage: bool) -> list[str]:
+        """Messages found per topic against metadata.yaml's ``message_count``."""
+        if not self.declares_counts:
+            return []
+        out = []
+        for topic, n in sorted(found.items()):
+            declared = sum(c.count for c in self.conns if c.topic == topic)
+            w = count_problem(self.path, topic, declared, n, "metadata.yaml", salvage=salvage)
+            if w:
+                out.append(w)
+        return out
 
     def close(self) -> None:
         self.reader.close()
@@ -252,11 +355,15 @@ class _Ros2:
                         "JOIN topics ON topics.id = messages.topic_id GROUP BY topics.name"
                     )
                     for name, txt in db.execute(q).fetchall():
-                        parts[name].append(np.array(txt.split(","), dtype=np.int64))
+                        parts[name].append(_stamps(f, name, txt))
+                except (sqlite3.Error, ValueError, OverflowError) as err:
+                    msg = f"{f}: cannot read the message log times: {type(err).__name__}: {err}"
+                    raise RecordingError(msg) from None
                 finally:
                     db.close()
             else:
-                raw = read_mcap_raw(f, want=lambda ch: False)
+                raw = read_mcap_raw(f, want=lambda ch: False, salvage=self.salvage)
+                self.warnings.extend(raw.warnings)
                 for cid, logs in raw.log_times.items():
                     parts[raw.channels[cid].topic].extend(logs)
         return {k: np.concatenate(v) for k, v in parts.items()}
@@ -279,7 +386,7 @@ class _Ros2:
                     ).fetchone()
                     if not stamps_txt:
                         continue
-                    logs = np.array(stamps_txt.split(","), dtype=np.int64)
+                    logs = _stamps(f, topic, stamps_txt)
                     datas = [
                         d
                         for (d,) in db.execute(
@@ -298,7 +405,8 @@ class _Ros2:
     def _mcap(self, conns: Sequence[Conn]) -> Iterator[Block]:
         by_topic = {c.topic: c for c in conns}
         for f in self.files:
-            raw = read_mcap_raw(f, want=lambda ch: ch.topic in by_topic)
+            raw = read_mcap_raw(f, want=lambda ch: ch.topic in by_topic, salvage=self.salvage)
+            self.warnings.extend(raw.warnings)
             for cid, blocks in raw.blocks.items():
                 c = by_topic[raw.channels[cid].topic]
                 for b in blocks:
@@ -317,9 +425,19 @@ class _Ros2:
                 yield c, lg, rows
 
 
-def open_ros2(path: Path) -> _Ros2:
+def _stamps(f: Path, topic: Any, txt: Any) -> NDArray[np.int64]:
+    """The ``group_concat`` of a topic's int64 ``timestamp`` column, parsed; checked."""
+    try:
+        return np.array(str(txt).split(","), dtype=np.int64)
+    except (ValueError, OverflowError):
+        bad = next((x for x in str(txt).split(",") if not x.lstrip("-").isdigit()), str(txt))
+        msg = f"{f}: topic {topic}: message timestamp {bad[:40]!r} is not an integer (ns)"
+        raise RecordingError(msg) from None
+
+
+def open_ros2(path: Path, *, salvage: bool = False) -> _Ros2:
     """Open a ROS 2 bag folder or bare ``.db3`` (caller closes)."""
-    return _Ros2(path)
+    return _Ros2(path, salvage=salvage)
 
 
 def read_rosbag(
@@ -329,6 +447,7 @@ def read_rosbag(
     require: Required = _DEFAULT_REQUIRE,
     extras: bool = False,
     needed_by: str = "",
+    salvage: bool = False,
 ) -> Recording:
     """Read a ROS 1 ``.bag``, a ROS 2 bag folder or a bare ``.db3`` into a Recording.
 
@@ -339,6 +458,8 @@ def read_rosbag(
     require : stream names that must be present
     extras : also read every other readable topic under its own name
     needed_by : what needs the required streams, for the error message
+    salvage : message counts that disagree with the ROS 1 index or metadata.yaml (and
+        MCAP CRC mismatches) are warnings, not errors; damaged MCAP chunks are skipped
     """
     cfg = config or paper_setup()
     p = Path(path)
@@ -346,12 +467,22 @@ def read_rosbag(
         msg = f"{p}: path does not exist"
         raise RecordingError(msg)
     ros1 = p.is_file() and p.suffix == ".bag"
-    bag: _Ros1 | _Ros2 = _Ros1(p) if ros1 else _Ros2(p)
+    bag: _Ros1 | _Ros2 = _Ros1(p) if ros1 else _Ros2(p, salvage=salvage)
     try:
         meta: dict[str, Any] = {
             "source_path": str(p),
             "format": "bag" if ros1 else ("rosbag2" if p.is_dir() else "db3"),
+            "warnings": bag.count_warnings(salvage=salvage) if isinstance(bag, _Ros1) else [],
         }
+        found: dict[str, int] = {}
+
+        def counted(conns: Sequence[Conn]) -> Iterator[Block]:
+            for c in conns:
+                found.setdefault(c.topic, 0)
+            for c, lg, rows in bag.blocks(conns):
+                found[c.topic] += len(lg)
+                yield c, lg, rows
+
         if isinstance(bag, _Ros2):
             meta["format"] = (
                 ("rosbag2" if bag.storage_id == "mcap" else "db3") if p.is_dir() else "db3"
@@ -361,15 +492,20 @@ def read_rosbag(
                 if k in bag.custom:
                     v = bag.custom[k]
                     meta[k] = int(v) if k == "trial" and str(v).lstrip("-").isdigit() else v
-        return read_connections(
+        rec = read_connections(
             source=p.name,
             conns=bag.conns,
-            blocks=bag.blocks,
+            blocks=counted,
             config=cfg,
             require=require,
             metadata=meta,
             extras=extras,
             needed_by=needed_by,
         )
+        if isinstance(bag, _Ros2):
+            lost = bag.warnings + bag.count_warnings(found, salvage=salvage)
+            if lost:
+                rec = rec.with_metadata(warnings=[*rec.warnings, *lost])
+        return rec
     finally:
         bag.close()
