@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.phri-installed
 
-.PHONY: demo test bench lint venv clean browser
+.PHONY: demo test bench lint venv clean browser fuzz
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -32,6 +32,13 @@ test: $(STAMP) browser lint
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py
+
+# Coverage-guided fuzzing of every reader and the config (tests/fuzz/README.md):
+# FUZZ_SECONDS split evenly over the targets; crashes land in .fuzz/crashes/TARGET/.
+FUZZ_SECONDS ?= 1800
+fuzz: $(STAMP)
+	@$(PY) -c "import atheris" 2>/dev/null || $(PY) -m pip install -q -e '.[fuzz]'
+	$(PY) tests/fuzz/fuzz_readers.py all --seconds $(FUZZ_SECONDS) --work .fuzz
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

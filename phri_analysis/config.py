@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import tomllib
 from collections.abc import Iterable, Mapping
@@ -35,6 +36,7 @@ __all__ = [
     "StreamsConfig",
     "TrialConfig",
     "check_section_keys",
+    "is_number",
     "load_config",
     "paper_setup",
 ]
@@ -72,10 +74,23 @@ def check_section_keys(
         raise error(msg)
 
 
+def is_number(value: Any) -> bool:
+    """A finite int or float; TOML's ``true`` is no number, nor an int beyond float range."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
 def _vec(value: Any, n: int, where: str) -> tuple[float, ...]:
+    if isinstance(value, list | tuple) and not all(is_number(x) for x in value):
+        msg = f"{where}: expected {n} finite numbers, got {value!r:.80}"
+        raise ConfigError(msg)
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as err:
+    except (TypeError, ValueError, OverflowError) as err:
         msg = f"{where}: expected {n} numbers, got {value!r}"
         raise ConfigError(msg) from err
     if arr.shape != (n,) or not np.all(np.isfinite(arr)):
@@ -188,14 +203,16 @@ class SensorsConfig:
 
     def __post_init__(self) -> None:
         for name in ("robot_sign", "human_sign"):
-            if getattr(self, name) not in (1, -1):
-                msg = f"[sensors] {name}: expected 1 or -1, got {getattr(self, name)!r}"
+            sign = getattr(self, name)
+            if not is_number(sign) or sign not in (1, -1):  # true == 1: not a sign
+                msg = f"[sensors] {name}: expected 1 or -1, got {sign!r}"
                 raise ConfigError(msg)
+            object.__setattr__(self, name, int(sign))
         for f in fields(self):
             if f.name.endswith("_sign"):
                 continue
             value = getattr(self, f.name)
-            if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
+            if not is_number(value) or value < 0:
                 msg = f"[sensors] {f.name}: expected a non-negative number, got {value!r}"
                 raise ConfigError(msg)
             object.__setattr__(self, f.name, float(value))
@@ -219,9 +236,7 @@ class ClockConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if value is not None and (
-                not isinstance(value, int | float) or not np.isfinite(value)
-            ):
+            if value is not None and not is_number(value):
                 msg = f"[clock] {f.name}: expected a number of seconds, got {value!r}"
                 raise ConfigError(msg)
 

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from phri_analysis.config import TrialConfig, check_section_keys
+from phri_analysis.config import TrialConfig, check_section_keys, is_number
 from phri_analysis.dynamics import (
     PARAMETER_NAMES,
     ConsistencyReport,
@@ -284,10 +284,35 @@ def _options(config: TrialConfig | None) -> dict[str, Any]:
     if config is None:
         return {}
     sec = dict(config.section("estimation"))
-    check_section_keys(
-        sec, _ESTIMATION_KEYS, where=config.source or "config", section="estimation"
-    )
+    where = config.source or "config"
+    check_section_keys(sec, _ESTIMATION_KEYS, where=where, section="estimation")
+    for key, value in sec.items():
+        _check_option(key, value, f"{where}: [estimation] {key}")
     return sec
+
+
+def _check_option(key: str, value: Any, where: str) -> None:
+    """Type and range of one ``[estimation]`` option (ConfigError naming it and the value)."""
+    bad = ""
+    if key == "method":
+        bad = "" if value in ALL_METHODS else f"one of {', '.join(ALL_METHODS)}"
+    elif key == "weights":
+        bad = "" if value in ("residual", "sensors") else "'residual' or 'sensors'"
+    elif key == "window":
+        ok = isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 10**9
+        bad = "" if ok else "a whole number of samples from 1 to 10**9"
+    elif key in ("forgetting", "forgetting_breaks_s"):
+        ok = isinstance(value, list) and all(is_number(x) for x in value)
+        if ok and key == "forgetting":
+            ok = len(value) > 0 and all(0.0 < float(x) <= 1.0 for x in value)
+        bad = "" if ok else "a list of numbers" + (" in (0, 1]" if key == "forgetting" else "")
+    elif key == "p_max":
+        bad = "" if value is None or (is_number(value) and value > 0) else "a positive number"
+    else:  # rtol, p0, rotation_floor_rad_s, acceleration_floor_m_s2
+        bad = "" if is_number(value) and value >= 0 else "a non-negative number"
+    if bad:
+        msg = f"{where}: expected {bad}, got {value!r:.80}"
+        raise ConfigError(msg)
 
 
 def _sensor_weights(config: TrialConfig) -> Array:

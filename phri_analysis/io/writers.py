@@ -197,7 +197,6 @@ def _write_mcap(recording: Recording, path: Path, config: TrialConfig, force: bo
             profile="ros2",
             library="phri (mcap records)",
         )
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600; a recording is an ordinary file
     return path
 
 
