@@ -1,0 +1,236 @@
+"""Integrity: MCAP CRCs and statistics, rosbag2 metadata.yaml and ROS 1 index counts,
+CSV truncation and gaps, corrupt values — each an error (or with salvage a warning)."""
+
+from __future__ import annotations
+
+import functools
+import shutil
+import sqlite3
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from phri_analysis.config import TrialConfig
+from phri_analysis.errors import RecordingError
+from phri_analysis.io import inspect_recording, read_recording, write_recording
+from phri_analysis.recording import Recording, Stream
+from phri_analysis.simulate.trial import simulate_identification
+
+#: A torque of the recording, as the issue's flipped bit found it.
+TORQUE_NM = 4.3e-3
+
+
+@pytest.fixture(scope="module")
+def rec() -> Recording:
+    """A short simulated trial with one recognisable torque sample."""
+    r = simulate_identification(rng=np.random.default_rng(3), duration_s=0.4).recording
+    ft = r["ft_robot"]
+    vals = ft.values.copy()
+    vals[100, 3] = TORQUE_NM
+    return r.with_streams(ft_robot=ft.with_values(values=vals))
+
+
+def _uncompressed_mcap(rec: Recording, path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """Write ``rec`` with uncompressed chunks, so that payload bytes can be found and flipped."""
+    import phri_analysis.io._mcapfile as mf
+
+    with monkeypatch.context() as m:
+        fast = functools.partial(mf.write_mcap_fast, compression="", chunk_size=1 << 14)
+        m.setattr(mf, "write_mcap_fast", fast)
+        write_recording(rec, path, fmt="mcap")
+    return path
+
+
+def _flip_torque_bit(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    needle = struct.pack("<d", TORQUE_NM)
+    at = data.find(needle)
+    assert at > 0
+    assert data.find(needle, at + 1) < 0
+    data[at + 7] ^= 0x40  # one bit of the exponent: 4.3e-3 becomes ~7.7e305
+    path.write_bytes(bytes(data))
+    assert struct.unpack_from("<d", data, at)[0] > 1e300
+
+
+def test_mcap_chunk_crc_mismatch_is_an_error(
+    rec: Recording, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    p = _uncompressed_mcap(rec, tmp_path / "t.mcap", monkeypatch)
+    assert read_recording(p)["ft_robot"].values[100, 3] == TORQUE_NM
+    _flip_torque_bit(p)
+    with pytest.raises(RecordingError, match="CRC mismatch") as err:
+        read_recording(p)
+    assert str(p) in str(err.value)
+    assert "chunk at byte" in str(err.value)
+    with pytest.raises(RecordingError, match="CRC mismatch"):
+        inspect_recording(p)
+
+
+def test_mcap_salvage_skips_the_damaged_chunk_with_a_warning(
+    rec: Recording, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    p = _uncompressed_mcap(rec, tmp_path / "t.mcap", monkeypatch)
+    _flip_torque_bit(p)
+    got = read_recording(p, salvage=True)
+    ft = got["ft_robot"]
+    assert np.all(np.abs(ft.values) < 1e6)  # the corrupt torque did not come through
+    assert 0 < len(ft) < len(rec["ft_robot"])  # the chunk holding it was dropped
+    assert any("CRC mismatch" in w and "skipped" in w for w in got.warnings)
+    # the dropped messages also disagree with the file's statistics: reported too
+    assert any("statistics declare" in w for w in got.warnings)
+    info = inspect_recording(p, salvage=True)
+    assert any("CRC mismatch" in w for w in info.warnings)
+
+
+def _bump_statistics_count(path: Path) -> None:
+    """Declare one message more for the first channel in the summary's Statistics."""
+    data = bytearray(path.read_bytes())
+    (summary_start,) = struct.unpack_from("<Q", data, len(data) - 8 - 29 + 9)
+    pos = summary_start
+    while data[pos] != 11:  # Statistics
+        pos += 9 + struct.unpack_from("<Q", data, pos + 1)[0]
+    first_count = pos + 9 + 46 + 2
+    (n,) = struct.unpack_from("<Q", data, first_count)
+    struct.pack_into("<Q", data, first_count, n + 1)
+    path.write_bytes(bytes(data))
+
+
+def test_mcap_counts_are_checked_against_the_statistics(rec: Recording, tmp_path: Path) -> None:
+    p = tmp_path / "t.mcap"
+    write_recording(rec, p, fmt="mcap")
+    _bump_statistics_count(p)
+    with pytest.raises(RecordingError, match="messages found but the MCAP statistics declare"):
+        read_recording(p)
+    got = read_recording(p, salvage=True)
+    assert got.equals(read_recording(p, salvage=True))
+    assert any("statistics declare" in w for w in got.warnings)
+
+
+def test_rosbag2_rows_deleted_from_the_db3_are_noticed(rec: Recording, tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    write_recording(rec, bag, fmt="db3")
+    db3 = next(bag.glob("*.db3"))
+    con = sqlite3.connect(db3)
+    with con:  # 6 % of one topic's rows, as in the issue
+        (tid,) = con.execute("SELECT id FROM topics WHERE name = '/ft/robot'").fetchone()
+        ids = [i for (i,) in con.execute("SELECT id FROM messages WHERE topic_id = ?", (tid,))]
+        drop = ids[10 : 10 + int(0.06 * len(ids))]
+        con.executemany("DELETE FROM messages WHERE id = ?", [(i,) for i in drop])
+    con.close()
+    with pytest.raises(RecordingError, match=r"/ft/robot: \d+ messages found but metadata.yaml"):
+        read_recording(bag)
+    with pytest.raises(RecordingError, match=r"metadata\.yaml declares"):
+        inspect_recording(bag)
+    got = read_recording(bag, salvage=True)
+    assert len(got["ft_robot"]) == len(ids) - len(drop)
+    assert any("metadata.yaml declares" in w for w in got.warnings)
+    # a bare .db3 declares nothing: read as it is
+    bare = tmp_path / "bare.db3"
+    shutil.copy(db3, bare)
+    assert len(read_recording(bare)["ft_robot"]) == len(ids) - len(drop)
+
+
+def _bump_ros1_chunk_info(path: Path) -> None:
+    """Declare one message more for the first connection of the first chunk info."""
+    data = bytearray(path.read_bytes())
+    pos = len(b"#ROSBAG V2.0\n")
+
+    def header(at: int) -> tuple[dict[bytes, bytes], int]:
+        (hlen,) = struct.unpack_from("<I", data, at)
+        fields, q = {}, at + 4
+        while q < at + 4 + hlen:
+            (flen,) = struct.unpack_from("<I", data, q)
+            k, _, v = bytes(data[q + 4 : q + 4 + flen]).partition(b"=")
+            fields[k] = v
+            q += 4 + flen
+        return fields, at + 4 + hlen
+
+    h, after = header(pos)
+    (index_pos,) = struct.unpack_from("<Q", h[b"index_pos"])
+    (conn_count,) = struct.unpack_from("<I", h[b"conn_count"])
+    pos = index_pos
+    for _ in range(conn_count):
+        _, after = header(pos)
+        pos = after + 4 + struct.unpack_from("<I", data, after)[0]
+    h, after = header(pos)
+    assert h[b"op"] == b"\x06"  # CHUNK_INFO
+    (n,) = struct.unpack_from("<I", data, after + 4 + 4)
+    struct.pack_into("<I", data, after + 4 + 4, n + 1)
+    path.write_bytes(bytes(data))
+
+
+def test_ros1_index_counts_are_checked_against_the_chunk_infos(
+    rec: Recording, tmp_path: Path
+) -> None:
+    p = tmp_path / "t.bag"
+    write_recording(rec, p, fmt="bag")
+    _bump_ros1_chunk_info(p)
+    with pytest.raises(RecordingError, match="messages found but the chunk info declares"):
+        read_recording(p)
+    got = read_recording(p, salvage=True)
+    assert any("chunk info declares" in w for w in got.warnings)
+    assert len(got["ft_robot"]) == len(rec["ft_robot"])
+
+
+def test_csv_truncated_at_a_line_boundary_is_reported(rec: Recording, tmp_path: Path) -> None:
+    folder = tmp_path / "csv"
+    write_recording(rec, folder, fmt="csv")
+    assert not [w for w in read_recording(folder).warnings if "truncated" in w]
+    f = folder / "ft_robot.csv"
+    lines = f.read_text().splitlines(keepends=True)
+    f.write_text("".join(lines[: len(lines) // 2]))  # half the rows gone, a clean cut
+    got = read_recording(folder)
+    assert len(got["ft_robot"]) == len(lines) // 2 - 1
+    warned = [w for w in got.warnings if "ft_robot" in w and "truncated" in w]
+    assert warned
+    assert "phri.json declares" in warned[0]
+
+
+def test_csv_time_gap_beyond_max_gap_s_is_reported(rec: Recording, tmp_path: Path) -> None:
+    folder = tmp_path / "csv"
+    write_recording(rec, folder, fmt="csv")
+    f = folder / "ft_human.csv"
+    lines = f.read_text().splitlines(keepends=True)
+    f.write_text("".join(lines[:50] + lines[250:]))  # 200 ms of samples gone
+    assert not [w for w in read_recording(folder).warnings if "max_gap_s" in w]  # default 1 s
+    cfg = TrialConfig.from_mapping({"csv": {"max_gap_s": 0.1}})
+    warned = [w for w in read_recording(folder, cfg).warnings if "max_gap_s" in w]
+    assert len(warned) == 1
+    assert "ft_human" in warned[0]
+    assert "0.201" in warned[0]
+    off = TrialConfig.from_mapping({"csv": {"max_gap_s": 0}})
+    assert not [w for w in read_recording(folder, off).warnings if "max_gap_s" in w]
+
+
+def test_csv_inf_in_a_quaternion_is_dropped_with_a_warning(tmp_path: Path) -> None:
+    folder = tmp_path / "csv"
+    folder.mkdir()
+    rows = ["time,x,y,z,qx,qy,qz,qw"] + [f"{k * 0.01:.2f},0,0,0,0,0,0,1" for k in range(10)]
+    rows[4] = "0.03,0,0,0,inf,0,0,1"
+    (folder / "robot_pose.csv").write_text("\n".join(rows) + "\n")
+    got = read_recording(folder, require=())
+    pose = got["robot_pose"]
+    assert len(pose) == 9
+    assert np.all(np.isfinite(pose.values))
+    assert any("robot_pose.csv" in w and "line 5" in w for w in got.warnings)
+
+
+def test_stream_values_stay_finite_through_a_parquet_round_trip(
+    rec: Recording, tmp_path: Path
+) -> None:
+    from phri_analysis.recording import read_parquet, write_parquet
+
+    p = write_parquet(rec, tmp_path / "t.parquet")
+    assert read_parquet(p).equals(rec)
+    empty = Recording(
+        {
+            "ft_robot": Stream(
+                np.zeros(0, np.int64), np.zeros((0, 6)), "wrench", rec["ft_robot"].columns
+            )
+        }
+    )
+    q = write_parquet(empty, tmp_path / "empty.parquet")
+    with pytest.raises(RecordingError, match="holds no samples"):
+        read_parquet(q)
