@@ -75,8 +75,11 @@ def check_section_keys(
 
 
 def is_number(value: Any) -> bool:
-    """A finite int or float; TOML's ``true`` is no number, nor an int beyond float range."""
+    """A finite float or an int within int64; TOML's ``true`` is no number (nor is an
+    integer TOML itself does not allow)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    if isinstance(value, int) and not -(2**63) <= value < 2**63:
         return False
     try:
         return math.isfinite(float(value))

@@ -26,7 +26,7 @@ def _inputs(root: Path) -> list[tuple[str, Path]]:
     """(case id, path to give phri) per reproducer: CRASH.md's ``input:`` line."""
     out = []
     for d in sorted(p for p in root.iterdir() if p.is_dir()):
-        if d.name == "probe_config":  # config files: tests/fuzz/test_config_probes.py
+        if d.name == "probe_config":  # config files: tests/cli/test_info_exit.py
             continue
         text = (d / "CRASH.md").read_text(encoding="utf-8")
         inp = next(

@@ -185,7 +185,7 @@ def test_csv_truncated_at_a_line_boundary_is_reported(rec: Recording, tmp_path: 
     assert len(got["ft_robot"]) == len(lines) // 2 - 1
     warned = [w for w in got.warnings if "ft_robot" in w and "truncated" in w]
     assert warned
-    assert "phri.json declares" in warned[0]
+    assert "samples but phri.json declares" in warned[0]
 
 
 def test_csv_time_gap_beyond_max_gap_s_is_reported(rec: Recording, tmp_path: Path) -> None:
