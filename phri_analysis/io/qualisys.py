@@ -243,6 +243,15 @@ def _read_text(p: Path) -> str:
         return raw.decode("latin-1")  # QTM on Windows writes the ANSI code page
 
 
+def _partly_empty(parts: Sequence[str], per: int) -> bool:
+    """Whether a data row has a body (or marker) block with some, not all, cells empty."""
+    for a in range(2, len(parts), per):
+        empty = [not c.strip() for c in parts[a : a + per]]
+        if any(empty) and not all(empty):
+            return True
+    return False
+
+
 def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
     """Read a QTM 6D or 3D TSV export (see the module docstring for the rules).
 
@@ -352,6 +361,7 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
     # data rows
     cells: list[list[str]] = []
     line_nos: list[int] = []
+    empty_lines: list[int] = []
     for j in range(i, len(lines)):
         ln = lines[j]
         if not ln.strip():
@@ -370,6 +380,15 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
             raise RecordingError(msg)
         cells.append(parts)
         line_nos.append(j + 1)
+        if "\t\t" in ln.rstrip("\t") and _partly_empty(parts, per):
+            empty_lines.append(j + 1)
+    if empty_lines:
+        # a lost frame is a whole body of zeros, NaN or empty cells, never some of them
+        warnings.append(
+            f"{p}: {len(empty_lines)} rows with a body partly empty (line "
+            f"{', '.join(map(str, empty_lines[:5]))}{' ...' if len(empty_lines) > 5 else ''}); "
+            "the export is damaged there, those samples are dropped as lost"
+        )
     colnames = ["Frame", "Time"] + [
         f"{n} {c}" for n in names for c in (BODY_COLUMNS if per == 16 else ("X", "Y", "Z"))
     ]

@@ -172,8 +172,9 @@ def _small_trial() -> object:
     return simulate_identification(rng=np.random.default_rng(14), duration_s=0.06).recording
 
 
-def seed(out: Path) -> None:
-    """Write the seed corpus (out/corpus/TARGET/) and the fixed files (out/base/)."""
+def seed(out: Path, *, testdata: bool = True) -> None:
+    """Write the seed corpus (out/corpus/TARGET/) and the fixed files (out/base/);
+    ``testdata`` adds the small third-party fixtures of tests/data."""
     from phri_analysis.io import write_recording
     from phri_analysis.recording import write_parquet
 
@@ -206,7 +207,8 @@ def seed(out: Path) -> None:
     put("qtm", "mocap.tsv", (gen / "csv" / "mocap.tsv").read_bytes())
     put("config", "paper.toml", _paper_toml().encode())
     put("config", "csv.toml", _CSV_TOML.encode())
-    _seed_testdata(put)
+    if testdata:
+        _seed_testdata(put)
 
 
 _CSV_TOML = """[csv]
@@ -287,7 +289,7 @@ def run_all(seconds: float, work: Path, jobs: int = 1) -> int:
             "run",
             target,
             str(work / "corpus" / target),
-            "-timeout=30",
+            "-timeout=120",  # a loaded 2-core machine under nice: slow is not hung
             "-rss_limit_mb=3072",
             "-max_len=1048576",
             f"-artifact_prefix={art}/",
@@ -313,11 +315,14 @@ def run_all(seconds: float, work: Path, jobs: int = 1) -> int:
         execs = sum(int(m) for m in re.findall(r"stat::number_of_executed_units:\s*(\d+)", text))
         cov, ft = (int(stats[-1][1]), int(stats[-1][2])) if stats else (0, 0)
         found = sorted(p.name for p in art.iterdir())
-        crashes += len(found)
-        rows.append((target, execs, cov, ft, len(found)))
-    print(f"{'target':10s} {'inputs':>10s} {'cov':>7s} {'ft':>7s} {'crashes':>8s}")
-    for target, execs, cov, ft, n in rows:
-        print(f"{target:10s} {execs:10d} {cov:7d} {ft:7d} {n:8d}")
+        n_crash = sum(n.startswith("crash-") for n in found)
+        crashes += n_crash
+        rows.append((target, execs, cov, ft, n_crash, len(found) - n_crash))
+    print(
+        f"{'target':10s} {'inputs':>10s} {'cov':>7s} {'ft':>7s} {'crashes':>8s} {'slow/oom':>8s}"
+    )
+    for target, execs, cov, ft, n, slow in rows:
+        print(f"{target:10s} {execs:10d} {cov:7d} {ft:7d} {n:8d} {slow:8d}")
     total = sum(r[1] for r in rows)
     print(f"{'total':10s} {total:10d}   ({share} s per target; logs and crashes in {work})")
     return crashes

@@ -234,3 +234,19 @@ def test_stream_values_stay_finite_through_a_parquet_round_trip(
     q = write_parquet(empty, tmp_path / "empty.parquet")
     with pytest.raises(RecordingError, match="holds no samples"):
         read_parquet(q)
+
+
+def test_qtm_row_missing_a_cell_is_reported(rec: Recording, tmp_path: Path) -> None:
+    folder = tmp_path / "csv"
+    write_recording(rec, folder, fmt="csv")
+    tsv = folder / "mocap.tsv"
+    lines = tsv.read_text().split("\n")
+    row = next(i for i, ln in enumerate(lines) if ln[:1].isdigit())
+    cells = lines[row + 3].split("\t")
+    cells[4] = ""  # one position cell of a body gone
+    lines[row + 3] = "\t".join(cells)
+    tsv.write_text("\n".join(lines))
+    got = read_recording(folder)
+    warned = [w for w in got.warnings if "partly empty" in w]
+    assert len(warned) == 1
+    assert f"line {row + 4}" in warned[0]
