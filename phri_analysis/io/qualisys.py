@@ -252,22 +252,10 @@ def _partly_empty(parts: Sequence[str], per: int) -> bool:
     return False
 
 
-def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
-    """Read a QTM 6D or 3D TSV export (see the module docstring for the rules).
-
-    Returns a :class:`QtmExport` with bodies (6D) or markers (3D) as Streams in
-    SI units on the ``mocap`` clock; stamps are the ``Time`` column (s -> ns).
-    Raises RecordingError naming the file and line for malformed input.
-    """
-    p = Path(path)
-    text = _read_text(p)
-    ends_with_newline = text.endswith("\n")
-    lines = text.split("\n")
-    if ends_with_newline:
-        lines.pop()
-    lines = [ln[:-1] if ln.endswith("\r") else ln for ln in lines]
-    warnings: list[str] = []
-
+def _qtm_header(
+    p: Path, lines: Sequence[str]
+) -> tuple[dict[str, tuple[str, ...]], list[tuple[str, ...]], int]:
+    """(header key -> values, EVENT lines, index of the first line after the header)."""
     header: dict[str, tuple[str, ...]] = {}
     events: list[tuple[str, ...]] = []
     i = 0
@@ -287,34 +275,50 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
     if not header:
         msg = f"{p}:1: not a QTM TSV export (no header lines such as NO_OF_FRAMES)"
         raise RecordingError(msg)
+    return header, events, i
 
-    def _num(key: str, default: float | None = None) -> float:
-        vals = header.get(key)
-        if not vals:
-            if default is not None:
-                return default
-            msg = f"{p}: header line {key} missing; header has: {', '.join(header)}"
-            raise RecordingError(msg)
-        try:
-            return float(vals[0])
-        except ValueError as err:
-            msg = f"{p}: header {key}: expected a number, got {vals[0]!r}"
-            raise RecordingError(msg) from err
 
-    def _count(key: str) -> int:
-        # a count is a whole number a file of this size can hold: a header must not
-        # make phri allocate gigabytes (NO_OF_BODIES 300000000 in a 200-byte file)
-        value = _num(key)
-        if not (math.isfinite(value) and value >= 0 and value == int(value)):
-            msg = f"{p}: header {key}: expected a whole number, got {header[key][0]!r}"
-            raise RecordingError(msg)
-        return int(value)
-
-    n_frames = _count("NO_OF_FRAMES")
-    frequency_hz = _num("FREQUENCY")
-    if not frequency_hz > 0:
-        msg = f"{p}: header FREQUENCY must be positive, got {frequency_hz}"
+def _header_num(
+    p: Path, header: Mapping[str, tuple[str, ...]], key: str, default: float | None = None
+) -> float:
+    vals = header.get(key)
+    if not vals:
+        if default is not None:
+            return default
+        msg = f"{p}: header line {key} missing; header has: {', '.join(header)}"
         raise RecordingError(msg)
+    try:
+        return float(vals[0])
+    except ValueError as err:
+        msg = f"{p}: header {key}: expected a number, got {vals[0]!r}"
+        raise RecordingError(msg) from err
+
+
+def _header_count(p: Path, header: Mapping[str, tuple[str, ...]], key: str) -> int:
+    # a count is a whole number a file of this size can hold: a header must not
+    # make phri allocate gigabytes (NO_OF_BODIES 300000000 in a 200-byte file)
+    value = _header_num(p, header, key)
+    if not (math.isfinite(value) and value >= 0 and value == int(value)):
+        msg = f"{p}: header {key}: expected a whole number, got {header[key][0]!r}"
+        raise RecordingError(msg)
+    return int(value)
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """What the header says about the data rows: 6D or 3D, names, column count."""
+
+    data_included: str
+    per: int  # columns per body (16) or marker (3)
+    names: list[str]
+    ncol: int
+    first_row: int  # index of the first data line
+
+
+def _qtm_layout(
+    p: Path, header: Mapping[str, tuple[str, ...]], lines: Sequence[str], i: int, size: int
+) -> _Layout:
+    """The data layout from the header and the optional column-name row at ``lines[i]``."""
     data_included = (header.get("DATA_INCLUDED") or ("",))[0].strip().upper()
     if not data_included:
         data_included = "6D" if "BODY_NAMES" in header or "NO_OF_BODIES" in header else "3D"
@@ -325,24 +329,20 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
     names_key = "BODY_NAMES" if data_included == "6D" else "MARKER_NAMES"
     count_key = "NO_OF_BODIES" if data_included == "6D" else "NO_OF_MARKERS"
     names = [n.strip() for n in header.get(names_key, ())]
-
     col_row: list[str] | None = None
-    if (
-        i < len(lines)
-        and _fields(lines[i])[:1]
-        and _fields(lines[i])[0].strip().lower() == ("frame")
-    ):
+    col_line = i + 1
+    first = _fields(lines[i])[:1] if i < len(lines) else []
+    if first and first[0].strip().lower() == "frame":
         col_row = _fields(lines[i])
-        col_line = i + 1
         i += 1
     if not names and col_row is not None:
         names = [re.sub(r"\s+X$", "", col_row[c].strip()) for c in range(2, len(col_row), per)]
     if count_key in header:
-        n_declared = _count(count_key)
-        if n_declared * per > len(text):
+        n_declared = _header_count(p, header, count_key)
+        if n_declared * per > size:
             msg = (
                 f"{p}: header {count_key} is {n_declared}: more than a file of "
-                f"{len(text)} characters can hold ({per} columns each)"
+                f"{size} characters can hold ({per} columns each)"
             )
             raise RecordingError(msg)
         if names and len(names) != n_declared:
@@ -357,12 +357,19 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
             f"(Frame, Time and {per} per {'body' if per == 16 else 'marker'} for {names})"
         )
         raise RecordingError(msg)
+    return _Layout(data_included, per, names, ncol, i)
 
-    # data rows
+
+def _qtm_rows(
+    p: Path, lines: Sequence[str], lay: _Layout, ends_with_newline: bool, warnings: list[str]
+) -> tuple[list[list[str]], list[int]]:
+    """The data rows' cells and their 1-based line numbers (blank lines, cell counts and
+    partly empty bodies checked; a last line cut short dropped with a warning)."""
     cells: list[list[str]] = []
     line_nos: list[int] = []
     empty_lines: list[int] = []
-    for j in range(i, len(lines)):
+    ncol = lay.ncol
+    for j in range(lay.first_row, len(lines)):
         ln = lines[j]
         if not ln.strip():
             if any(x.strip() for x in lines[j + 1 :]):
@@ -380,7 +387,7 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
             raise RecordingError(msg)
         cells.append(parts)
         line_nos.append(j + 1)
-        if "\t\t" in ln.rstrip("\t") and _partly_empty(parts, per):
+        if "\t\t" in ln.rstrip("\t") and _partly_empty(parts, lay.per):
             empty_lines.append(j + 1)
     if empty_lines:
         # a lost frame is a whole body of zeros, NaN or empty cells, never some of them
@@ -389,6 +396,104 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
             f"{', '.join(map(str, empty_lines[:5]))}{' ...' if len(empty_lines) > 5 else ''}); "
             "the export is damaged there, those samples are dropped as lost"
         )
+    return cells, line_nos
+
+
+def _qtm_stamps(
+    p: Path, cells: Sequence[Sequence[str]], line_nos: Sequence[int], frame: Array, rate_hz: float
+) -> NDArray[np.int64]:
+    """Stamps (ns) from the Time column, exact; strictly increasing; snapped to the frame
+    grid when Time is printed with fewer than 6 decimals and agrees with it."""
+    try:
+        stamp_ns = texts_to_ns([r[1] for r in cells])
+    except ValueError:
+        for k, r in enumerate(cells):  # which line: the cell-by-cell parser says why
+            try:
+                seconds_text_to_ns(r[1])
+            except ValueError as err:
+                msg = f"{p}:{line_nos[k]}: Time: {err}"
+                raise RecordingError(msg) from None
+        raise
+    if len(cells) < 2:
+        return stamp_ns
+    dt = np.diff(stamp_ns)
+    bad = np.flatnonzero(dt <= 0)
+    if len(bad):
+        k = int(bad[0])
+        msg = (
+            f"{p}:{line_nos[k + 1]}: Time {cells[k + 1][1]} does not increase "
+            f"(previous row: {cells[k][1]})"
+        )
+        raise RecordingError(msg)
+    n_decimals = max(decimals(r[1]) for r in cells)
+    # frame numbers -> ns only where that stays inside int64 (a corrupt Frame cell)
+    span_ns = float(np.max(np.abs(frame - frame[0]))) * (1e9 / rate_hz)
+    if n_decimals < 6 and span_ns + abs(float(stamp_ns[0])) < 2**62:
+        nominal = stamp_ns[0] + np.rint((frame - frame[0]) * (1e9 / rate_hz)).astype(np.int64)
+        half = 10 ** (9 - n_decimals) // 2 + 1
+        if np.all(np.abs(stamp_ns - nominal) <= half):
+            return np.asarray(nominal, dtype=np.int64)
+    return stamp_ns
+
+
+def _qtm_quaternions(
+    p: Path, name: str, kept: Array, kept_lines: NDArray[np.int64], warnings: list[str]
+) -> Array:
+    """Quaternions (N, 4) xyzw of a body's kept rows from Rot (checked to be rotations);
+    Roll/Pitch/Yaw that disagree with Rot are a warning."""
+    if not len(kept):
+        return np.zeros((0, 4))
+    # Rot[0..8] is column-major: R[i, j] = Rot[i + 3 j]
+    R = kept[:, 7:16].reshape(-1, 3, 3).transpose(0, 2, 1)
+    ortho = np.abs(np.einsum("nki,nkj->nij", R, R) - np.eye(3)).max(axis=(1, 2))
+    det = np.linalg.det(R)
+    bad = np.flatnonzero((ortho > _ORTHO_TOL) | (det < 0))
+    if len(bad):
+        k = int(bad[0])
+        msg = (
+            f"{p}:{kept_lines[k]}: body {name}: Rot is not a rotation matrix "
+            f"(|R^T R - I| = {ortho[k]:.3g}, det = {det[k]:.3g})"
+        )
+        raise RecordingError(msg)
+    q = continuous_q_xyzw(Rotation.from_matrix(R).as_quat(canonical=True))
+    angles = kept[:, 3:6]
+    ok = np.all(np.isfinite(angles), axis=1)
+    if np.any(ok):
+        diff = np.abs(_angles_R(angles[ok]) - R[ok]).max(axis=(1, 2))
+        n_bad = int(np.count_nonzero(diff > _ANGLE_TOL))
+        if n_bad:
+            warnings.append(
+                f"{p}: body {name}: Roll/Pitch/Yaw disagree with Rot "
+                f"(Rx·Ry·Rz) at {n_bad} of {int(np.count_nonzero(ok))} frames "
+                f"(max |ΔR| {float(diff.max()):.3g}); orientation taken from Rot"
+            )
+    return np.asarray(q)
+
+
+def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
+    """Read a QTM 6D or 3D TSV export (see the module docstring for the rules).
+
+    Returns a :class:`QtmExport` with bodies (6D) or markers (3D) as Streams in
+    SI units on the ``mocap`` clock; stamps are the ``Time`` column (s -> ns).
+    Raises RecordingError naming the file and line for malformed input.
+    """
+    p = Path(path)
+    text = _read_text(p)
+    ends_with_newline = text.endswith("\n")
+    lines = text.split("\n")
+    if ends_with_newline:
+        lines.pop()
+    lines = [ln[:-1] if ln.endswith("\r") else ln for ln in lines]
+    warnings: list[str] = []
+    header, events, i = _qtm_header(p, lines)
+    n_frames = _header_count(p, header, "NO_OF_FRAMES")
+    frequency_hz = _header_num(p, header, "FREQUENCY")
+    if not frequency_hz > 0:
+        msg = f"{p}: header FREQUENCY must be positive, got {frequency_hz}"
+        raise RecordingError(msg)
+    lay = _qtm_layout(p, header, lines, i, len(text))
+    per, names = lay.per, lay.names
+    cells, line_nos = _qtm_rows(p, lines, lay, ends_with_newline, warnings)
     colnames = ["Frame", "Time"] + [
         f"{n} {c}" for n in names for c in (BODY_COLUMNS if per == 16 else ("X", "Y", "Z"))
     ]
@@ -407,43 +512,12 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
         )
     elif n_rows > n_frames:
         warnings.append(f"{p}: {n_rows} data rows but NO_OF_FRAMES is {n_frames}")
-
     for c, label in ((0, "Frame"), (1, "Time")):
         bad = np.flatnonzero(~np.isfinite(values[:, c]))
         if len(bad):
             msg = f"{p}:{line_nos[bad[0]]}: {label} is missing ({cells[bad[0]][c]!r})"
             raise RecordingError(msg)
-    try:
-        stamp_ns = texts_to_ns([r[1] for r in cells])
-    except ValueError:
-        for k, r in enumerate(cells):  # which line: the cell-by-cell parser says why
-            try:
-                seconds_text_to_ns(r[1])
-            except ValueError as err:
-                msg = f"{p}:{line_nos[k]}: Time: {err}"
-                raise RecordingError(msg) from None
-        raise
-    if n_rows > 1:
-        dt = np.diff(stamp_ns)
-        bad = np.flatnonzero(dt <= 0)
-        if len(bad):
-            k = int(bad[0])
-            msg = (
-                f"{p}:{line_nos[k + 1]}: Time {cells[k + 1][1]} does not increase "
-                f"(previous row: {cells[k][1]})"
-            )
-            raise RecordingError(msg)
-        n_decimals = max(decimals(r[1]) for r in cells)
-        frame = values[:, 0]
-        # frame numbers -> ns only where that stays inside int64 (a corrupt Frame cell)
-        span_ns = float(np.max(np.abs(frame - frame[0]))) * (1e9 / frequency_hz)
-        if n_decimals < 6 and span_ns + abs(float(stamp_ns[0])) < 2**62:
-            nominal = stamp_ns[0] + np.rint((frame - frame[0]) * (1e9 / frequency_hz)).astype(
-                np.int64
-            )
-            half = 10 ** (9 - n_decimals) // 2 + 1
-            if np.all(np.abs(stamp_ns - nominal) <= half):
-                stamp_ns = nominal
+    stamp_ns = _qtm_stamps(p, cells, line_nos, values[:, 0], frequency_hz)
 
     time_stamp_vals = header.get("TIME_STAMP", ())
     time_stamp = time_stamp_vals[0].strip() if time_stamp_vals else ""
@@ -476,60 +550,30 @@ def read_qtm_tsv(path: str | os.PathLike[str]) -> QtmExport:
                 f"{float(np.max(np.abs(kept[:, :3]))):.3g}); they look like metres, "
                 "but QTM exports are millimetres"
             )
-        source = f"{p.name}:{name}"
+        common = {"frame": "w", "source": f"{p.name}:{name}", "clock": "mocap"}
         if per == 3:
             markers[name] = Stream(
                 stamp_ns[keep],
                 p_m,
                 kind="markers",
                 columns=MARKER_COLUMNS,
-                frame="w",
-                source=source,
-                clock="mocap",
                 stamp_source="file",
+                **common,
             )
             continue
-        # Rot[0..8] is column-major: R[i, j] = Rot[i + 3 j]
-        R = kept[:, 7:16].reshape(-1, 3, 3).transpose(0, 2, 1)
-        if len(R):
-            ortho = np.abs(np.einsum("nki,nkj->nij", R, R) - np.eye(3)).max(axis=(1, 2))
-            det = np.linalg.det(R)
-            bad = np.flatnonzero((ortho > _ORTHO_TOL) | (det < 0))
-            if len(bad):
-                k = int(bad[0])
-                msg = (
-                    f"{p}:{kept_lines[k]}: body {name}: Rot is not a rotation matrix "
-                    f"(|R^T R - I| = {ortho[k]:.3g}, det = {det[k]:.3g})"
-                )
-                raise RecordingError(msg)
-            q = continuous_q_xyzw(Rotation.from_matrix(R).as_quat(canonical=True))
-            angles = kept[:, 3:6]
-            ok = np.all(np.isfinite(angles), axis=1)
-            if np.any(ok):
-                diff = np.abs(_angles_R(angles[ok]) - R[ok]).max(axis=(1, 2))
-                n_bad = int(np.count_nonzero(diff > _ANGLE_TOL))
-                if n_bad:
-                    warnings.append(
-                        f"{p}: body {name}: Roll/Pitch/Yaw disagree with Rot "
-                        f"(Rx·Ry·Rz) at {n_bad} of {int(np.count_nonzero(ok))} frames "
-                        f"(max |ΔR| {float(diff.max()):.3g}); orientation taken from Rot"
-                    )
-        else:
-            q = np.zeros((0, 4))
+        q = _qtm_quaternions(p, name, kept, kept_lines, warnings)
         bodies[name] = Stream(
             stamp_ns[keep],
             np.hstack([p_m, q]),
             kind="pose",
             columns=POSE_COLUMNS,
-            frame="w",
-            source=source,
-            clock="mocap",
             stamp_source="file",
+            **common,
         )
         residuals[name] = np.ascontiguousarray(kept[:, 6])
     return QtmExport(
         path=p,
-        data_included=data_included,
+        data_included=lay.data_included,
         bodies=bodies,
         markers=markers,
         frequency_hz=frequency_hz,
