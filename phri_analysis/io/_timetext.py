@@ -88,6 +88,8 @@ def _uniform_to_ns(texts: Sequence[str], digits: int) -> NDArray[np.int64] | Non
     if dec > digits or not bool(np.all(lengths == dec)):
         return None
     whole = np.asarray(pc.cast(whole_t, pa.int64()).to_numpy(zero_copy_only=False), np.int64)
+    if int(whole.max()) >= 2**63 // 10**digits - 1:
+        return None  # beyond int64 ns: the cell-by-cell parser says which cell
     frac = np.asarray(pc.cast(frac_t, pa.int64()).to_numpy(zero_copy_only=False), np.int64)
     ns = whole * int(10**digits) + frac * int(10 ** (digits - dec))
     return np.asarray(np.where(neg, -ns, ns), dtype=np.int64)

@@ -88,7 +88,6 @@ from phri_analysis.io.qualisys import (
 from phri_analysis.recording import (
     KIND_COLUMNS,
     Recording,
-    StampSource,
     Stream,
     StreamKind,
 )
@@ -436,15 +435,8 @@ def _csv_rows(p: Path, lines: Sequence[str], start: int, delimiter: str) -> list
     return rows
 
 
-def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[Stream, list[str]]:
-    """Read one CSV file as the stream ``spec`` describes.
-
-    Returns the Stream (SI units, stamps int64 ns) and the warnings.  Raises
-    MissingStreamError (file or column absent) or RecordingError (bad cells,
-    time not strictly increasing, empty file).
-    """
-    p = Path(path)
-    warnings: list[str] = []
+def _csv_lines(p: Path, spec: CsvStreamSpec) -> tuple[list[str], bool]:
+    """The file's lines without trailing blank lines; whether the text ends with a newline."""
     try:
         raw = p.read_bytes()
     except FileNotFoundError as err:
@@ -468,23 +460,27 @@ def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[
     while lines and not lines[-1].strip():
         lines.pop()
         ends_with_newline = True
+    return lines, ends_with_newline
+
+
+def _csv_columns(
+    p: Path, spec: CsvStreamSpec, lines: Sequence[str]
+) -> tuple[list[int], int | None, int, int]:
+    """(value column indices, time column index or None, cells per row, first data line)."""
     first = 0
     while not lines[first].strip():
         first += 1
     first_row = _csv_rows(p, lines[first : first + 1], 0, spec.delimiter)[0]
-    width: int
+    width = len(first_row)
     if spec.header:
         names = [c.strip() for c in first_row]
-        width = len(names)
         lookup = {n: i for i, n in enumerate(names)}
         folded = {n.lower(): i for i, n in enumerate(names)}
 
-        def _index(col: str | int) -> int:
-            if isinstance(col, int):
-                return col
-            if col in lookup:
+        def index(col: str | int) -> int:
+            if isinstance(col, str) and col in lookup:
                 return lookup[col]
-            if col.strip().lower() in folded:
+            if isinstance(col, str) and col.strip().lower() in folded:
                 return folded[col.strip().lower()]
             msg = (
                 f"{p}: column {col!r} not found (stream {spec.name}); "
@@ -494,102 +490,93 @@ def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[
 
         start = first + 1
     else:
-        width = len(first_row)
 
-        def _index(col: str | int) -> int:
+        def index(col: str | int) -> int:
             if not isinstance(col, int) or not 0 <= col < width:
                 msg = f"{p}: column index {col!r} out of range; the file has {width} columns"
                 raise MissingStreamError(msg)
             return col
 
         start = first
-    col_idx = [_index(c) for c in spec.columns]
-    t_idx = None if spec.time_column is None else _index(spec.time_column)
+    t_idx = None if spec.time_column is None else index(spec.time_column)
+    return [index(c) for c in spec.columns], t_idx, width, start
 
-    canon = KIND_COLUMNS[spec.kind]
-    fast = _fast_table(text, spec, start=start, width=width, col_idx=col_idx, t_idx=t_idx)
-    if fast is not None and fast[0].shape[0] == len(lines) - start:
-        values, stamp_ns = fast
-        n = len(values)
-        line_nos = list(range(start + 1, start + 1 + n))
-        missing = np.zeros(n, dtype=bool)
-    else:
-        body = _csv_rows(p, lines, start, spec.delimiter)
-        line_nos = list(range(start + 1, start + 1 + len(body)))
-        for j, r in enumerate(body):
-            if len(r) != width:
-                if j == len(body) - 1 and not ends_with_newline:
-                    warnings.append(
-                        f"{p}:{line_nos[j]}: truncated last line "
-                        f"({len(r)} of {width} cells) dropped"
-                    )
-                    body.pop()
-                    line_nos.pop()
-                    break
-                msg = f"{p}:{line_nos[j]}: {len(r)} cells, expected {width}"
-                raise RecordingError(msg)
-        colnames = [str(c) for c in spec.columns]
-        sel = [[r[c] for c in col_idx] for r in body]
-        values, dropped = cells_to_float_cut_last(
-            sel,
-            path=p,
-            line_numbers=line_nos,
-            column_names=colnames,
-            ends_with_newline=ends_with_newline,
-            warnings=warnings,
-        )
-        if dropped:
-            body.pop()
-        n = len(body)
-        missing = np.any(np.isnan(values), axis=1)
-        stamp_ns = np.zeros(n, dtype=np.int64)
-        if t_idx is not None:
-            for j, r in enumerate(body):
-                cell = r[t_idx]
-                try:
-                    stamp_ns[j] = seconds_text_to_ns(cell, digits=spec.time_digits)
-                except ValueError as err:
-                    if cell.strip().lower() in ("", "nan", "null", "na", "n/a"):
-                        missing[j] = True
-                        continue
-                    msg = (
-                        f"{p}:{line_nos[j]}: column {spec.time_column!r}: not a time: "
-                        f"{cell[:40]!r} ({err})"
-                    )
-                    raise RecordingError(msg) from None
-    # ±inf is no measurement (a saturated or broken driver): dropped like NaN, with the
-    # warning below, instead of turning into NaN when a quaternion is normalised
-    missing |= np.any(np.isinf(values), axis=1)
-    stamp_source: StampSource = "file" if t_idx is not None else "rate"
-    if t_idx is None:
-        rate = float(spec.rate_hz or 0.0)
-        stamp_ns = np.rint(np.arange(n) * (1e9 / rate)).astype(np.int64)
-    if spec.kind == "pose":
-        qn = np.linalg.norm(values[:, 3:7], axis=1)
-        zero_q = qn < 1e-6
-        if np.any(zero_q & ~missing):
-            missing |= zero_q
-    if np.any(missing):
-        bad_lines = [line_nos[j] for j in np.flatnonzero(missing)]
-        warnings.append(
-            f"{p}: {len(bad_lines)} of {n} rows with missing values (NaN, inf, empty or a "
-            f"zero quaternion) dropped: line {_line_list(bad_lines)}"
-        )
-    keep = ~missing
-    kept_lines = [line_nos[j] for j in np.flatnonzero(keep)]
-    stamp_ns = stamp_ns[keep]
-    values = values[keep] * np.asarray(spec.scale)
-    if len(stamp_ns) > 1:
-        dt = np.diff(stamp_ns)
-        bad = np.flatnonzero(dt <= 0)
-        if len(bad):
-            k = int(bad[0])
-            how = "is repeated" if dt[k] == 0 else "goes back"
-            msg = (
-                f"{p}:{kept_lines[k + 1]}: time {how} ({stamp_ns[k + 1] / 1e9:.9f} s after "
-                f"{stamp_ns[k] / 1e9:.9f} s on line {kept_lines[k]}); time must increase"
-            )
+
+def _strict_table(
+    p: Path,
+    spec: CsvStreamSpec,
+    lines: Sequence[str],
+    cols: tuple[list[int], int | None, int, int],
+    ends_with_newline: bool,
+    warnings: list[str],
+) -> tuple[Array, NDArray[np.int64], NDArray[np.bool_], list[int]]:
+    """Line by line, naming lines: (values, stamps, missing rows, line numbers)."""
+    col_idx, t_idx, width, start = cols
+    body = _csv_rows(p, lines, start, spec.delimiter)
+    line_nos = list(range(start + 1, start + 1 + len(body)))
+    for j, r in enumerate(body):
+        if len(r) != width:
+            if j == len(body) - 1 and not ends_with_newline:
+                warnings.append(
+                    f"{p}:{line_nos[j]}: truncated last line ({len(r)} of {width} cells) dropped"
+                )
+                body.pop()
+                line_nos.pop()
+                break
+            msg = f"{p}:{line_nos[j]}: {len(r)} cells, expected {width}"
             raise RecordingError(msg)
+    values, dropped = cells_to_float_cut_last(
+        [[r[c] for c in col_idx] for r in body],
+        path=p,
+        line_numbers=line_nos,
+        column_names=[str(c) for c in spec.columns],
+        ends_with_newline=ends_with_newline,
+        warnings=warnings,
+    )
+    if dropped:
+        body.pop()
+    missing = np.any(np.isnan(values), axis=1)
+    stamp_ns = np.zeros(len(body), dtype=np.int64)
+    if t_idx is not None:
+        for j, r in enumerate(body):
+            cell = r[t_idx]
+            try:
+                stamp_ns[j] = seconds_text_to_ns(cell, digits=spec.time_digits)
+            except ValueError as err:
+                if cell.strip().lower() in ("", "nan", "null", "na", "n/a"):
+                    missing[j] = True
+                    continue
+                msg = (
+                    f"{p}:{line_nos[j]}: column {spec.time_column!r}: not a time: "
+                    f"{cell[:40]!r} ({err})"
+                )
+                raise RecordingError(msg) from None
+    return values, stamp_ns, missing, line_nos
+
+
+def _rate_stamps(p: Path, n: int, rate_hz: float) -> NDArray[np.int64]:
+    """Stamps k / rate (ns) of a file without a time column."""
+    if n > 1 and (n - 1) * 1e9 / rate_hz >= 2**62:
+        msg = f"{p}: {n} rows at rate_hz = {rate_hz:g} run beyond the int64 ns range"
+        raise RecordingError(msg)
+    return np.asarray(np.rint(np.arange(n) * (1e9 / rate_hz)), dtype=np.int64)
+
+
+def _check_increasing(p: Path, stamp_ns: NDArray[np.int64], kept_lines: Sequence[int]) -> None:
+    dt = np.diff(stamp_ns)
+    bad = np.flatnonzero(dt <= 0)
+    if len(bad):
+        k = int(bad[0])
+        how = "is repeated" if dt[k] == 0 else "goes back"
+        msg = (
+            f"{p}:{kept_lines[k + 1]}: time {how} ({stamp_ns[k + 1] / 1e9:.9f} s after "
+            f"{stamp_ns[k] / 1e9:.9f} s on line {kept_lines[k]}); time must increase"
+        )
+        raise RecordingError(msg)
+
+
+def _plausible(p: Path, spec: CsvStreamSpec, values: Array, warnings: list[str]) -> Array:
+    """Quaternion order and norm, mm-looking positions, kN-looking forces (warnings)."""
     if spec.kind == "pose" and len(values):
         if spec.quaternion_order == "wxyz":
             values = np.hstack([values[:, :3], values[:, 4:7], values[:, 3:4]])
@@ -613,15 +600,58 @@ def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[
         fmax = float(np.max(np.abs(values[:, :3])))
         if fmax > _MAX_FORCE_N:
             warnings.append(f"{p}: forces up to {fmax:.4g} N; check force_unit (N, kN, mN)")
+    return values
+
+
+def read_csv_stream(path: str | os.PathLike[str], spec: CsvStreamSpec) -> tuple[Stream, list[str]]:
+    """Read one CSV file as the stream ``spec`` describes.
+
+    Returns the Stream (SI units, stamps int64 ns) and the warnings.  Raises
+    MissingStreamError (file or column absent) or RecordingError (bad cells,
+    time not strictly increasing, empty file).
+    """
+    p = Path(path)
+    warnings: list[str] = []
+    lines, ends_with_newline = _csv_lines(p, spec)
+    cols = _csv_columns(p, spec, lines)
+    col_idx, t_idx, width, start = cols
+    text = "\n".join(lines)
+    fast = _fast_table(text, spec, start=start, width=width, col_idx=col_idx, t_idx=t_idx)
+    if fast is not None and fast[0].shape[0] == len(lines) - start:
+        values, stamp_ns = fast
+        line_nos = list(range(start + 1, start + 1 + len(values)))
+        missing = np.zeros(len(values), dtype=bool)
+    else:
+        values, stamp_ns, missing, line_nos = _strict_table(
+            p, spec, lines, cols, ends_with_newline, warnings
+        )
+    n = len(values)
+    # ±inf is no measurement (a saturated or broken driver): dropped like NaN, with the
+    # warning below, instead of turning into NaN when a quaternion is normalised
+    missing |= np.any(np.isinf(values), axis=1)
+    if t_idx is None:
+        stamp_ns = _rate_stamps(p, n, float(spec.rate_hz or 1.0))
+    if spec.kind == "pose":
+        missing |= np.linalg.norm(values[:, 3:7], axis=1) < 1e-6  # zero quaternion: lost
+    if np.any(missing):
+        bad_lines = [line_nos[j] for j in np.flatnonzero(missing)]
+        warnings.append(
+            f"{p}: {len(bad_lines)} of {n} rows with missing values (NaN, inf, empty or a "
+            f"zero quaternion) dropped: line {_line_list(bad_lines)}"
+        )
+    keep = ~missing
+    stamp_ns = stamp_ns[keep]
+    _check_increasing(p, stamp_ns, [line_nos[j] for j in np.flatnonzero(keep)])
+    values = _plausible(p, spec, values[keep] * np.asarray(spec.scale), warnings)
     stream = Stream(
         stamp_ns,
         values,
         kind=spec.kind,
-        columns=canon,
+        columns=KIND_COLUMNS[spec.kind],
         frame=spec.frame,
         source=str(p),
         clock=spec.clock,
-        stamp_source=stamp_source,
+        stamp_source="file" if t_idx is not None else "rate",
     )
     return stream, warnings
 

@@ -250,3 +250,14 @@ def test_qtm_row_missing_a_cell_is_reported(rec: Recording, tmp_path: Path) -> N
     warned = [w for w in got.warnings if "partly empty" in w]
     assert len(warned) == 1
     assert f"line {row + 4}" in warned[0]
+
+
+@pytest.mark.parametrize("time", ["99999999999.500000000", "1e300", "-1e19"])
+def test_csv_time_beyond_int64_ns_is_an_error_naming_the_line(time: str, tmp_path: Path) -> None:
+    folder = tmp_path / "csv"
+    folder.mkdir()
+    rows = ["time,fx,fy,fz,tx,ty,tz"]
+    rows += [f"{k}.000000000,0,0,0,0,0,0" for k in range(1, 6)] + [f"{time},0,0,0,0,0,0"]
+    (folder / "ft_robot.csv").write_text("\n".join(rows) + "\n")
+    with pytest.raises(RecordingError, match=r"ft_robot\.csv:7: .*int64"):
+        read_recording(folder, require=())
