@@ -320,6 +320,7 @@ def read_parquet(path: str | os.PathLike[str]) -> Recording:
     """
     p = Path(path)
     try:
+        _check_parquet_sizes(p, pq.read_metadata(p))
         table = pq.read_table(p)
     except FileNotFoundError as err:
         msg = f"{p}: file not found"
@@ -360,6 +361,21 @@ def read_parquet(path: str | os.PathLike[str]) -> Recording:
                 np.zeros(0, np.int64), np.zeros((0, len(m["columns"]))), m
             )
     return Recording(streams, meta["metadata"])
+
+
+#: Largest ratio of the row groups' declared (uncompressed) size to the file size believed.
+_MAX_PARQUET_RATIO = 1024
+_PARQUET_SLACK = 1 << 20  # bytes: small files may declare more than they hold
+
+
+def _check_parquet_sizes(p: Path, md: Any) -> None:
+    """The row groups' declared sizes against the file's: a header must not make phri
+    allocate gigabytes for a file of kilobytes."""
+    declared = sum(md.row_group(i).total_byte_size for i in range(md.num_row_groups))
+    size = p.stat().st_size
+    if declared > _MAX_PARQUET_RATIO * size + _PARQUET_SLACK:
+        msg = f"{p}: the Parquet metadata declares {declared} bytes of data in a {size}-byte file"
+        raise RecordingError(msg)
 
 
 _META_TEXT = ("kind", "frame", "source", "clock", "stamp_source", "unit")

@@ -261,3 +261,24 @@ def test_csv_time_beyond_int64_ns_is_an_error_naming_the_line(time: str, tmp_pat
     (folder / "ft_robot.csv").write_text("\n".join(rows) + "\n")
     with pytest.raises(RecordingError, match=r"ft_robot\.csv:7: .*int64"):
         read_recording(folder, require=())
+
+
+def test_parquet_sizes_are_checked_against_the_file(
+    rec: Recording, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import phri_analysis.recording as recording
+
+    p = recording.write_parquet(rec, tmp_path / "t.parquet")
+    declared = sum(
+        m.row_group(i).total_byte_size
+        for m in [recording.pq.read_metadata(p)]
+        for i in range(m.num_row_groups)
+    )
+    # a ratio just below what this file declares: its row groups now look too big
+    ratio = declared / p.stat().st_size
+    monkeypatch.setattr(recording, "_PARQUET_SLACK", 0)
+    monkeypatch.setattr(recording, "_MAX_PARQUET_RATIO", ratio * 0.99)
+    with pytest.raises(RecordingError, match=r"declares \d+ bytes of data"):
+        recording.read_parquet(p)
+    monkeypatch.setattr(recording, "_MAX_PARQUET_RATIO", ratio * 1.01)
+    assert recording.read_parquet(p).equals(rec)
