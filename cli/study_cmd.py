@@ -85,11 +85,20 @@ def _echo_summary(analysis: Any) -> None:
         mean = ", ".join(f"{v:.2f}" for v in s["mean"])
         mx = ", ".join(f"{v:.2f}" for v in s["max"])
         typer.echo(f"  {c:<9} interaction error mean [{mean}]  max [{mx}]  (x, y, z)")
+    # what the design supports first: subject-level tests below ten subjects
+    lead = next((t.method for t in analysis.tests), "mixedlm")
     for t in analysis.tests:
-        if t.method == "mixedlm":
+        if t.method == lead:
+            model = f" ({t.model})" if t.model else ""
             typer.echo(
-                f"  mixedlm {t.contrast:<22} {t.axis}: {t.estimate:+.2f} (p_holm {t.p_holm:.3g})"
+                f"  {t.method}{model} {t.contrast:<22} {t.axis}: {t.estimate:+.2f} "
+                f"(p_holm {t.p_holm:.3g})"
             )
+    for x in analysis.sensitivity[:1]:
+        typer.echo(
+            f"  sensitivity: {x.n_subjects} subjects detect d_z >= {x.min_dz:.2f} "
+            f"({x.test}, 80 % power, alpha {x.alpha:g})"
+        )
 
 
 @study_app.command("run")
@@ -139,7 +148,7 @@ def run(
         help="Result cache: a re-run analyses only new or changed trials.",
     ),
 ) -> None:
-    """Analyse every trial of a study and write index.html + metrics.json.
+    """Analyse every trial of a study: index.html, trials.html, metrics.json, CSV tables.
 
     Trials that cannot be read are listed in the report with their error and the
     rest is analysed; the exit status is then 1 (use --strict to stop instead).

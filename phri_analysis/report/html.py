@@ -12,7 +12,7 @@ import base64
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -82,6 +82,8 @@ class Report:
     figures: tuple[RenderedFigure, ...]
     #: file name -> CSV text (trials.csv, stats.csv, per_subject.csv, sensitivity.csv)
     tables: Mapping[str, str] = field(default_factory=dict)
+    #: file name -> HTML of further self-contained pages (trials.html)
+    pages: Mapping[str, str] = field(default_factory=dict)
 
 
 def representative_subject(analysis: StudyAnalysis) -> str:
@@ -458,11 +460,14 @@ def build_report(
     title: str = "phri study report",
     subject: str | None = None,
     with_figures: bool = True,
+    sections: Sequence[Any] = (),
 ) -> Report:
     """Render the HTML report and assemble ``metrics.json`` (nothing is written).
 
     subject : the subject of Fig. 4 (default: :func:`representative_subject`);
-    with_figures : False leaves the figures out (a quick text-only report).
+    with_figures : False leaves the figures out (a quick text-only report);
+    sections : a lab's own :class:`~phri_analysis.report.builder.Section` s, after
+        the built-in ones (see :class:`~phri_analysis.report.builder.StudyReport`).
     """
     figs: list[RenderedFigure] = []
     id_figs: list[RenderedFigure] = []
@@ -506,19 +511,32 @@ def build_report(
             per_subject=_sorted_per_subject(analysis),
             trial_counts=analysis.trial_counts(),
             tests=[t for t in analysis.tests],
-            id_rows=[
-                (r, r.identification)
-                for r in _sorted_results(analysis)
-                if r.identification is not None
-            ],
+            id_rows=[(r, r.identification) for r in _sorted_results(analysis)],
         )
-    html = _env().get_template("report.html").render(**ctx)
     tables: dict[str, str] = {}
+    pages: dict[str, str] = {}
+    links: dict[str, str] = {}
     if analysis is not None:
         from phri_analysis.study.tables import csv_tables
 
         tables = csv_tables(analysis)
-    return Report(html=html, metrics=metrics, figures=tuple(figs + id_figs), tables=tables)
+        if with_figures:
+            from phri_analysis.report.trials import PAGE_NAME, trial_links, trial_page
+
+            page = trial_page(analysis, title=f"{title}: trials")
+            if page is not None:
+                pages[PAGE_NAME] = page
+                links = trial_links([r.row.key for r in analysis.results if r.traces is not None])
+    ctx["trial_links"] = links
+    ctx["sections"] = list(sections)
+    html = _env().get_template("report.html").render(**ctx)
+    return Report(
+        html=html,
+        metrics=metrics,
+        figures=tuple(figs + id_figs + [f for sec in sections for f in sec.figures]),
+        tables=tables,
+        pages=pages,
+    )
 
 
 def write_report_files(folder: str | os.PathLike[str], report: Report) -> Path:
@@ -533,7 +551,7 @@ def write_report_files(folder: str | os.PathLike[str], report: Report) -> Path:
         json.dumps(report.metrics, indent=2, default=json_default, allow_nan=False) + "\n",
         encoding="utf-8",
     )
-    for name, text in report.tables.items():
+    for name, text in {**report.tables, **report.pages}.items():
         (tmp / name).write_text(text, encoding="utf-8")
     fig_dir = tmp / "figures"
     fig_dir.mkdir(exist_ok=True)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -133,6 +133,8 @@ class TrialResult:
     samples: int
     identification: Mapping[str, Any] | None = None
     notes: tuple[str, ...] = ()
+    #: decimated signals for the trial's interactive page (study/traces.py) or None
+    traces: Mapping[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -235,9 +237,21 @@ def analyse_trial(task: TrialTask) -> TrialResult:
         human = preprocess_human_force(
             recording, config, mode=opts.preprocess_mode, clock_offset_s=offset
         )
-        return trial_result_from_signals(row, human, opts)
+        result = trial_result_from_signals(row, human, opts)
+        return replace(result, traces=_traces(human, recording, config))
     signals = preprocess(recording, config, mode=opts.preprocess_mode, clock_offset_s=offset)
-    return trial_result_from_signals(row, signals, opts)
+    result = trial_result_from_signals(row, signals, opts)
+    return replace(result, traces=_traces(signals, recording, config))
+
+
+def _traces(signals: Any, recording: Any, config: TrialConfig) -> Mapping[str, Any] | None:
+    """The trial page's data; a trial whose signals cannot be traced still counts."""
+    from phri_analysis.study.traces import trial_traces
+
+    try:
+        return trial_traces(signals, recording, config)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
 
 
 def trial_result_from_signals(

@@ -25,9 +25,33 @@ REPORT_FIGURES = frozenset(
 )
 
 
+def _with_traces(results: list, rng: np.random.Generator) -> list:
+    """Each trial gets page data shaped like study/traces.py's (no recordings needed)."""
+    from dataclasses import replace
+
+    t = np.linspace(0, 10, 200)
+    t_est = np.linspace(0, 10, 60)
+    out = []
+    for r in results:
+        f = np.stack([np.sin(t + k) for k in range(3)], axis=1) * 5
+        traces = {
+            "t_s": t,
+            "f_raw_s": f + rng.normal(0, 0.3, f.shape),
+            "f_filt_s": f,
+            "f_world": f[:, ::-1],
+            "p_w_r": np.stack([0.1 * t, 0 * t, 1 + 0 * t], axis=1),
+            "t_est_s": t_est,
+            "mass_kg": 3 + np.exp(-t_est),
+            "com_m": np.tile([0.3, 0.0, 0.0], (60, 1)),
+        }
+        out.append(replace(r, traces={k: np.asarray(v, np.float32) for k, v in traces.items()}))
+    return out
+
+
 @pytest.fixture(scope="session")
 def analysis() -> StudyAnalysis:
-    return summarise(synthetic_results(np.random.default_rng(5)), options=StudyOptions(length=L))
+    results = _with_traces(synthetic_results(np.random.default_rng(5)), np.random.default_rng(6))
+    return summarise(results, options=StudyOptions(length=L))
 
 
 @pytest.fixture(scope="session")
