@@ -13,6 +13,7 @@ from phri_analysis.estimation import (
     RLSEstimator,
     rls_replay,
 )
+from phri_analysis.estimation.online.forgetting import PaperRLSSettings
 from tests.estimation.reference import rls_information_per_sample, rls_per_sample
 from tests.estimation.synth import problem
 
@@ -57,6 +58,8 @@ def test_paper_settings_are_the_published_ones() -> None:
     assert PAPER_RLS.schedule.breaks_s == (PUBLISHED_SWITCH_S,)
     assert PAPER_RLS.theta0 == (1.0,) * 10
     assert PAPER_SCHEDULE is PAPER_RLS.schedule
+    online = PaperRLSSettings()  # the online replay of the paper's run uses the same
+    assert (online.p0, online.schedule) == (PUBLISHED_P0, PAPER_RLS.schedule)
 
 
 @pytest.mark.parametrize("t0_s", [0.0, 40.0])

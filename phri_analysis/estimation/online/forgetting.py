@@ -33,7 +33,7 @@ from phri_analysis.estimation.online._common import (
     held,
     noise_scale,
 )
-from phri_analysis.estimation.rls import PAPER_SCHEDULE, ForgettingSchedule, rls_replay
+from phri_analysis.estimation.rls import PAPER_RLS, ForgettingSchedule, rls_replay
 
 __all__ = ["EFRASettings", "PaperRLSSettings", "replay_rls_efra", "replay_rls_paper"]
 
@@ -45,8 +45,8 @@ _IU = np.triu_indices(10)
 class PaperRLSSettings:
     """The paper's run (defaults) and how often its standard error is evaluated."""
 
-    schedule: ForgettingSchedule = PAPER_SCHEDULE
-    p0: float = 100.0
+    schedule: ForgettingSchedule = PAPER_RLS.schedule
+    p0: float = PAPER_RLS.p0
     std_every: int = 10
 
 
