@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.phri-installed
 
-.PHONY: demo test bench lint venv clean browser fuzz
+.PHONY: demo test bench lint venv clean browser fuzz mutation
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -29,6 +29,15 @@ browser:
 # make test runs the whole of make lint (ruff and mypy strict), so CI checks it.
 test: $(STAMP) browser lint
 	$(PY) -m pytest -q
+
+# Mutation testing (mutmut) of the physics and statistics core, module by module, each
+# against its own tests (tools/mutation.py has the test map), under nice -n 19.  Not
+# part of `make test`: a full run takes hours on a loaded 2-core machine.  Pick modules
+# with `make mutation MUTATION_TARGETS="dynamics frames"`; results are cached in
+# build/mutation/.
+MUTATION_TARGETS ?=
+mutation: $(STAMP)
+	$(PY) tools/mutation.py $(MUTATION_TARGETS)
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py

@@ -130,3 +130,77 @@ def test_consistency_rejects_nan() -> None:
 def test_zero_mass_has_no_com() -> None:
     with pytest.raises(FrameError, match="mass is zero"):
         inertial_from_theta(np.zeros(10))
+
+
+@pytest.mark.parametrize("bad", ["a", "g", "omega", "omega_dot"])
+def test_regressor_error_names_the_bad_input(bad: str) -> None:
+    args = {n: np.zeros(3) for n in ("a", "g", "omega", "omega_dot")}
+    args[bad] = np.zeros(4)
+    with pytest.raises(FrameError, match=rf"^{bad}: expected shape \(\.\.\., 3\), got \(4,\)"):
+        regressor(**args)
+
+
+def test_shape_errors_name_the_quantity() -> None:
+    from phri_analysis.dynamics import vector_from_inertia
+
+    cases = [
+        (lambda: vector_from_inertia(np.zeros((3, 4))), r"^inertia: expected shape"),
+        (lambda: inertia_from_vector(np.zeros(5)), r"^J': expected shape \(\.\.\., 6\)"),
+        (lambda: theta_from_pseudo_inertia(np.zeros((3, 3))), r"^pseudo-inertia: expected"),
+        (lambda: predict_wrench(np.zeros(9), np.zeros((6, 10))), r"^theta: expected"),
+        (lambda: pseudo_inertia(np.zeros(9)), r"^theta: expected"),
+        (lambda: check_consistency(np.zeros(9)), r"^theta: expected"),
+        (lambda: inertial_from_theta(np.zeros(9)), r"^theta: expected"),
+        (lambda: dot_matrix(np.zeros(2)), r"^\[\.a\]: expected"),
+        (lambda: InertialParameters.from_com_inertia(1.0, [0, 0], np.eye(3)), r"^com_m: "),
+    ]
+    for call, pattern in cases:
+        with pytest.raises(FrameError, match=pattern):
+            call()
+
+
+def test_inertia_vector_layout_batched_and_float(rng: np.random.Generator) -> None:
+    """J' = [J_xx, J_xy, J_xz, J_yy, J_yz, J_zz] over a batch (N, 3, 3) <-> (N, 6)."""
+    from phri_analysis.dynamics import vector_from_inertia
+
+    J = np.stack([random_body(rng)[2] for _ in range(4)])
+    J = 0.5 * (J + J.transpose(0, 2, 1))  # exactly symmetric
+    v = vector_from_inertia(J)
+    assert v.shape == (4, 6)
+    np.testing.assert_array_equal(v[:, 0], J[:, 0, 0])
+    np.testing.assert_array_equal(v[:, 1], J[:, 0, 1])
+    np.testing.assert_array_equal(v[:, 4], J[:, 1, 2])
+    np.testing.assert_array_equal(inertia_from_vector(v), J)
+    assert vector_from_inertia(np.eye(3, dtype=int)).dtype == np.float64
+
+
+def test_row_shaped_inputs_give_one_body() -> None:
+    """A CoM (1, 3) or θ (1, 10), e.g. one row of a table, is one body."""
+    p = InertialParameters.from_com_inertia(2.0, [[0.1, -0.2, 0.3]], np.eye(3) * 0.01)
+    assert p.com_m.shape == (3,)
+    assert p.inertia_kg_m2.shape == (3, 3)
+    q = inertial_from_theta(p.theta[None, :])
+    assert q.com_m.shape == (3,)
+    np.testing.assert_allclose(q.com_m, [0.1, -0.2, 0.3])
+    np.testing.assert_allclose(pseudo_inertia(p.theta[None, :]), pseudo_inertia(p.theta))
+    assert check_consistency(p.theta[None, :]).consistent
+
+
+def test_nan_report_says_why() -> None:
+    report = check_consistency(np.full(10, np.nan))
+    assert report.consistent is False
+    assert report.failures == ("theta contains NaN or inf",)
+    assert np.isnan(report.min_eigenvalue)
+    assert report.principal_moments_kg_m2.shape == (3,)
+    assert np.all(np.isnan(report.principal_moments_kg_m2))
+
+
+def test_inertial_parameters_equality() -> None:
+    a = InertialParameters.from_com_inertia(1.0, [0.1, 0.0, 0.0], np.eye(3) * 0.01)
+    same = InertialParameters.from_com_inertia(1.0, [0.1, 0.0, 0.0], np.eye(3) * 0.01)
+    assert a == same
+    assert a != InertialParameters(2.0, a.com_m, a.inertia_kg_m2)
+    assert a != InertialParameters(1.0, a.com_m + 0.1, a.inertia_kg_m2)
+    assert a != InertialParameters(1.0, a.com_m, a.inertia_kg_m2 * 2)
+    assert a != "a body"
+    assert a.__eq__(object()) is NotImplemented

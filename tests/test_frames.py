@@ -81,3 +81,68 @@ def test_bad_shapes_raise_frame_error() -> None:
         skew([1.0, 2.0])
     with pytest.raises(FrameError, match="non-zero"):
         R_from_q_xyzw([0.0, 0.0, 0.0, 0.0])
+
+
+def test_shape_errors_name_the_argument() -> None:
+    from phri_analysis import frames as fr
+
+    z3, z4 = np.zeros(3), np.zeros(4)
+    R = np.eye(3)
+    cases = [
+        (lambda: fr.as_vectors(z4), r"^vector: expected shape \(\.\.\., 3\), got \(4,\)"),
+        (lambda: fr.skew(z4), r"^skew: expected shape \(\.\.\., 3\)"),
+        (lambda: fr.unskew(np.zeros((3, 4))), r"^unskew: expected shape \(\.\.\., 3, 3\)"),
+        (lambda: fr.R_from_q_xyzw(z3), r"^q_xyzw: expected shape \(\.\.\., 4\)"),
+        (lambda: fr.q_xyzw_from_R(np.zeros((3, 4))), r"^R: expected shape \(\.\.\., 3, 3\)"),
+        (lambda: fr.q_xyzw_from_q_wxyz(z3), r"^q_wxyz: expected shape"),
+        (lambda: fr.q_wxyz_from_q_xyzw(z3), r"^q_xyzw: expected shape"),
+        (lambda: fr.continuous_q_xyzw(z3), r"^q_xyzw: expected shape"),
+        (lambda: fr.transform_wrench(z4, z3, R, z3), r"^f_s: expected"),
+        (lambda: fr.transform_wrench(z3, z4, R, z3), r"^tau_s: expected"),
+        (lambda: fr.transform_wrench(z3, z3, R, z4), r"^p_r_s: expected"),
+        (lambda: fr.velocity_at_point(z4, z3, z3), r"^v_a: expected"),
+        (lambda: fr.velocity_at_point(z3, z4, z3), r"^omega: expected"),
+        (lambda: fr.velocity_at_point(z3, z3, z4), r"^p_a_b: expected"),
+        (lambda: fr.grasp_velocity_map(z4), r"^p_a_b: expected shape \(\.\.\., 3\)"),
+        (lambda: fr.grasp_velocity_map(np.zeros((2, 3))), r"^p_a_b: expected shape \(3,\)"),
+        (lambda: fr.R_from_q_xyzw([0.0, 0, 0, 0]), r"^q_xyzw: quaternions must be finite"),
+    ]
+    for call, pattern in cases:
+        with pytest.raises(FrameError, match=pattern):
+            call()
+
+
+def test_batched_and_single_shapes(rng: np.random.Generator) -> None:
+    from phri_analysis.frames import skew, unskew
+
+    w = rng.normal(size=(5, 3))
+    np.testing.assert_array_equal(unskew(skew(w)), w)  # (5, 3, 3) -> (5, 3)
+    R = Rotation.random(random_state=rng).as_matrix()
+    assert q_xyzw_from_R(R).shape == (4,)
+    q = np.array([0.1, 0.2, 0.3, 0.9])
+    np.testing.assert_array_equal(q_wxyz_from_q_xyzw(q), [0.9, 0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(q_xyzw_from_q_wxyz([0.9, 0.1, 0.2, 0.3]), q)
+    # one zero quaternion in a batch is an error, not hidden by the others' norm
+    with pytest.raises(FrameError, match="finite and non-zero"):
+        R_from_q_xyzw([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]])
+
+
+def test_q_from_R_is_canonical() -> None:
+    """w ≥ 0, and for a half turn (w = 0) the first non-zero component positive."""
+    half_x = np.diag([1.0, -1.0, -1.0])
+    np.testing.assert_allclose(q_xyzw_from_R(half_x), [1.0, 0.0, 0.0, 0.0], atol=1e-12)
+    Rs = Rotation.from_rotvec(np.array([[0, 0, 3.0], [0, 0, -3.0], [2.0, -1, 0]])).as_matrix()
+    assert np.all(q_xyzw_from_R(Rs)[:, 3] >= 0)
+
+
+def test_continuous_q_keeps_the_first_sample() -> None:
+    from phri_analysis.frames import continuous_q_xyzw
+
+    q = np.array([[0.0, 0.0, 0.6, 0.8], [0.0, 0.0, -0.62, -0.78], [0.0, 0.0, 0.64, 0.77]])
+    out = continuous_q_xyzw(q)
+    np.testing.assert_array_equal(out[0], q[0])
+    np.testing.assert_array_equal(out[1], -q[1])
+    np.testing.assert_array_equal(out[2], q[2])
+    np.testing.assert_array_equal(continuous_q_xyzw(q[:1]), q[:1])
+    assert continuous_q_xyzw(np.zeros((0, 4))).shape == (0, 4)
+    np.testing.assert_array_equal(continuous_q_xyzw(q[0]), q[0])  # one sample, (4,)
