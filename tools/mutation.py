@@ -142,8 +142,9 @@ def _mutmut(d: Path, *args: str) -> subprocess.CompletedProcess[str]:
 def _by_tokens(mutated: Path, prefix: str, tokens: tuple[str, ...]) -> list[str]:
     """Mutants in mutmut's generated module whose changed lines contain a token."""
     src = mutated.read_text()
+    all_lines = src.splitlines()
     funcs = {
-        n.name: (ast.get_source_segment(src, n) or "").splitlines()
+        n.name: all_lines[n.lineno - 1 : n.end_lineno]
         for n in ast.walk(ast.parse(src))
         if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef) and "__mutmut_" in n.name
     }
