@@ -13,6 +13,14 @@ from phri_analysis.estimation.online._common import (
     online_problem,
     realisable,
 )
+from phri_analysis.estimation.online.compare import (
+    CONVERGED,
+    REPORT_TIMES_S,
+    OnlineComparison,
+    OnlineScore,
+    compare_online,
+    errors_over_time,
+)
 from phri_analysis.estimation.online.consistent import EKFSettings, ProjectedSettings
 from phri_analysis.estimation.online.forgetting import EFRASettings, PaperRLSSettings
 from phri_analysis.estimation.online.kalman import KalmanSettings, WindowSettings
@@ -24,19 +32,25 @@ from phri_analysis.estimation.online.replay import (
 from phri_analysis.estimation.online.rtls import RTLSSettings, TAGKSettings
 
 __all__ = [
+    "CONVERGED",
     "DEFAULT_PRIOR_THETA",
     "ONLINE_METHODS",
+    "REPORT_TIMES_S",
     "EFRASettings",
     "EKFSettings",
     "KalmanSettings",
     "NoiseScale",
+    "OnlineComparison",
     "OnlineProblem",
+    "OnlineScore",
     "OnlineTrajectory",
     "PaperRLSSettings",
     "ProjectedSettings",
     "RTLSSettings",
     "TAGKSettings",
     "WindowSettings",
+    "compare_online",
+    "errors_over_time",
     "noise_scale",
     "online_problem",
     "realisable",

@@ -144,8 +144,8 @@ def noise_scale(
     """``s²_k κ_k`` (N,) from whitened residuals ``e_w`` (N, 6), using samples ≤ k only.
 
     decay : (N,) forgetting factor δ_k of an exponentially weighted estimator; the
-    lag-l autocorrelation then enters κ with the weight ``δ_k^l`` it has in that
-    estimator's sum (default 1: no forgetting).
+    lag-l product ``e_k·e_{k-l}`` then enters κ with the weight ``δ_k^l`` it has in
+    that estimator's sum (default 1: no forgetting).
     """
     st = settings or NoiseScale()
     E = np.asarray(e_w, dtype=np.float64)
@@ -156,16 +156,17 @@ def noise_scale(
     if lags == 0 or n < 2:
         return np.asarray(np.maximum(s2, 1e-300))
     L = min(lags, n - 1)
-    prods = np.zeros((n, L))
-    for lag in range(1, L + 1):
-        prods[lag:, lag - 1] = np.einsum("ni,ni->n", E[lag:], E[:-lag])
     lag_idx = np.arange(1, L + 1)
     w = 2.0 * (1.0 - lag_idx / (L + 1.0))
-    if decay is None:
-        acov = _ewma(prods @ w, a) / 6.0
-    else:
-        d = np.asarray(decay, dtype=np.float64).reshape(-1)
-        acov = np.einsum("nl,nl->n", _ewma(prods, a), w * d[:, None] ** lag_idx) / 6.0
+    d = np.ones(n) if decay is None else np.asarray(decay, dtype=np.float64).reshape(-1)
+    # Σ_l w_l δ^l e_k·e_{k-l} = e_k · FIR(e)_k: one filter per distinct δ, not L products
+    lagged = np.empty(n)
+    for value in np.unique(d):
+        sel = d == value
+        taps = np.r_[0.0, w * float(value) ** lag_idx]
+        fir = lfilter(taps, [1.0], E, axis=0)
+        lagged[sel] = np.einsum("ni,ni->n", E[sel], fir[sel])
+    acov = _ewma(lagged, a) / 6.0
     # a negative κ would be a sampling artefact of a short history: never below 1/4
     kappa = np.maximum(1.0 + acov / np.maximum(s2, 1e-300), 0.25)
     return np.asarray(np.maximum(s2 * kappa, 1e-300))

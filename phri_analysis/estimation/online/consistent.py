@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.signal import lfilter
 
 from phri_analysis.dynamics import theta_from_pseudo_inertia
 from phri_analysis.errors import EstimationError
@@ -53,29 +54,44 @@ _ROW = np.array([0, 1, 2, 0, 1, 0, 0, 1, 2])
 _COL = np.array([0, 1, 2, 1, 2, 2, 3, 3, 3])
 
 
+_DIAG9 = np.arange(9)
+_TT = np.ascontiguousarray(_T.T)
+
+
 def theta_and_jacobian(xi: Array) -> tuple[Array, Array]:
     """θ (10,) and ``∂θ/∂ξ`` (10, 10) of the log-Cholesky reals ξ (closed form).
 
     ``P = e^{2α} Ū Ūᵀ``; ``∂P/∂α = 2P``, ``∂P/∂Ū_ab = e^{2α}(E_ab Ūᵀ + Ū E_ba)`` with
     the chain factor ``e^{d}`` on the diagonal entries.
     """
-    a = float(xi[0])
+    e2a = np.exp(2.0 * xi[0])
+    ed = np.exp(xi[1:4])
+    Ub = np.zeros((4, 4))
+    Ub[_ROW[:3], _COL[:3]] = ed
+    Ub[_ROW[3:], _COL[3:]] = xi[4:]
+    Ub[3, 3] = 1.0
+    P = (Ub @ Ub.T).reshape(1, 16) * e2a
+    M = np.zeros((9, 4, 4))
+    M[_DIAG9, _ROW, :] = Ub[:, _COL].T
+    f = np.ones(9)
+    f[:3] = ed
+    dP = np.empty((10, 16))
+    dP[0] = 2.0 * P[0]
+    dP[1:] = (M + M.transpose(0, 2, 1)).reshape(9, 16) * (f * e2a)[:, None]
+    return (P @ _TT)[0], (dP @ _TT).T
+
+
+_HALVINGS = 12
+_LM_TRIES = 4
+
+
+def _theta(xi: Array) -> Array:
+    """θ (10,) of ξ alone (the cheap part of :func:`theta_and_jacobian`)."""
     Ub = np.zeros((4, 4))
     Ub[_ROW[:3], _COL[:3]] = np.exp(xi[1:4])
     Ub[_ROW[3:], _COL[3:]] = xi[4:]
     Ub[3, 3] = 1.0
-    e2a = np.exp(2.0 * a)
-    P = e2a * (Ub @ Ub.T)
-    M = np.zeros((9, 4, 4))
-    M[np.arange(9), _ROW, :] = Ub[:, _COL].T
-    f = np.r_[np.exp(xi[1:4]), np.ones(6)] * e2a
-    dP = np.empty((10, 4, 4))
-    dP[0] = 2.0 * P
-    dP[1:] = (M + M.transpose(0, 2, 1)) * f[:, None, None]
-    return _T @ P.reshape(16), _T @ dP.reshape(10, 16).T
-
-
-_HALVINGS = 12
+    return np.asarray(_T @ (Ub @ Ub.T).reshape(16) * np.exp(2.0 * xi[0]))
 
 
 def _cost(th_s: Array, xi: Array, xi_pred: Array, Pm_inv: Array, dA: Array, db: Array) -> float:
@@ -171,16 +187,24 @@ def replay_ekf(
 
 @dataclass(frozen=True)
 class ProjectedSettings:
-    """p0 : prior variance (scaled); update_every : samples per update; iterations :
-    Levenberg–Marquardt iterations of each projection (warm-started)."""
+    """p0 : prior variance (scaled, a ridge never forgotten); update_every : samples per
+    update; iterations : Levenberg–Marquardt iterations of each projection; delta :
+    forgetting per sample (0.999: a memory of about 2 s at 1 kHz, so that the noise,
+    which the standard error describes, stays above the bias the causal
+    preprocessing leaves in the quadratic ω terms, which it does not)."""
 
     p0: float = 1e4
-    update_every: int = 10
-    iterations: int = 8
+    update_every: int = 20
+    iterations: int = 3
+    delta: float = 0.999
 
     def __post_init__(self) -> None:
-        if not (self.p0 > 0 and int(self.update_every) >= 1 and int(self.iterations) >= 1):
-            msg = f"consistent: need p0 > 0, update_every >= 1, iterations >= 1, got {self}"
+        ok = self.p0 > 0 and int(self.update_every) >= 1 and int(self.iterations) >= 1
+        if not (ok and 0.0 < self.delta <= 1.0):
+            msg = (
+                "consistent: need p0 > 0, update_every >= 1, iterations >= 1, "
+                f"0 < delta <= 1, got {self}"
+            )
             raise EstimationError(msg)
 
 
@@ -216,18 +240,22 @@ def _lm(
         G = R @ (J / c[:, None])
         H = G.T @ G
         g = G.T @ r
-        while lam < 1e12:
-            step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-12), g)
-            th_n, J_n = theta_and_jacobian(xi + step)
+        damp = np.diag(np.diag(H) + 1e-12)
+        accepted = False
+        for _ in range(_LM_TRIES):
+            step = -np.linalg.solve(H + lam * damp, g)
+            th_n = _theta(xi + step)
             r_n = R @ (th_n / c - th_hat_s)
             cost_n = float(r_n @ r_n)
             if np.isfinite(cost_n) and cost_n < cost:
-                xi, th, J, r, cost = xi + step, th_n, J_n, r_n, cost_n
+                accepted = cost - cost_n > 1e-10 * cost
+                xi, th, r, cost = xi + step, th_n, r_n, cost_n
                 lam = max(lam / 10.0, 1e-9)
                 break
             lam *= 10.0
-        else:
+        if not accepted:  # converged, or stuck against the boundary of the set
             break
+        th, J = theta_and_jacobian(xi)
     # keep a margin from the boundary, where d -> -inf and round-off would break
     # positive definiteness (as fit_consistent does)
     xi = log_cholesky_from_theta(th, floor=1e-9)
@@ -250,12 +278,19 @@ def replay_projected(
     at = update_indices(n, st.update_every)
     X, r = gram(pr.Phi_w, pr.y_w)
     th0 = np.asarray(theta0_s, dtype=np.float64)
-    A = np.cumsum(block_sums(X, at), axis=0) + np.eye(10) / st.p0
-    b = np.cumsum(block_sums(r, at), axis=0) + th0 / st.p0
+    d = float(st.delta)
+    # the prior is a constant ridge, never forgotten (no windup in unexcited directions)
+    A = forgotten_sums(X, at, d) + np.eye(10) / st.p0
+    b = forgotten_sums(r, at, d) + th0 / st.p0
     L = np.linalg.cholesky(A)
     Linv = np.linalg.inv(L)
     th_hat = np.einsum("mji,mjk,mk->mi", Linv, Linv, b)
-    cov_at = np.einsum("mji,mji->mi", Linv, Linv)
+    if d == 1.0:
+        cov_at = np.einsum("mji,mji->mi", Linv, Linv)
+    else:  # the sandwich A⁻¹ D A⁻¹ of the exponentially weighted sum
+        P = np.einsum("mki,mkj->mij", Linv, Linv)
+        D = forgotten_sums(X, at, d * d)
+        cov_at = np.einsum("mij,mjk,mik->mi", P, D, P)
     c = pr.c
     ok = realisable(th_hat * c)
     th_at = th_hat.copy()
@@ -267,6 +302,29 @@ def replay_projected(
         _, th_at[j] = _project(th_hat[j], R, xi, c, int(st.iterations))
     theta_s = held(th_at, at, n, th0)
     cov = held(cov_at, at, n, np.full(10, st.p0))
-    scale = noise_scale(pr.residual_w(theta_s), pr.dt_s, noise)
+    decay = None if d == 1.0 else np.full(n, d)
+    scale = noise_scale(pr.residual_w(theta_s), pr.dt_s, noise, decay=decay)
     th_out, std = finish(pr, theta_s, cov, scale)
     return th_out, std, int(st.update_every)
+
+
+def forgotten_sums(x: Array, at: Array, delta: float) -> Array:
+    """``S_j = Σ_{i ≤ at_j} δ^{at_j - i} x_i`` (M, ...) for x (N, ...): the exponentially
+    weighted sums at the update samples (the cumulative sums for δ = 1)."""
+    blocks = block_sums(x, at) if delta == 1.0 else None
+    if blocks is not None:
+        return np.asarray(np.cumsum(blocks, axis=0))
+    ends = at[np.searchsorted(at, np.arange(x.shape[0]))]
+    w = delta ** (ends - np.arange(x.shape[0])).astype(np.float64)
+    dS = block_sums(x * w.reshape(-1, *([1] * (x.ndim - 1))), at)
+    m = np.diff(np.r_[-1, at])
+    out = np.empty_like(dS)
+    out[0] = dS[0]
+    if len(at) > 1:
+        # all blocks but the last have the same length: one IIR filter over the blocks
+        k = len(at) - 1 if m[-1] != m[0] else len(at)
+        g = delta ** float(m[0])
+        out[:k] = lfilter([1.0], [1.0, -g], dS[:k], axis=0)
+        if k < len(at):
+            out[-1] = delta ** float(m[-1]) * out[-2] + dS[-1]
+    return np.asarray(out)

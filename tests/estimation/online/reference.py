@@ -16,20 +16,20 @@ def noise_scale_loop(
     n = e.shape[0]
     a = np.exp(-dt / tau)
     m_pow = 0.0
-    m_lag = np.zeros(lags)
+    m_lag = 0.0
     norm = 0.0
     out = np.empty(n)
     for k in range(n):
         norm = a * norm + (1 - a)
         m_pow = a * m_pow + (1 - a) * float(e[k] @ e[k])
+        lagged = 0.0
         for lag in range(1, lags + 1):
             prod = float(e[k] @ e[k - lag]) if k >= lag else 0.0
-            m_lag[lag - 1] = a * m_lag[lag - 1] + (1 - a) * prod
-        s2 = m_pow / norm / 6.0
-        acc = 0.0
-        for lag in range(1, lags + 1):
             d = 1.0 if decay is None else decay[k] ** lag
-            acc += 2.0 * (1.0 - lag / (lags + 1.0)) * d * m_lag[lag - 1] / norm / 6.0
+            lagged += 2.0 * (1.0 - lag / (lags + 1.0)) * d * prod
+        m_lag = a * m_lag + (1 - a) * lagged
+        s2 = m_pow / norm / 6.0
+        acc = m_lag / norm / 6.0
         kappa = max(1.0 + acc / max(s2, 1e-300), 0.25)
         out[k] = max(s2 * kappa, 1e-300)
     return out
@@ -226,9 +226,10 @@ def projected_loop(
     p0: float,
     every: int,
     iterations: int,
+    delta: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """LS from explicit sums at every update, projected (the production projection) when
-    not realisable."""
+    """Exponentially weighted LS (prior a fixed ridge) from explicit recursions at every
+    update, projected (the production projection) when not realisable."""
     from phri_analysis.dynamics import check_consistency
     from phri_analysis.estimation.batch import log_cholesky_from_theta
     from phri_analysis.estimation.online.consistent import _project
@@ -237,16 +238,20 @@ def projected_loop(
     th = np.empty((n, 10))
     pd = np.empty((n, 10))
     cur, cur_p = theta0.copy(), np.full(10, p0)
-    A = np.eye(10) / p0
-    b = theta0 / p0
+    A_data = np.zeros((10, 10))
+    D = np.zeros((10, 10))
+    b_data = np.zeros(10)
     last_ok = True
     projected = np.zeros(n, dtype=bool)
     for k in range(n):
-        A = A + Phi[k].T @ Phi[k]
-        b = b + Phi[k].T @ y[k]
+        A_data = delta * A_data + Phi[k].T @ Phi[k]
+        D = delta**2 * D + Phi[k].T @ Phi[k]
+        b_data = delta * b_data + Phi[k].T @ y[k]
         if (k + 1) % every == 0 or k == n - 1:
-            cur = np.linalg.solve(A, b)
-            cur_p = np.diag(np.linalg.inv(A))
+            A = A_data + np.eye(10) / p0
+            cur = np.linalg.solve(A, b_data + theta0 / p0)
+            P = np.linalg.inv(A)
+            cur_p = np.diag(P) if delta == 1.0 else np.diag(P @ D @ P)
             ok = bool(check_consistency(cur * c))
             if not ok:
                 R = np.linalg.cholesky(A).T

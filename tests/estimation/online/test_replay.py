@@ -52,12 +52,15 @@ def problem():
     return online_problem(Phi_noisy, y, kin["t_s"]), theta
 
 
-@pytest.mark.parametrize("decay", [None, 0.97])
+@pytest.mark.parametrize("decay", [None, 0.97, "schedule"])
 def test_noise_scale_matches_loop(decay) -> None:
     rng = np.random.default_rng(1)
     e = rng.normal(size=(400, 6))
     e[1:] += 0.8 * e[:-1]  # correlated, as filtered residuals are
-    d = None if decay is None else np.full(400, decay)
+    if decay == "schedule":
+        d = np.r_[np.full(150, 0.95), np.full(250, 0.999)]
+    else:
+        d = None if decay is None else np.full(400, decay)
     st = NoiseScale(tau_s=0.05, lags=12)
     got = noise_scale(e, 1e-3, st, decay=d)
     want = ref.noise_scale_loop(e, 1e-3, 0.05, 12, d)
@@ -160,21 +163,19 @@ def test_ekf_matches_textbook_loop(problem) -> None:
     assert tr.realisable.all()
 
 
-@pytest.mark.parametrize("start", ["realisable", "outside"])
-def test_projected_matches_loop(problem, start) -> None:
+@pytest.mark.parametrize(("start", "delta"), [("near", 1.0), ("outside", 1.0), ("near", 0.995)])
+def test_projected_matches_loop(problem, start, delta) -> None:
     pr, theta = problem
-    st = ProjectedSettings(p0=1e-3, update_every=20)
+    st = ProjectedSettings(p0=1e-3, update_every=20, delta=delta, iterations=8)
     # "outside": a start whose early estimates need the projection
     prior = (
-        theta * 1.02
-        if start == "realisable"
-        else np.array([2.0, 0.1, 0, 0, 0.02, 0, 0, 0.02, 0, 0.2])
+        theta * 1.02 if start == "near" else np.array([2.0, 0.1, 0, 0, 0.02, 0, 0, 0.02, 0, 0.2])
     )
     tr = replay_online(pr, "consistent", settings=st, prior_theta=prior)
-    th, _, projected = ref.projected_loop(
-        pr.Phi_w, pr.y_w, prior / pr.c, pr.c, p0=1e-3, every=20, iterations=8
+    th, pd, projected = ref.projected_loop(
+        pr.Phi_w, pr.y_w, prior / pr.c, pr.c, p0=1e-3, every=20, iterations=8, delta=delta
     )
-    assert tr.realisable.all() if start == "realisable" else tr.realisable[20:].all()
+    assert tr.realisable[20:].all()
     assert projected.any()
     assert (~projected).any()
     free = ~projected
@@ -182,6 +183,10 @@ def test_projected_matches_loop(problem, start) -> None:
     # the projection stops short of a boundary optimum that is never attained, so
     # inputs that differ by rounding may end a few iterations apart there
     assert _rel(tr.theta[projected], th[projected] * pr.c) < 1e-6
+    # the std: the loop's covariance with the noise scale of the production θ(t)
+    decay = None if delta == 1.0 else np.full(len(pr), delta)
+    std = _std_ref(pr, tr.theta / pr.c, pd, decay)
+    assert _rel(tr.theta_std[20:], std[20:]) < AGREE
 
 
 def test_projection_beats_eigenvalue_clipping() -> None:

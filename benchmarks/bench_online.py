@@ -1,0 +1,140 @@
+"""Benchmark: online estimators on the paper's plate and 10 random carried objects.
+
+simulate_identification (30 s, the paper's square-wave excitation and sensor noise)
+-> causal preprocessing (the setup's clock offset known, as on a robot) -> every
+online estimator of ``phri online compare``, scored against the truth, beside the
+paper's RLS on the same recordings.
+
+Target (issue 15): at least one estimator with mass < 1 %, CoM < 1 cm, inertia
+< 10 % of J_max within 2 s and staying there, realisable at every instant, a
+calibrated standard error (RMS of error/std after 1 s within 0.5-2), at <= 20 µs per
+sample (best of 3 replays on the plate, all estimators timed side by side in the
+same run) -- on every one of the 11 recordings.
+
+``--objects N`` (default 10), ``--quick`` (plate + 3 objects).  Exit 1 on a miss.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+WITHIN_S, US_MAX, Z_LO, Z_HI = 2.0, 20.0, 0.5, 2.0
+
+
+def _recordings(n_objects: int) -> list[tuple[str, object, np.ndarray]]:
+    from phri_analysis.preprocess import preprocess
+    from phri_analysis.simulate import paper_plate, random_carried_object, simulate_identification
+
+    out = []
+    bodies = [("plate", paper_plate(), 2026)]
+    for seed in range(n_objects):
+        bodies.append((f"object {seed}", random_carried_object(np.random.default_rng(seed)), seed))
+    for name, body, seed in bodies:
+        sim = simulate_identification(rng=np.random.default_rng(1000 + seed), body=body)
+        sig = preprocess(
+            sim.recording, mode="causal", clock_offset_s=sim.truth.clock_offset_s, align=False
+        )
+        out.append((name, sig, np.asarray(sim.truth.theta)))
+    return out
+
+
+def _timing(sig: object, methods: tuple[str, ...], reps: int = 3) -> dict[str, float]:
+    """Best-of-``reps`` µs per sample, every method once per round (side by side)."""
+    from phri_analysis.estimation.online import online_problem, replay_online
+
+    pr = online_problem(sig.regressor(), sig.y, sig.t_s)  # type: ignore[attr-defined]
+    best = dict.fromkeys(methods, np.inf)
+    for _ in range(reps):
+        for m in methods:
+            tr = replay_online(pr, m)
+            best[m] = min(best[m], tr.us_per_sample)
+    return best
+
+
+def main() -> int:
+    from phri_analysis.estimation.online import ONLINE_METHODS, compare_online
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--objects", type=int, default=10)
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    n_obj = 3 if args.quick else max(0, args.objects)
+    t0 = time.perf_counter()
+    load = os.getloadavg()[0]
+    recs = _recordings(n_obj)
+    methods = ONLINE_METHODS
+    print(
+        f"{len(recs)} recordings (paper plate + {n_obj} random carried objects), 30 s paper "
+        f"excitation and noise, causal preprocessing; load average {load:.1f} on "
+        f"{os.cpu_count()} cores"
+    )
+    results: dict[str, list] = {m: [] for m in methods}
+    for name, sig, theta in recs:
+        cmp = compare_online(sig, theta, methods=methods, source=name)  # type: ignore[arg-type]
+        print(f"\n{name}: m = {theta[0]:.2f} kg")
+        for line in cmp.table():
+            print("  " + line)
+        for s in cmp.scores:
+            results[s.method].append(s)
+    speed = _timing(recs[0][1], methods)
+    print(
+        "\nacross the recordings (worst case; z pooled RMS; µs best of 3 on the plate, all "
+        "estimators timed side by side in one run):"
+    )
+    print(
+        f"  {'method':12s} {'converged (worst)':>17s} {'within 2 s':>10s} "
+        f"{'err @ 2 s (worst)':>22s} {'z rms':>6s} {'z range':>11s} {'realisable':>10s} "
+        f"{'µs/sample':>9s}  target"
+    )
+    winners = []
+    for m in methods:
+        ss = results[m]
+        tc = [s.t_converge_s for s in ss]
+        worst = "never" if any(t is None for t in tc) else f"{max(tc):.2f} s"
+        n_fast = sum(t is not None and t <= WITHIN_S for t in tc)
+        e2 = [s.errors_at.get(2.0) for s in ss]
+        em = max(e["mass_pct"] for e in e2 if e)
+        ec = max(e["com_mm"] for e in e2 if e)
+        ej = max(e["inertia_pct"] for e in e2 if e)
+        zs = np.array([s.z_rms for s in ss])
+        z_pool = float(np.sqrt(np.mean(zs**2)))
+        real = sum(s.realisable for s in ss)
+        ok = (
+            n_fast == len(ss)
+            and real == len(ss)
+            and bool(np.all((zs >= Z_LO) & (zs <= Z_HI)))
+            and speed[m] <= US_MAX
+        )
+        if ok:
+            winners.append(m)
+        print(
+            f"  {m:12s} {worst:>17s} {n_fast:>5d}/{len(ss):<4d} "
+            f"{em:6.3f} % {ec:5.2f} mm {ej:5.1f} % {z_pool:6.2f} {zs.min():5.2f}-{zs.max():<5.2f}"
+            f" {real:>5d}/{len(ss):<4d} {speed[m]:9.1f}  {'MET' if ok else '-'}"
+        )
+    paper = results["rls_paper"]
+    tp = [s.t_converge_s for s in paper]
+    n2 = sum(t is not None and t <= WITHIN_S for t in tp)
+    tmax = max((t for t in tp if t is not None), default=float("nan"))
+    print(
+        f"\npaper's RLS beside them: converged within 2 s on {n2}/{len(tp)} recordings "
+        f"(latest {tmax:.1f} s), never on {sum(t is None for t in tp)}"
+    )
+    print(f"(benchmark wall time {time.perf_counter() - t0:.0f} s)")
+    if winners:
+        print(f"target met by: {', '.join(winners)}")
+        return 0
+    print(
+        "TARGET MISSED: no estimator converged within 2 s, stayed realisable, calibrated "
+        "and <= 20 µs/sample on every recording"
+    )
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
