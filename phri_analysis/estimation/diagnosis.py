@@ -722,20 +722,25 @@ def diagnose_trial(
     offsets = estimate.offsets is not None
     cands: list[Suggestion] = []
     jumps = pose_jumps(signals.t_s, signals.p_w_r, signals.q_w_r_xyzw, st)
+    jump_notes: list[str] = []
     if jumps:
         keep = jump_mask(signals.t_s, jumps, st.jump_margin_s)[sl]
         r_j, th_j = _fit_series(Phi[keep], _total(u)[keep], sigma, offsets=offsets)
-        cands.append(
-            Suggestion(
-                "pose_jumps",
-                None,
-                _jump_text(jumps)
-                + f"; the fit without {st.jump_margin_s:g} s around each has ratio {r_j:.3g}",
-                r_j,
-                "[estimation]\nexclude_pose_jumps = true",
-                float(th_j[0]),
+        text = _jump_text(jumps) + f"; without {st.jump_margin_s:g} s around each"
+        if r_j <= st.residual_ratio and not _physical_theta(th_j, st):
+            cands.append(
+                Suggestion(
+                    "pose_jumps",
+                    None,
+                    text + " the model fits",
+                    r_j,
+                    "[estimation]\nexclude_pose_jumps = true",
+                    float(th_j[0]),
+                )
             )
-        )
+        else:
+            # named, but not offered as the fix: leaving them out does not explain the data
+            jump_notes.append(f"{text} the residual is still {r_j:.3g}× the noise")
     if not problems:
         notes: tuple[str, ...] = ()
         if not estimate.physically_consistent:
@@ -745,7 +750,7 @@ def diagnose_trial(
                 + ") although the model fits: noise on a body near the bound; "
                 "--method consistent enforces it",
             )
-        return Diagnosis(ratio, st.residual_ratio, (), _rank(cands), notes)
+        return Diagnosis(ratio, st.residual_ratio, (), _rank(cands), (*jump_notes, *notes))
 
     solvers = {off: _Solver(Phi, sigma, offsets=off) for off in {offsets, True}}
 
@@ -795,7 +800,9 @@ def diagnose_trial(
     best: dict[tuple[str, str | None], Suggestion] = {}
     for s in _rank(cands):
         best.setdefault((s.kind, s.sensor), s)
-    return Diagnosis(ratio, st.residual_ratio, tuple(problems), _rank(list(best.values())))
+    return Diagnosis(
+        ratio, st.residual_ratio, tuple(problems), _rank(list(best.values())), tuple(jump_notes)
+    )
 
 
 def _mounts(config: TrialConfig, names: Sequence[str]) -> tuple[SensorMount, ...]:

@@ -142,3 +142,22 @@ def test_calibrate_refuses_a_two_sensor_setup(static_dir: Path) -> None:
     res = _run("calibrate", static_dir / "holds.csv")
     assert res.exit_code == 2
     assert "not separable" in res.output
+
+
+def test_the_kth_handover_files_get_no_confident_answer(tmp_path: Path) -> None:
+    # a real recording whose frames and signs are unknown (tests/data/PROVENANCE.md)
+    repo = Path(__file__).resolve().parents[2]
+    cfg = tmp_path / "kth.toml"
+    cfg.write_text(
+        (repo / "data" / "configs" / "kth_handover.toml").read_text()
+        + "\n[clock]\npose_minus_ft_s = 0.0\n"
+    )
+    res = _run("estimate", repo / "tests" / "data" / "kth_handover", "--config", cfg, "--json", "-")
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["trusted"] is False
+    assert data["excitation"]["verdict"].startswith("not assessed")
+    assert any("residual" in p for p in data["diagnosis_summary"]["problems"])
+    strict = _run("estimate", repo / "tests" / "data" / "kth_handover", "--config", cfg, "--strict")
+    assert strict.exit_code == 1
+    assert "NOT to be trusted" in strict.output
