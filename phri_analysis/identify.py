@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import os
 from collections.abc import Collection
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from phri_analysis.config import TrialConfig
 from phri_analysis.errors import ConfigError, ExcitationError
@@ -33,11 +34,13 @@ from phri_analysis.estimation.static import (
     sensor_mounts,
     static_settings,
 )
-from phri_analysis.io.holds import is_hold_table, read_hold_table
+from phri_analysis.io.holds import HoldTable, is_hold_table, read_hold_table
 from phri_analysis.preprocess.calibration import apply_calibration
 from phri_analysis.recording import Recording
 
 __all__ = ["Calibration", "Identification", "calibrate", "identify"]
+
+Array = NDArray[np.float64]
 
 _NOT_ASSESSED = "not assessed: the model does not fit the data (see diagnosis)"
 
@@ -116,6 +119,31 @@ def _static_fit(
     return fit, diag
 
 
+def _joint_orientations(table: HoldTable, config: TrialConfig) -> Array:
+    """R_w_r (K, 3, 3) of a joint-angle table by the URDF of ``[pose]`` (source = "joints")."""
+    from phri_analysis.sources import pose_source_path
+    from phri_analysis.sources.joints import load_chain
+
+    pose = config.pose
+    if pose.source != "joints":
+        msg = (
+            f"{table.source}: the table gives joint angles; the config needs [pose] "
+            'source = "joints" with urdf, parent_frame (w) and child_frame (r) to turn them '
+            "into orientations (docs/YOUR_LAB.md)"
+        )
+        raise ConfigError(msg)
+    chain = load_chain(pose_source_path(config), pose.parent_frame, pose.child_frame)
+    assert table.joints is not None
+    if table.joints.shape[1] != len(chain.moving):
+        msg = (
+            f"{table.source}: {table.joints.shape[1]} joint columns (q1..q"
+            f"{table.joints.shape[1]}) but the URDF chain {chain.base} -> {chain.tip} moves "
+            f"{len(chain.moving)} joints ({', '.join(chain.moving)}, base to tip)"
+        )
+        raise ConfigError(msg)
+    return np.asarray(chain.transforms(table.joints)[:, :3, :3], dtype=np.float64)
+
+
 def _table_holds(path: Path, config: TrialConfig) -> HoldSet:
     sensors = config.wrench_sensors()
     if len(sensors) != 1:
@@ -124,7 +152,10 @@ def _table_holds(path: Path, config: TrialConfig) -> HoldSet:
             "has several (declare the one sensor in [ft_sensors])"
         )
         raise ConfigError(msg)
-    return holds_from_table(read_hold_table(path), sensor=sensors[0].name)
+    table = read_hold_table(path)
+    if table.orientation == "joints":
+        table = replace(table, R_w_r=_joint_orientations(table, config))
+    return holds_from_table(table, sensor=sensors[0].name)
 
 
 def _check_static_require(fit: StaticFit, require: Collection[str] | str | None) -> None:

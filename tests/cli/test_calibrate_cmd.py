@@ -152,12 +152,57 @@ def test_the_kth_handover_files_get_no_confident_answer(tmp_path: Path) -> None:
         (repo / "data" / "configs" / "kth_handover.toml").read_text()
         + "\n[clock]\npose_minus_ft_s = 0.0\n"
     )
-    res = _run("estimate", repo / "tests" / "data" / "kth_handover", "--config", cfg, "--json", "-")
+    res = _run(
+        "estimate", repo / "tests" / "data" / "kth_handover", "--config", cfg, "--json", "-"
+    )
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
     assert data["trusted"] is False
     assert data["excitation"]["verdict"].startswith("not assessed")
     assert any("residual" in p for p in data["diagnosis_summary"]["problems"])
-    strict = _run("estimate", repo / "tests" / "data" / "kth_handover", "--config", cfg, "--strict")
+    strict = _run(
+        "estimate", repo / "tests" / "data" / "kth_handover", "--config", cfg, "--strict"
+    )
     assert strict.exit_code == 1
     assert "NOT to be trusted" in strict.output
+
+
+def test_a_16_pose_set_as_joint_angles_with_the_urdf(tmp_path: Path) -> None:
+    from phri_analysis.config import TrialConfig
+    from phri_analysis.simulate.arm import ARM6_HOME, arm6_urdf, fk
+    from phri_analysis.simulate.setups import setup_config
+    from phri_analysis.simulate.static import hold_table_of
+
+    # 16 holds of a 6-axis arm: joint angles around its home, orientations by its own FK
+    rng = np.random.default_rng(16)
+    q = ARM6_HOME + rng.uniform(-1.2, 1.2, size=(16, 6))
+    R = fk(q)[:, :3, :3]
+    cfg_map = setup_config("joints").to_dict()
+    (tmp_path / "arm6.urdf").write_text(arm6_urdf())
+    cfg_path = tmp_path / "setup.toml"
+    cfg_path.write_text(TrialConfig.from_mapping(cfg_map).to_toml())
+    cfg = load_config(cfg_path)
+    sim = simulate_static_set(rng=rng, orientations=R, config=cfg)
+    wrench, _R_hold, n = hold_table_of(sim)
+    lines = ["fx,fy,fz,tx,ty,tz,q1,q2,q3,q4,q5,q6,n"]
+    lines += [
+        ",".join([*(repr(float(v)) for v in (*w, *qq)), str(int(k))])
+        for w, qq, k in zip(wrench, q, n, strict=True)
+    ]
+    table = tmp_path / "holds_joints.csv"
+    table.write_text("\n".join(lines) + "\n")
+    res = _run("estimate", table, "--config", cfg_path, "--json", "-")
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["holds"] == 16
+    assert data["trusted"] is True
+    truth = sim.truth
+    assert abs(data["mass_kg"] - truth.mass_kg) / truth.mass_kg < 2e-3
+    assert np.max(np.abs(np.array(data["com_m"]) - truth.body.com_m)) < 1e-3
+    np.testing.assert_allclose(data["bias"], truth.sensor_offsets_robot, atol=0.01)
+    # without the URDF the joint angles are refused, saying what is needed
+    plain = tmp_path / "plain.toml"
+    plain.write_text(wrist_config().to_toml())
+    res = _run("estimate", table, "--config", plain)
+    assert res.exit_code == 2
+    assert 'source = "joints"' in res.output
