@@ -206,3 +206,35 @@ def test_a_16_pose_set_as_joint_angles_with_the_urdf(tmp_path: Path) -> None:
     res = _run("estimate", table, "--config", plain)
     assert res.exit_code == 2
     assert 'source = "joints"' in res.output
+
+
+def test_holds_back_to_back_get_the_static_fit_not_invented_accelerations(
+    tmp_path: Path,
+) -> None:
+    # a logger that records only at the holds: the moves cut out, the stamps closed up
+    cfg = wrist_config()
+    sim = simulate_static_set(rng=np.random.default_rng(21), config=cfg)
+    w, p = sim.recording["ft_wrist"], sim.recording["robot_pose"]
+    t = (w.stamp_ns - w.stamp_ns[0]) * 1e-9
+    keep = np.zeros(len(t), dtype=bool)
+    for a, b in sim.truth.extra["hold_windows_s"]:
+        keep |= (t >= a) & (t <= b)
+    stamps = w.stamp_ns[0] + np.arange(int(keep.sum()), dtype=np.int64) * 1_000_000
+    rec = sim.recording.with_streams(
+        ft_wrist=w.with_values(stamp_ns=stamps, values=w.values[keep]),
+        robot_pose=p.with_values(stamp_ns=stamps, values=p.values[keep]),
+    )
+    path = write_recording(rec, tmp_path / "b2b.mcap", fmt="mcap", config=cfg)
+    (tmp_path / "setup.toml").write_text(cfg.to_toml())
+    res = _run("estimate", path, "--config", tmp_path / "setup.toml", "--json", "-")
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["fit_mode"] == "static"
+    assert data["holds"] == 7
+    assert abs(data["mass_kg"] - sim.truth.mass_kg) / sim.truth.mass_kg < 2e-3
+    # forced through the time-series fit, the result is flagged, never confident
+    res = _run("estimate", path, "--config", tmp_path / "setup.toml", "--no-static", "--json", "-")
+    data = json.loads(res.stdout)
+    assert data["fit_mode"] == "time series"
+    assert data["trusted"] is False
+    assert data["excitation"]["verdict"] != "all parameters identifiable"
