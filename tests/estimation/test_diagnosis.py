@@ -268,3 +268,15 @@ def test_series_pose_jumps(paper_trial: Any) -> None:
     assert d2.residual_ratio < d2.threshold
     assert any("pose jump" in w for w in est2.warnings)
     assert est2.mass_kg == pytest.approx(paper_trial.truth.mass_kg, rel=0.02)
+
+
+@pytest.mark.parametrize("key", ["offsets", "exclude_pose_jumps"])
+def test_the_pasted_estimation_switches_are_booleans(paper_trial: Any, key: str) -> None:
+    from phri_analysis.errors import ConfigError
+
+    sig = preprocess(paper_trial.recording, PAPER)
+    bad = TrialConfig.from_mapping({"estimation": {key: 1}})
+    with pytest.raises(ConfigError, match="true or false"):
+        estimate(sig, config=bad)
+    est = estimate(sig, config=TrialConfig.from_mapping({"estimation": {"offsets": True}}))
+    assert est.offsets is not None
