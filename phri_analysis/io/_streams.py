@@ -305,7 +305,11 @@ def _stamp(header: Any) -> int:
     nsec = getattr(st, "nanosec", None)
     if nsec is None:
         nsec = st.nsecs if hasattr(st, "nsecs") else 0
-    return int(sec) * 1_000_000_000 + int(nsec)
+    ns = int(sec) * 1_000_000_000 + int(nsec)
+    if not -(2**63) <= ns < 2**63:  # a JSON message can say anything
+        msg = f"header stamp {sec!r} s {nsec!r} ns is beyond the int64 nanosecond range"
+        raise ValueError(msg)
+    return ns
 
 
 def _v3(v: Any) -> list[float]:

@@ -282,3 +282,43 @@ def test_parquet_sizes_are_checked_against_the_file(
         recording.read_parquet(p)
     monkeypatch.setattr(recording, "_MAX_PARQUET_RATIO", ratio * 1.01)
     assert recording.read_parquet(p).equals(rec)
+
+
+def _json_mcap(path: Path, messages: list[bytes]) -> Path:
+    from mcap.writer import Writer
+
+    with path.open("wb") as fh:
+        w = Writer(fh)
+        w.start()
+        sid = w.register_schema("geometry_msgs/msg/WrenchStamped", "jsonschema", b"{}")
+        cid = w.register_channel("/ft/robot", "json", sid)
+        for k, data in enumerate(messages):
+            w.add_message(cid, log_time=k + 1, data=data, publish_time=k + 1)
+        w.finish()
+    return path
+
+
+def _wrench_json(sec: object) -> bytes:
+    import json
+
+    v = {"x": 0.0, "y": 0.0, "z": 1.0}
+    return json.dumps(
+        {
+            "header": {"stamp": {"sec": sec, "nanosec": 0}, "frame_id": "s"},
+            "wrench": {"force": v, "torque": v},
+        }
+    ).encode()
+
+
+@pytest.mark.parametrize(
+    ("bad", "what"),
+    [(_wrench_json(10**30), "int64"), (b"{not json", "not valid JSON"), (b"7", "fields of")],
+)
+def test_a_json_message_is_checked_before_use(bad: bytes, what: str, tmp_path: Path) -> None:
+    good = [_wrench_json(k) for k in range(1, 4)]
+    ok = _json_mcap(tmp_path / "ok.mcap", good)
+    assert len(read_recording(ok, require=("ft_robot",))["ft_robot"]) == 3
+    p = _json_mcap(tmp_path / "bad.mcap", [*good, bad])
+    with pytest.raises(RecordingError, match=what) as err:
+        read_recording(p, require=("ft_robot",))
+    assert "/ft/robot" in str(err.value)
