@@ -325,8 +325,10 @@ def read_parquet(path: str | os.PathLike[str]) -> Recording:
     except FileNotFoundError as err:
         msg = f"{p}: file not found"
         raise RecordingError(msg) from err
-    except (OSError, pa.ArrowException) as err:
-        msg = f"{p}: not a readable Parquet file: {err}"
+    except RecordingError:
+        raise
+    except (OSError, ValueError, pa.ArrowException) as err:  # ValueError: bad UTF-8 names
+        msg = f"{p}: not a readable Parquet file: {type(err).__name__}: {err}"
         raise RecordingError(msg) from err
     meta = _parquet_meta(p, (table.schema.metadata or {}).get(b"phri"))
     idx, names, stamps, flat, offs = _parquet_columns(p, table)
