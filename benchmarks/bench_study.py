@@ -6,6 +6,9 @@ per-trial path (full 1 kHz preprocessing with the clock-offset search, as ``phri
 estimate`` does) on a few trials, scaled to 300 trials on one core.  Also prints
 the paper's finding as it comes out of the study (interaction error per axis).
 
+Also states the report folder's size (index.html, trials.html with every trial's
+interactive page, the CSV tables, figures): the study's recordings stay outside it.
+
 Environment: PHRI_BENCH_STUDY=<folder> reuses an existing simulated study.
 """
 
@@ -73,13 +76,26 @@ def main() -> int:
         per_trial = _baseline(study)
         t1 = _run(study, Path(tmp) / "rep1", 1)
         t2 = _run(study, Path(tmp) / "rep2", 2)
-        metrics = json.loads((Path(tmp) / "rep2" / "metrics.json").read_text())
+        rep = Path(tmp) / "rep2"
+        metrics = json.loads((rep / "metrics.json").read_text())
+        sizes = {f.name: f.stat().st_size for f in rep.rglob("*") if f.is_file()}
+        data_mb = sum(f.stat().st_size for f in study.rglob("*") if f.is_file()) / 1e6
     print(
         f"baseline (1 kHz aligned preprocessing per trial): {per_trial:.3f} s/trial "
         f"-> 300 trials on 1 core ~ {300 * per_trial:.0f} s"
     )
     print(f"phri study run, 300 trials, --jobs 1: {t1:.1f} s")
     print(f"phri study run, 300 trials, --jobs 2: {t2:.1f} s   (target < {TARGET_S:.0f} s)")
+    total = sum(sizes.values()) / 1e6
+    parts = ", ".join(
+        f"{n} {sizes[n] / 1e6:.2f} MB"
+        for n in ("index.html", "trials.html", "trials.csv", "metrics.json")
+        if n in sizes
+    )
+    print(
+        f"report folder: {total:.1f} MB ({parts}); the recordings, {data_mb:.0f} MB, "
+        "stay outside it"
+    )
     for cond, s in metrics["interaction_error"].items():
         mean = ", ".join(f"{v:.2f}" for v in s["mean"])
         mx = ", ".join(f"{v:.2f}" for v in s["max"])
@@ -89,11 +105,16 @@ def main() -> int:
         "naive mean [2.3, 3.8, 1.4] max [3.6, 6.0, 2.1]"
     )
     for t in metrics["tests"]:
-        if t["method"] == "mixedlm":
+        if t["method"] in ("paired_t", "mixedlm"):
             print(
-                f"  mixedlm {t['contrast']:<22} {t['axis']}: {t['estimate']:+.2f} "
-                f"CI {t['ci95']} p_holm {t['p_holm']:.3g}"
+                f"  {t['method']:<8} {t['model'] or '':<16} {t['contrast']:<22} {t['axis']}: "
+                f"{t['estimate']:+.2f} p_holm {t['p_holm']:.3g}"
             )
+    s0 = metrics["sensitivity"][0]
+    print(
+        f"  sensitivity: {s0['n_subjects']} subjects, paired t detects d_z >= "
+        f"{s0['min_dz']:.2f} at 80 % power (alpha {s0['alpha']})"
+    )
     ok = t2 < TARGET_S
     print("PASS" if ok else "FAIL: --jobs 2 missed the target")
     return 0 if ok else 1

@@ -36,6 +36,7 @@ __all__ = [
     "min_subjects_for_p",
     "sensitivity",
     "subjects_needed",
+    "t_power",
 ]
 
 #: Asymptotic relative efficiency of the signed-rank test to the t-test (normal data).
@@ -87,16 +88,48 @@ class Sensitivity:
         }
 
 
-def min_detectable_dz(n: float, *, alpha: float = 0.05, power: float = 0.8) -> float:
-    """Smallest d_z a two-sided one-sample / paired t-test on ``n`` subjects detects."""
+def t_power(dz: float, n: float, *, alpha: float = 0.05) -> float:
+    """Power of the two-sided paired t-test: statsmodels' ``TTestPower().power``.
+
+    Where statsmodels returns NaN (its non-central t tails fail at high power or
+    tiny α), the same quantity from scipy's non-central t directly:
+    ``P(T > t_c) + P(T < −t_c)``, T ~ nct(n − 1, d_z √n), a NaN tail being ~0.
+    """
+    from scipy import stats
     from statsmodels.stats.power import TTestPower
 
     if n < 2:
+        return math.nan
+    v = float(TTestPower().power(effect_size=dz, nobs=n, alpha=alpha, alternative="two-sided"))
+    if math.isfinite(v):
+        return v
+    df, nc = n - 1, dz * math.sqrt(n)
+    tc = float(stats.t.isf(alpha / 2, df))
+    upper = float(stats.nct.sf(tc, df, nc))
+    lower = float(stats.nct.cdf(-tc, df, nc))
+    if not math.isfinite(upper):
+        upper = 1.0 if nc > tc else 0.0
+    return min(1.0, upper + (lower if math.isfinite(lower) else 0.0))
+
+
+def min_detectable_dz(n: float, *, alpha: float = 0.05, power: float = 0.8) -> float:
+    """Smallest d_z a two-sided one-sample / paired t-test on ``n`` subjects detects.
+
+    The root of :func:`t_power` − ``power`` in d_z (what statsmodels'
+    ``solve_power`` computes; its root finder returns wrong values silently for
+    2–3 subjects at Holm's α / m, so the bracket is searched here).
+    """
+    from scipy import optimize
+
+    if n < 2:
         return math.inf
+    hi = 1.0
+    while t_power(hi, n, alpha=alpha) < power:
+        hi *= 2.0
+        if hi > 1e6:
+            return math.inf
     return float(
-        TTestPower().solve_power(
-            effect_size=None, nobs=n, alpha=alpha, power=power, alternative="two-sided"
-        )
+        optimize.brentq(lambda d: t_power(d, n, alpha=alpha) - power, 0.0, hi, xtol=1e-10)
     )
 
 
@@ -107,24 +140,14 @@ MAX_SUBJECTS = 1_000_000
 def subjects_needed(dz: float, *, alpha: float = 0.05, power: float = 0.8) -> int | None:
     """Fewest subjects (≥ 2) a paired t-test needs to detect ``dz``; None if 0 or > 10⁶.
 
-    Searched on :meth:`TTestPower.power` (doubling, then bisection: power grows
-    with n), which — unlike ``solve_power`` — never fails for small effects.
+    Searched on :func:`t_power` (doubling, then bisection: power grows with n),
+    which — unlike ``solve_power`` — never fails for small effects.
     """
-    from statsmodels.stats.power import TTestPower
-
     if not math.isfinite(dz) or dz == 0:
         return None
-    tp = TTestPower()
 
     def enough(n: int) -> bool:
-        got = float(tp.power(effect_size=abs(dz), nobs=n, alpha=alpha, alternative="two-sided"))
-        if not math.isfinite(got):
-            # statsmodels' non-central t gives NaN where the power is ~1; the
-            # normal approximation decides there
-            from scipy import stats
-
-            got = float(stats.norm.sf(stats.norm.isf(alpha / 2) - abs(dz) * math.sqrt(n)))
-        return got >= power
+        return t_power(abs(dz), n, alpha=alpha) >= power
 
     lo, hi = 1, 2  # enough(lo) is False by convention (n = 1 has no df)
     while not enough(hi):

@@ -135,6 +135,13 @@ def test_lab_design_is_analysed_and_the_missing_condition_reported(
     assert paired["fixed vs none"] == 2
     assert paired["adaptive vs none"] == 3
     assert any("subject 'C' has no 'fixed' trials" in p for p in metrics["problems"])
+    # the sensitivity is statsmodels' power function for the subjects each contrast has
+    from statsmodels.stats.power import tt_solve_power
+
+    for x in metrics["sensitivity"]:
+        if x["test"] == "paired_t":
+            want = tt_solve_power(nobs=x["n_subjects"], alpha=0.05, power=0.8)
+            assert x["min_dz"] == pytest.approx(want)
     assert "subject &#39;C&#39; has no &#39;fixed&#39; trials" in (out / "index.html").read_text()
 
 

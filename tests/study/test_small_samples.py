@@ -129,12 +129,33 @@ def test_subject_level_tests_come_first_below_ten_subjects() -> None:
     assert _paired(res).effect_size_ci is not None
 
 
+def _nct_power(dz: float, n: int, alpha: float) -> float:
+    """The two-sided paired t-test's power straight from scipy's non-central t."""
+    df, nc = n - 1, dz * math.sqrt(n)
+    tc = stats.t.isf(alpha / 2, df)
+    lower = stats.nct.cdf(-tc, df, nc)  # ~0 for nc > 0; scipy gives NaN far in the tail
+    return float(stats.nct.sf(tc, df, nc) + (lower if np.isfinite(lower) else 0.0))
+
+
 def _smallest_n(dz: float) -> int:
-    """Brute force over statsmodels' power function."""
+    """Brute force over the power (statsmodels' where finite: it is NaN near power 1)."""
     n = 2
-    while TTestPower().power(effect_size=dz, nobs=n, alpha=0.05) < 0.8:
+    while True:
+        p = TTestPower().power(effect_size=dz, nobs=n, alpha=0.05)
+        if (p if np.isfinite(p) else _nct_power(dz, n, 0.05)) >= 0.8:
+            return n
         n += 1
-    return n
+
+
+def test_t_power_is_statsmodels_where_it_is_finite() -> None:
+    from phri_analysis.study.power import t_power
+
+    for n, d, a in ((5, 1.0, 0.05), (3, 2.0, 0.05), (12, 0.4, 0.01), (3, 5.0, 0.05 / 18)):
+        sm = TTestPower().power(effect_size=d, nobs=n, alpha=a)
+        mine = t_power(d, n, alpha=a)
+        assert mine == pytest.approx(_nct_power(d, n, a), rel=1e-9)
+        if np.isfinite(sm):
+            assert mine == pytest.approx(sm, rel=1e-9)
 
 
 def test_power_figures_are_statsmodels() -> None:
@@ -168,7 +189,9 @@ def test_sensitivity_of_the_synthetic_study_against_statsmodels() -> None:
         )
         assert row.n_subjects == 5
         assert row.min_dz == pytest.approx(tt_solve_power(nobs=5, alpha=0.05, power=0.8))
-        assert row.min_dz_holm == pytest.approx(tt_solve_power(nobs=5, alpha=0.05 / m, power=0.8))
+        # statsmodels' solve_power silently returns a wrong root here (3.25 for n = 5 at
+        # α = 0.05/9): the figure is checked as the power it must have instead
+        assert _nct_power(row.min_dz_holm, 5, 0.05 / m) == pytest.approx(0.8, abs=1e-6)
         sd = abs(t.estimate / t.effect_size)
         assert row.min_difference == pytest.approx(row.min_dz * sd)
         assert row.subjects_needed == _smallest_n(abs(t.effect_size))
