@@ -55,7 +55,7 @@ __all__ = ["SignalFilter", "make_signal_filter"]
 Array = NDArray[np.float64]
 
 #: Columns filtered together (memory: about 8 N-vectors per column in flight).
-_BLOCK_COLUMNS = 6
+_BLOCK_COLUMNS = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,8 +83,12 @@ class SignalFilter:
             "a, g, omega and omega_dot"
         )
 
-    def __call__(self, s: ArrayLike) -> Array:
-        """Apply ``L`` to every column of ``s`` (N, C) or (N,)."""
+    def __call__(self, s: ArrayLike, *, out: Array | None = None) -> Array:
+        """Apply ``L`` to every column of ``s`` (N, C) or (N,).
+
+        out : where to write the result (may be ``s`` itself: the columns are
+        filtered a few at a time, each read before it is written).
+        """
         arr = np.asarray(s, dtype=np.float64)
         flat = arr.reshape(len(arr), -1)
         if not np.all(np.isfinite(flat)):
@@ -95,14 +99,14 @@ class SignalFilter:
         # subtract a short start-up mean (linear in the data: still one operator)
         # (causal mode: the first sample alone, so nothing after t enters the output at t)
         n0 = max(1, min(len(flat), round(1.0 / (2 * np.pi * self.model.cutoff_hz() * dt))))
-        c = flat[0] if self.mode == "causal" else flat[:n0].mean(axis=0)
+        c = flat[0].copy() if self.mode == "causal" else flat[:n0].mean(axis=0)
         # the Kalman acceleration of Y2, whose centred second difference
         # (Y2[k+1] - 2 Y2[k] + Y2[k-1]) / dt² is s0[k], computed without forming Y2;
         # a few columns at a time, so the recursions' states stay a few N-vectors
-        out = np.empty_like(flat)
+        res = np.empty_like(flat) if out is None else out.reshape(len(flat), -1)
         for j in range(0, flat.shape[1], _BLOCK_COLUMNS):
             cols = slice(j, j + _BLOCK_COLUMNS)
-            out[:, cols] = (
+            res[:, cols] = (
                 second_derivative_state(
                     flat[:, cols] - c[cols],
                     self.model,
@@ -111,7 +115,7 @@ class SignalFilter:
                 )
                 + c[cols]
             )
-        return np.asarray(out.reshape(arr.shape))
+        return np.asarray(res.reshape(arr.shape))
 
 
 def make_signal_filter(

@@ -323,6 +323,71 @@ def _resolve_offset(
     return None, "none"
 
 
+#: Longest stretch (s) the pose-offset search smooths and fits: a longer recording
+#: is searched on its ALIGN_WINDOW_S of most rotation (the offset is one number of
+#: the clocks; two minutes of motion fix it, and the search then costs the same for
+#: an hour as for two minutes, in time and in memory).
+ALIGN_WINDOW_S = 120.0
+
+
+def _align_window(loaded: _Loaded, settings: PreprocessSettings) -> _Loaded:
+    """``loaded`` cut to the ALIGN_WINDOW_S with the most rotation of ``robot_pose``."""
+    pose = loaded.streams["robot_pose"]
+    t = pose.t_s
+    if t[-1] - t[0] <= ALIGN_WINDOW_S:
+        return loaded
+    q = pose.values[:, 3:7]
+    step = 2.0 * np.arccos(np.clip(np.abs(np.sum(q[1:] * q[:-1], axis=1)), 0.0, 1.0))
+    turned = np.concatenate([[0.0], np.cumsum(step)])
+    ends = np.searchsorted(t, t + ALIGN_WINDOW_S, side="right") - 1
+    ok = t + ALIGN_WINDOW_S <= t[-1]
+    i = int(np.argmax(np.where(ok, turned[ends] - turned, -1.0)))
+    margin = settings.align_range_s + settings.edge_trim_s + 1.0
+    lo, hi = t[i] - margin, t[i] + ALIGN_WINDOW_S + margin
+
+    def cut(ts: TimedStream) -> TimedStream:
+        keep = (ts.t_s >= lo) & (ts.t_s <= hi)
+        return TimedStream(ts.name, ts.t_s[keep], ts.values[keep], ts.notes)
+
+    streams = {n: cut(ts) for n, ts in loaded.streams.items()}
+    return _Loaded(loaded.t_ref_ns, streams, None, loaded.rate_hz, loaded.notes)
+
+
+def _search_offset(
+    loaded: _Loaded, cfg: TrialConfig, settings: PreprocessSettings, notes: list[str]
+) -> tuple[float, str]:
+    """The pose-minus-F/T offset by :func:`estimate_pose_offset`, and its source."""
+    raw0 = _raw(loaded, cfg, settings, 0.0)
+    # the offset is a property of the clocks, not of the mode: estimate it with
+    # the zero-phase smoother, whichever mode the output uses
+    filt0 = make_signal_filter(
+        replace(settings, mode="smoothed"),
+        cfg.sensors,
+        dt_s=float(raw0.grid[1] - raw0.grid[0]),
+        n_samples=len(raw0.grid),
+    )
+    sm = filt0(raw0.channels[:, :24])
+    y0 = sm[:, 12:18] + sm[:, 18:24]
+    sens = cfg.sensors
+    sigma = [s if s > 0 else 1.0 for s in (sens.force_sigma_n, sens.torque_sigma_nm)]
+    sigma = [sigma[0]] * 3 + [sigma[1]] * 3
+    est = estimate_pose_offset(
+        raw0.grid,
+        y0,
+        sm[:, 0:3],
+        sm[:, 3:6],
+        sm[:, 6:9],
+        sm[:, 9:12],
+        range_s=settings.align_range_s,
+        sigma=sigma,
+        margin_s=3.0 / filt0.model.cutoff_hz(),
+    )
+    if est.identifiable and est.offset_s is not None:
+        return est.offset_s, "estimated"
+    notes.append("clock offset not identifiable (the model residual is flat); 0 used")
+    return 0.0, "none"
+
+
 def preprocess(
     recording: Recording,
     config: TrialConfig | None = None,
@@ -351,36 +416,7 @@ def preprocess(
     notes = list(loaded.notes)
     offset, source = _resolve_offset("clock_offset_s", clock_offset_s, cfg.clock.pose_minus_ft_s)
     if offset is None and align and settings.align:
-        raw0 = _raw(loaded, cfg, settings, 0.0)
-        # the offset is a property of the clocks, not of the mode: estimate it with
-        # the zero-phase smoother, whichever mode the output uses
-        filt0 = make_signal_filter(
-            replace(settings, mode="smoothed"),
-            cfg.sensors,
-            dt_s=float(raw0.grid[1] - raw0.grid[0]),
-            n_samples=len(raw0.grid),
-        )
-        sm = filt0(raw0.channels[:, :24])
-        y0 = sm[:, 12:18] + sm[:, 18:24]
-        sens = cfg.sensors
-        sigma = [s if s > 0 else 1.0 for s in (sens.force_sigma_n, sens.torque_sigma_nm)]
-        sigma = [sigma[0]] * 3 + [sigma[1]] * 3
-        est = estimate_pose_offset(
-            raw0.grid,
-            y0,
-            sm[:, 0:3],
-            sm[:, 3:6],
-            sm[:, 6:9],
-            sm[:, 9:12],
-            range_s=settings.align_range_s,
-            sigma=sigma,
-            margin_s=3.0 / filt0.model.cutoff_hz(),
-        )
-        if est.identifiable and est.offset_s is not None:
-            offset, source = est.offset_s, "estimated"
-        else:
-            offset, source = 0.0, "none"
-            notes.append("clock offset not identifiable (the model residual is flat); 0 used")
+        offset, source = _search_offset(_align_window(loaded, settings), cfg, settings, notes)
     if offset is None:
         offset = 0.0
     raw = _raw(loaded, cfg, settings, offset)
@@ -451,7 +487,9 @@ def _filter_raw(
     """
     dt = float(raw.grid[1] - raw.grid[0])
     filt = make_signal_filter(settings, cfg.sensors, dt_s=dt, n_samples=len(raw.grid))
-    out = filt(raw.channels)
+    # in place: the raw channels are not needed after filtering, and a long
+    # recording's (N, 30) channels are its largest array
+    out = filt(raw.channels, out=raw.channels)
     notes += raw.notes
     p_mocap = None
     mocap_offset = None

@@ -151,3 +151,13 @@ def test_second_derivative_state_is_the_filter_of_the_double_integral(
         core = slice(2000, 4000)
         got = second_derivative_state(s, m, schedule=sch)
         assert np.max(np.abs(got[core, 1] - s[core, 1])) <= 1e-9 * np.max(s[:, 1])
+
+
+@pytest.mark.parametrize("mode", ["smoothed", "causal"])
+def test_filter_in_place_equals_a_new_array(rng: np.random.Generator, mode: str) -> None:
+    s = np.cumsum(rng.standard_normal((3000, 8)), axis=0)  # more columns than one block
+    filt = _shared_filter(mode, 3000)
+    want = filt(s)
+    got = s.copy()
+    filt(got, out=got)
+    np.testing.assert_array_equal(got, want)

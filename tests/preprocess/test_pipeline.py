@@ -234,3 +234,28 @@ def test_filter_edges_are_dropped_and_reported(trial) -> None:
     np.testing.assert_array_equal(full.y, none.y[n_edge:-n_edge])
     assert any("filter edges" in n for n in full.log.notes)
     assert not any("filter edges" in n for n in none.log.notes)
+
+
+def test_the_offset_search_of_a_long_recording_takes_its_most_rotating_window() -> None:
+    from phri_analysis.preprocess import pipeline
+    from phri_analysis.preprocess.resample import TimedStream
+    from phri_analysis.preprocess.settings import PreprocessSettings
+
+    t = np.arange(0.0, 400.0, 0.01)
+    angle = np.where((t > 250) & (t < 330), 0.5 * np.sin(t), 0.0)  # turns only there
+    q = np.column_stack([np.sin(angle / 2), np.zeros((len(t), 2)), np.cos(angle / 2)])
+    pose = TimedStream("robot_pose", t, np.column_stack([np.zeros((len(t), 3)), q]))
+    ft = TimedStream("ft_robot", t, np.zeros((len(t), 6)))
+    loaded = pipeline._Loaded(0, {"ft_robot": ft, "robot_pose": pose}, None, 100.0, ())
+    settings = PreprocessSettings()
+    cut = pipeline._align_window(loaded, settings)
+    span = cut.streams["robot_pose"].t_s
+    margin = settings.align_range_s + settings.edge_trim_s + 1.0
+    assert span[-1] - span[0] == pytest.approx(pipeline.ALIGN_WINDOW_S + 2 * margin, abs=0.02)
+    assert span[0] < 250 + 1  # the rotating stretch is inside
+    assert span[-1] > 330 - 1
+    assert cut.streams["ft_robot"].t_s[0] == span[0]
+    short = pipeline._Loaded(
+        0, {"robot_pose": TimedStream("robot_pose", t[:9000], pose.values[:9000])}, None, 100.0, ()
+    )
+    assert pipeline._align_window(short, settings) is short
