@@ -17,6 +17,7 @@ from phri_analysis.errors import FrameError
 from phri_analysis.frames import as_vectors, skew
 
 __all__ = [
+    "FEATURE_BASIS",
     "PARAMETER_NAMES",
     "THETA_NAMES",
     "ConsistencyReport",
@@ -28,6 +29,7 @@ __all__ = [
     "predict_wrench",
     "pseudo_inertia",
     "regressor",
+    "regressor_features",
     "theta_from_inertial",
     "theta_from_pseudo_inertia",
     "vector_from_inertia",
@@ -255,3 +257,40 @@ def check_consistency(theta: ArrayLike, *, tol: float = 0.0) -> ConsistencyRepor
     if eig_P[0] <= tol and not failures:
         failures.append(f"pseudo-inertia is not positive definite (λ_min = {eig_P[0]:.3g})")
     return ConsistencyReport(not failures, tuple(failures), float(eig_P[0]), moments)
+
+
+def regressor_features(a: Array, g: Array, omega: Array, omega_dot: Array) -> Array:
+    """The twelve features (N, 12) of which Φ (18) is a fixed linear map.
+
+    ``f = [a - g, ω̇, ω_x², ω_xω_y, ω_xω_z, ω_y², ω_yω_z, ω_z²]`` and
+    ``Φ_k = Σ_m f_km FEATURE_BASIS[m]``: sums of products of Φ over samples
+    reduce to a 12 × 12 Gram of the features.
+    """
+    w = omega
+    return np.column_stack(
+        [
+            a - g,
+            omega_dot,
+            w[:, 0] * w[:, 0],
+            w[:, 0] * w[:, 1],
+            w[:, 0] * w[:, 2],
+            w[:, 1] * w[:, 1],
+            w[:, 1] * w[:, 2],
+            w[:, 2] * w[:, 2],
+        ]
+    )
+
+
+def _feature_basis() -> Array:
+    """B (12, 6, 10) with ``Φ = Σ_m f_m B_m``, read off the regressor (integer entries)."""
+    rng = np.random.default_rng(0)
+    k = rng.standard_normal((64, 4, 3))
+    F = regressor_features(k[:, 0], k[:, 1], k[:, 2], k[:, 3])
+    Phi = regressor(k[:, 0], k[:, 1], k[:, 2], k[:, 3]).reshape(64, 60)
+    B = np.linalg.lstsq(F, Phi, rcond=None)[0]
+    Bi = np.round(B)
+    assert np.max(np.abs(B - Bi)) < 1e-9, "Φ is linear in the features"
+    return np.asarray(Bi.reshape(12, 6, 10))
+
+
+FEATURE_BASIS = _feature_basis()

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from phri_analysis.dynamics import regressor
+from phri_analysis.dynamics import FEATURE_BASIS, regressor_features
 from phri_analysis.errors import EstimationError
 from phri_analysis.estimation._common import (
     Identifiability,
@@ -52,40 +52,6 @@ Array = NDArray[np.float64]
 
 #: Samples per chunk (a few MB of features).
 DEFAULT_CHUNK_SAMPLES = 1 << 15
-
-
-def regressor_features(a: Array, g: Array, omega: Array, omega_dot: Array) -> Array:
-    """The twelve features (N, 12) of which Φ (18) is a fixed linear map."""
-    w = omega
-    return np.column_stack(
-        [
-            a - g,
-            omega_dot,
-            w[:, 0] * w[:, 0],
-            w[:, 0] * w[:, 1],
-            w[:, 0] * w[:, 2],
-            w[:, 1] * w[:, 1],
-            w[:, 1] * w[:, 2],
-            w[:, 2] * w[:, 2],
-        ]
-    )
-
-
-def _feature_basis() -> Array:
-    """B (12, 6, 10) with ``Φ = Σ_m f_m B_m``, read off the regressor (integer entries)."""
-    rng = np.random.default_rng(0)
-    k = rng.standard_normal((64, 4, 3))
-    F = regressor_features(k[:, 0], k[:, 1], k[:, 2], k[:, 3])
-    Phi = regressor(k[:, 0], k[:, 1], k[:, 2], k[:, 3]).reshape(64, 60)
-    B = np.linalg.lstsq(F, Phi, rcond=None)[0]
-    Bi = np.round(B)
-    if np.max(np.abs(B - Bi)) > 1e-9:  # pragma: no cover - Φ is linear in f
-        msg = "the regressor is not linear in the features"
-        raise EstimationError(msg)
-    return np.asarray(Bi.reshape(12, 6, 10))
-
-
-FEATURE_BASIS = _feature_basis()
 
 
 @dataclass(frozen=True, eq=False)

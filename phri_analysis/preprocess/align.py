@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 from scipy.optimize import minimize_scalar
 
-from phri_analysis.dynamics import regressor
+from phri_analysis.dynamics import FEATURE_BASIS, regressor_features
 from phri_analysis.errors import PreprocessError
 
 __all__ = ["OffsetEstimate", "estimate_mocap_offset", "estimate_pose_offset"]
@@ -99,20 +99,25 @@ def estimate_pose_offset(
     idx_coarse = _thin(idx_full[::decim], MAX_COARSE_SAMPLES)
     idx_fine = _thin(idx_full, MAX_FINE_SAMPLES)
 
+    w2 = w**2
+
     def rss(tau: float, idx: NDArray[np.intp]) -> float:
         k = spline(t[idx] + tau)
-        Phi = regressor(k[:, 0:3], k[:, 3:6], k[:, 6:9], k[:, 9:12])
-        # the constant bias b of [Φ, I₆] is eliminated by centring over time
-        A = ((Phi - Phi.mean(axis=0)) * w[None, :, None]).reshape(-1, 10)
+        # Φ = Σ_m f_m B_m (dynamics.FEATURE_BASIS): the normal equations of the centred,
+        # weighted stack come from the 12 × 12 Gram of the centred features, never
+        # forming the (n, 6, 10) regressor; the constant bias b of [Φ, I₆] is
+        # eliminated by centring over time
+        F = regressor_features(k[:, 0:3], k[:, 3:6], k[:, 6:9], k[:, 9:12])
+        Fc = F - F.mean(axis=0)
         yc = yy[idx]
-        b = ((yc - yc.mean(axis=0)) * w).reshape(-1)
-        # normal equations (10 x 10) are far cheaper than an SVD of the stack; the
-        # residual is then formed explicitly, no cancellation
-        M = A.T @ A
+        yc = yc - yc.mean(axis=0)
+        M = np.einsum("mn,mip,i,niq->pq", Fc.T @ Fc, FEATURE_BASIS, w2, FEATURE_BASIS)
+        rhs = np.einsum("mip,i,mi->p", FEATURE_BASIS, w2, Fc.T @ yc)
         scale = np.sqrt(np.maximum(np.diag(M), 1e-300))
-        theta = np.linalg.lstsq(M / np.outer(scale, scale), (A.T @ b) / scale, rcond=1e-12)[0]
-        r = b - A @ (theta / scale)
-        return float(r @ r)
+        theta = np.linalg.lstsq(M / np.outer(scale, scale), rhs / scale, rcond=1e-12)[0]
+        # the residual formed explicitly, no cancellation
+        r = (yc - Fc @ np.einsum("mip,p->mi", FEATURE_BASIS, theta / scale)) * w
+        return float(np.sum(r * r))
 
     n_steps = int(np.floor(range_s / step + 1e-9))
     shifts = np.arange(-n_steps, n_steps + 1) * step

@@ -387,14 +387,17 @@ def forget_steps(A: Array, *, tol: float = 1e-18) -> int:
     """Steps ``L`` after which ``max |A^L| < tol``: how far back a stable recursion remembers.
 
     Used for the free responses here and for the overlap of chunked filtering.
+    From the spectral radius, then checked (and lengthened) on ``A^L`` itself,
+    which a non-normal matrix may need; a few matrix powers, not L products.
     """
-    P = np.eye(A.shape[0])
-    for k in range(1, 10**7):
-        P = P @ A
-        if float(np.max(np.abs(P))) < tol:
-            return k
-    msg = "the filter recursion does not forget (spectral radius ≥ 1)"  # pragma: no cover
-    raise PreprocessError(msg)  # pragma: no cover
+    rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+    if not rho < 1.0:  # pragma: no cover - the filters here are stable
+        msg = "the filter recursion does not forget (spectral radius ≥ 1)"
+        raise PreprocessError(msg)
+    L = max(1, int(np.ceil(np.log(tol) / np.log(rho)))) if rho > 0 else 1
+    while float(np.max(np.abs(np.linalg.matrix_power(A, L)))) >= tol:
+        L = int(np.ceil(1.1 * L)) + 1
+    return L
 
 
 def second_derivative_state(
