@@ -103,12 +103,24 @@ const blob = JSON.parse(document.getElementById('phri-trials').textContent);
 const keys = Object.keys(blob);
 const sel = document.getElementById('phri-select');
 const info = document.getElementById('phri-info');
+// a column: {o, s, b}: value = o + s q, q little-endian int16 in base64, -32768 = NaN
+function decode(c) {
+  const bin = atob(c.b);
+  const bytes = new Uint8Array(bin.length);
+  for (let i = 0; i < bin.length; i++) { bytes[i] = bin.charCodeAt(i); }
+  const q = new DataView(bytes.buffer);
+  const out = new Float64Array(bytes.length / 2);
+  for (let i = 0; i < out.length; i++) {
+    const v = q.getInt16(2 * i, true);
+    out[i] = v === -32768 ? NaN : c.o + c.s * v;
+  }
+  return out;
+}
 function cols(src, names, data) {
-  const n = data[names[0]] ? data[names[0]].length : 0;
+  const n = data[names[0]] ? decode(data[names[0]]).length : 0;
   const out = {};
   for (const c of names) {
-    const v = data[c];
-    out[c] = v ? v.map(x => x === null ? NaN : x) : new Array(n).fill(NaN);
+    out[c] = data[c] ? decode(data[c]) : new Float64Array(n).fill(NaN);
   }
   src.data = out;
 }
@@ -121,6 +133,10 @@ function show(key) {
   sel.value = key;
   document.title = 'phri trial ' + key;
   document.body.dataset.phriTrial = key;
+  // for the browser test: what was decoded (points, last instant in s)
+  const t = main.data['t_s'];
+  document.body.dataset.phriPoints = String(t.length);
+  document.body.dataset.phriTEnd = t[t.length - 1].toFixed(2);
 }
 function fromHash() { show(decodeURIComponent(location.hash.slice(1))); }
 sel.addEventListener('change', () => { location.hash = encodeURIComponent(sel.value); });
@@ -205,11 +221,12 @@ def trial_page(analysis: StudyAnalysis, *, title: str = "phri trials") -> str | 
 
 
 def _initial(cols: Mapping[str, Any], names: Sequence[str]) -> dict[str, Any]:
-    n = len(cols.get(names[0]) or [0.0])
+    from phri_analysis.study.traces import decode_column
+
+    n = len(decode_column(cols[names[0]])) if names[0] in cols else 1
     nan = float("nan")
     return {
-        c: [nan if x is None else float(x) for x in cols[c]] if c in cols else [nan] * n
-        for c in names
+        c: [float(x) for x in decode_column(cols[c])] if c in cols else [nan] * n for c in names
     }
 
 

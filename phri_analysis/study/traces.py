@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["TRACE_POINTS", "trial_traces"]
+__all__ = ["TRACE_POINTS", "decode_column", "traces_json", "trial_traces"]
 
 Array = NDArray[np.float64]
 
@@ -97,12 +97,39 @@ def trial_traces(
 
 
 def traces_json(traces: Mapping[str, Any]) -> dict[str, Any]:
-    """Column lists for the page (NaN -> None), rounded to float32's precision."""
+    """Every column quantised to 16 bits over its own range, base64 (what the page decodes).
+
+    column name -> ``{"o": offset, "s": step, "b": base64 of little-endian int16}``;
+    value = o + s · q, with q = −32768 for NaN.  A plot needs nothing finer than
+    1/65535 of a trace's range, and this is a third of printed floats' size.
+    """
+    import base64
+
     out: dict[str, Any] = {}
     for k, v in traces.items():
         arr = np.asarray(v, dtype=np.float64)
         cols = [arr] if arr.ndim == 1 else [arr[:, i] for i in range(arr.shape[1])]
         names = [k] if arr.ndim == 1 else [f"{k}_{'xyz'[i]}" for i in range(arr.shape[1])]
         for n, c in zip(names, cols, strict=True):
-            out[n] = [None if not np.isfinite(x) else float(f"{x:.5g}") for x in c]
+            ok = np.isfinite(c)
+            lo = float(c[ok].min()) if ok.any() else 0.0
+            hi = float(c[ok].max()) if ok.any() else 0.0
+            step = (hi - lo) / 65534.0 if hi > lo else 1.0
+            q = np.full(len(c), -32768, dtype="<i2")
+            q[ok] = np.round((c[ok] - lo) / step).astype(np.int64) - 32767
+            out[n] = {
+                "o": lo + 32767 * step,
+                "s": step,
+                "b": base64.b64encode(q.tobytes()).decode("ascii"),
+            }
+    return out
+
+
+def decode_column(col: Mapping[str, Any]) -> Array:
+    """The inverse of :func:`traces_json` for one column (NaN where q = −32768)."""
+    import base64
+
+    q = np.frombuffer(base64.b64decode(col["b"]), dtype="<i2").astype(np.float64)
+    out: Array = col["o"] + col["s"] * q
+    out[q == -32768] = np.nan
     return out

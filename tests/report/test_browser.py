@@ -132,6 +132,9 @@ def test_trial_page_is_interactive_and_offline(report_dir: Path, tmp_path: Path)
     body = _dom(html).body
     assert body.get("data-phri-trial") == key  # the URL's trial is the one shown
     assert body.get("data-phri-plots") == "5"  # BokehJS built every plot view
+    # the trial's signals decoded in the page: 200 points over 0–10 s (conftest's traces)
+    assert body.get("data-phri-points") == "200"
+    assert body.get("data-phri-t-end") == "10.00"
 
 
 def test_console_errors_are_caught(tmp_path: Path) -> None:

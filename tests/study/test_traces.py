@@ -10,7 +10,7 @@ from phri_analysis.config import paper_setup
 from phri_analysis.io import read_recording, write_recording
 from phri_analysis.preprocess import preprocess
 from phri_analysis.simulate import simulate_identification
-from phri_analysis.study.traces import TRACE_POINTS, traces_json, trial_traces
+from phri_analysis.study.traces import TRACE_POINTS, decode_column, traces_json, trial_traces
 
 
 @pytest.fixture(scope="module")
@@ -46,4 +46,9 @@ def test_growing_estimate_reaches_the_truth(traced) -> None:
     np.testing.assert_allclose(com, sim.truth.theta[1:4] / sim.truth.theta[0], atol=0.01)
     cols = traces_json(tr)
     assert set(cols) >= {"t_s", "f_raw_s_x", "mass_kg", "com_m_z"}
-    assert all(v is None or isinstance(v, float) for v in cols["mass_kg"])
+    for name, k, arr in (("f_raw_s_y", 1, tr["f_raw_s"]), ("mass_kg", None, tr["mass_kg"])):
+        want = np.asarray(arr if k is None else arr[:, k], dtype=np.float64)
+        got = decode_column(cols[name])
+        np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+        span = np.nanmax(want) - np.nanmin(want)
+        np.testing.assert_allclose(got[~np.isnan(want)], want[~np.isnan(want)], atol=span / 65534)
