@@ -99,7 +99,9 @@ def register(app: typer.Typer) -> None:
     @sim.command("setup")
     @handle_errors
     def setup(
-        name: str = typer.Argument(..., help="paper, wrist (see docs/YOUR_LAB.md)."),
+        name: str = typer.Argument(
+            ..., help="paper, wrist, mocap_tsv, mocap_c3d (see docs/YOUR_LAB.md)."
+        ),
         out_dir: Path = typer.Argument(..., help="Folder to create: trial, setup.toml, truth."),
         seed: int = typer.Option(0, "--seed", help="Random seed."),
         duration: float = typer.Option(30.0, "--duration", help="Seconds."),

@@ -152,6 +152,9 @@ class StreamsConfig:
 
     mocap_human is a topic or, for a QTM export, the body name after the last
     ``/``-free part (``/qualisys/human/pose`` -> body ``human``).
+    mocap_file : a QTM TSV or C3D export read with the recording (its bodies
+    become ``mocap/<body>``), relative to the recording's folder; ``{stem}``
+    is the recording's name without suffix (``"{stem}.c3d"``).  None: no file.
     """
 
     ft_robot: str = "/ft/robot"
@@ -161,11 +164,16 @@ class StreamsConfig:
     robot_twist_cmd: str = "/robot/cmd_twist"
     #: For ``tf2_msgs/TFMessage`` pose streams: child_frame_id per stream name.
     tf_child_frames: Mapping[str, str] = field(default_factory=dict)
+    mocap_file: str | None = None
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name == "tf_child_frames":
+            if f.name == "mocap_file":
+                if value is not None and (not isinstance(value, str) or not value):
+                    msg = f"[streams] mocap_file: expected a file name, got {value!r}"
+                    raise ConfigError(msg)
+            elif f.name == "tf_child_frames":
                 if not isinstance(value, Mapping) or not all(
                     isinstance(k, str) and isinstance(v, str) for k, v in value.items()
                 ):

@@ -32,7 +32,7 @@ __all__ = [
 ]
 
 #: What :func:`detect_format` returns.
-READ_FORMATS = ("mcap", "rosbag2", "db3", "bag", "csv", "parquet")
+READ_FORMATS = ("mcap", "rosbag2", "db3", "bag", "csv", "parquet", "qtm", "c3d")
 
 _MAGIC = {
     b"\x89MCAP0\r\n": "mcap",
@@ -40,12 +40,29 @@ _MAGIC = {
     b"SQLite format 3\x00": "db3",
     b"PAR1": "parquet",
 }
-_SUFFIX = {".mcap": "mcap", ".bag": "bag", ".db3": "db3", ".parquet": "parquet"}
+_SUFFIX = {
+    ".mcap": "mcap",
+    ".bag": "bag",
+    ".db3": "db3",
+    ".parquet": "parquet",
+    ".tsv": "qtm",
+    ".c3d": "c3d",
+}
 
 _HELP = (
     "expected a .mcap file, a ROS 1 .bag, a ROS 2 bag folder (metadata.yaml), a bare .db3, "
-    "a CSV trial folder (ft_robot.csv ...) or a .parquet written by phri import"
+    "a CSV trial folder (ft_robot.csv ...), a Qualisys .tsv export, a .c3d file "
+    "or a .parquet written by phri import"
 )
+
+
+def _looks_like(fmt: str, head: bytes) -> bool:
+    """Content check of the formats without a fixed magic string."""
+    if fmt == "qtm":  # QTM's first header line, maybe after a UTF-8 BOM
+        return head.removeprefix(b"\xef\xbb\xbf").startswith(b"NO_OF_FRAMES")
+    if fmt == "c3d":  # byte 1 of every C3D header is 0x50 ('P'); byte 0 points at parameters
+        return len(head) > 1 and head[1] == 0x50 and head[0] >= 1
+    return False
 
 
 def detect_format(path: str | os.PathLike[str]) -> str:
@@ -63,14 +80,19 @@ def detect_format(path: str | os.PathLike[str]) -> str:
             return "rosbag2"
         if (p / "ft_robot.csv").is_file() or any(p.glob("*.csv")):
             return "csv"
+        from phri_analysis.io.ftcsv import mocap_exports
+
+        if mocap_exports(p):  # a folder holding only QTM / C3D exports
+            return "csv"
         found = sorted(x.name for x in p.iterdir())[:8]
         hint = ""
         inner = [x for x in found if Path(x).suffix in (".mcap", ".db3", ".bag")]
         if inner:
             hint = f"; pass the file itself (e.g. {p / inner[0]})"
         msg = (
-            f"{p}: folder not recognised: no metadata.yaml (ROS 2 bag) and no .csv files "
-            f"(CSV trial); it holds: {', '.join(found) or '(nothing)'}{hint}"
+            f"{p}: folder not recognised: no metadata.yaml (ROS 2 bag), no .csv files "
+            f"(CSV trial) and no QTM .tsv or .c3d export; it holds: "
+            f"{', '.join(found) or '(nothing)'}{hint}"
         )
         raise FormatError(msg)
     try:
@@ -84,6 +106,10 @@ def detect_format(path: str | os.PathLike[str]) -> str:
         raise RecordingError(msg)
     by_magic = next((fmt for magic, fmt in _MAGIC.items() if head.startswith(magic)), None)
     by_suffix = _SUFFIX.get(p.suffix.lower())
+    if by_magic is None and _looks_like("qtm", head):
+        by_magic = "qtm"
+    if by_magic is None and by_suffix == "c3d" and _looks_like("c3d", head):
+        by_magic = "c3d"
     if by_magic is not None:
         return by_magic
     if by_suffix is not None:
@@ -174,12 +200,75 @@ def read_recording(
         from phri_analysis.io.ftcsv import read_csv_folder
 
         rec = read_csv_folder(path, cfg, require=())
+    elif fmt in ("qtm", "c3d"):
+        rec = read_mocap_file(path)
     else:
         from phri_analysis.recording import read_parquet
 
         rec = read_parquet(path)
+    if cfg.streams.mocap_file is not None and fmt not in ("qtm", "c3d"):
+        rec = _with_mocap_file(rec, Path(path), cfg.streams.mocap_file)
     _check_required(rec, require, cfg, Path(path), needed_by)
     return rec
+
+
+def _with_mocap_file(rec: Recording, path: Path, name: str) -> Recording:
+    """``rec`` plus the streams of the export ``[streams] mocap_file`` names beside ``path``."""
+    from phri_analysis.errors import MissingStreamError
+
+    folder = path if path.is_dir() else path.parent
+    mocap = folder / name.replace("{stem}", path.stem if path.is_file() else path.name)
+    if not mocap.is_file():
+        present = ", ".join(sorted(x.name for x in folder.iterdir())) or "(nothing)"
+        msg = (
+            f"{mocap}: the mocap export [streams] mocap_file = {name!r} names is not there; "
+            f"{folder} holds: {present}"
+        )
+        raise MissingStreamError(msg)
+    extra = read_mocap_file(mocap)
+    both = sorted(set(extra.streams) & set(rec.streams))
+    if both:
+        msg = (
+            f"{path.name}: stream {', '.join(both)} is both in the recording and in {mocap.name}; "
+            "drop [streams] mocap_file or the recording's own mocap"
+        )
+        raise RecordingError(msg)
+    warnings = [*rec.warnings, *extra.warnings]
+    return rec.with_streams(**extra.streams).with_metadata(
+        warnings=warnings, mocap_file=str(mocap)
+    )
+
+
+def read_mocap_file(path: str | os.PathLike[str]) -> Recording:
+    """A bare QTM TSV (6D or 3D) or C3D export -> ``mocap/<body>`` and ``markers/<name>``.
+
+    Streams on the ``mocap`` clock, time from the file's first frame.
+    """
+    p = Path(path)
+    if p.suffix.lower() == ".c3d":
+        from phri_analysis.io.c3d import read_c3d
+
+        return read_c3d(p)
+    from phri_analysis.io.qualisys import read_qtm_tsv
+
+    export = read_qtm_tsv(p)
+    streams = {f"mocap/{b}": s for b, s in export.bodies.items()}
+    streams.update({f"markers/{m}": s for m, s in export.markers.items()})
+    meta = {
+        "source_path": str(p),
+        "format": "qtm",
+        "warnings": list(export.warnings),
+        "qtm": {
+            p.name: {
+                "frequency_hz": export.frequency_hz,
+                "n_frames": export.n_frames,
+                "time_stamp": export.time_stamp,
+                "time_stamp_s": export.time_stamp_s,
+                "n_lost": dict(export.n_lost),
+            }
+        },
+    }
+    return Recording(streams, meta)
 
 
 def _check_required(

@@ -81,7 +81,6 @@ from phri_analysis.fsutil import atomic_dir
 from phri_analysis.io._timetext import ns_to_seconds_text, seconds_text_to_ns, texts_to_ns
 from phri_analysis.io.qualisys import (
     cells_to_float_cut_last,
-    read_qtm_tsv,
     write_qtm_3d,
     write_qtm_6d,
 )
@@ -816,8 +815,15 @@ def _read_qtm_files(
     streams: dict[str, Stream],
     warnings: list[str],
 ) -> dict[str, Any]:
-    """Add the ``mocap/`` and ``markers/`` streams of the folder's QTM exports."""
+    """Add the ``mocap/`` and ``markers/`` streams of the folder's QTM / C3D exports.
+
+    The configured (or default ``mocap.tsv`` / ``markers.tsv``) files; when
+    neither default is there and nothing is configured, every QTM TSV and C3D
+    export of the folder (:func:`mocap_exports`): a folder holding only a QTM
+    export is a mocap recording.
+    """
     qtm_meta: dict[str, Any] = {}
+    found: list[tuple[Path, int]] = []
     for key, prefix in (("mocap_file", "mocap"), ("markers_file", "markers")):
         entry = files[key]
         if entry is None:
@@ -829,23 +835,50 @@ def _read_qtm_files(
                 msg = f"{fp}: QTM export not found; files present in {folder}: {_present(folder)}"
                 raise MissingStreamError(msg)
             continue
-        export = read_qtm_tsv(fp)
-        warnings.extend(export.warnings)
         side = sidecar.get(prefix) if sidecar is not None else None
-        shift = int(side["t0_ns"]) if side and side.get("file") == fname else 0
-        for body, s in export.bodies.items():
-            streams[f"mocap/{body}"] = _shifted(s, shift, fp)
-        for marker, s in export.markers.items():
-            streams[f"markers/{marker}"] = _shifted(s, shift, fp)
-        qtm_meta[fname] = {
-            "frequency_hz": export.frequency_hz,
-            "n_frames": export.n_frames,
-            "time_stamp": export.time_stamp,
-            "time_stamp_s": export.time_stamp_s,
-            "n_lost": dict(export.n_lost),
-            "t0_ns": shift,
-        }
+        found.append((fp, int(side["t0_ns"]) if side and side.get("file") == fname else 0))
+    defaults = all(e is not None and not e[1] for e in files.values())
+    if not found and sidecar is None and defaults:
+        found = [(fp, 0) for fp in mocap_exports(folder)]
+    for fp, shift in found:
+        _add_mocap(fp, shift, streams, warnings, qtm_meta)
     return qtm_meta
+
+
+def mocap_exports(folder: Path) -> list[Path]:
+    """The QTM TSV exports (first line ``NO_OF_FRAMES``) and ``.c3d`` files in ``folder``."""
+    out = []
+    for fp in sorted(folder.iterdir()):
+        if fp.is_file() and fp.suffix.lower() == ".c3d":
+            out.append(fp)
+        elif fp.is_file() and fp.suffix.lower() == ".tsv":
+            with fp.open("rb") as fh:
+                if fh.read(16).lstrip(b"\xef\xbb\xbf").startswith(b"NO_OF_FRAMES"):
+                    out.append(fp)
+    return out
+
+
+def _add_mocap(
+    fp: Path,
+    shift: int,
+    streams: dict[str, Stream],
+    warnings: list[str],
+    qtm_meta: dict[str, Any],
+) -> None:
+    """Add the bodies and markers of one QTM TSV or C3D file, stamps shifted by ``shift``."""
+    from phri_analysis.io import read_mocap_file
+
+    rec = read_mocap_file(fp)
+    warnings.extend(rec.warnings)
+    meta = rec.metadata.get("qtm", {}).get(fp.name, {})
+    if rec.metadata.get("format") == "c3d":
+        meta = {"frequency_hz": rec.metadata.get("c3d_rate_hz")}
+    qtm_meta[fp.name] = {**meta, "t0_ns": shift}
+    for name, st in rec.streams.items():
+        if name in streams:
+            msg = f"{fp}: stream {name} is also in another file of {fp.parent}"
+            raise RecordingError(msg)
+        streams[name] = _shifted(st, shift, fp)
 
 
 def _shifted(s: Stream, shift: int, fp: Path) -> Stream:

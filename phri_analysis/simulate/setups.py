@@ -12,6 +12,11 @@ it), ``truth.json`` and whatever else the setup needs (a URDF):
   ``base_link -> camera_link``;
 * ``joints`` — the wrist sensor, the pose only as the JointState of the 6-joint
   arm of :mod:`phri_analysis.simulate.arm`, its URDF written beside (``arm6.urdf``).
+* ``mocap_tsv``, ``mocap_c3d`` — the paper's setup with the mocap not in the
+  recording but in a bare QTM 6D export ``mocap.tsv`` or a C3D file
+  ``mocap.c3d`` beside it (``[streams] mocap_file``), on its own clock from
+  0 at its first frame; the truth's ``extra`` holds ``mocap_file`` and
+  ``mocap_t0_ns`` (the F/T stamp of the export's time 0).
 
 Every setup runs the identification motion of :func:`simulate_identification`
 (the paper's excitation), so their estimates compare one to one.
@@ -21,7 +26,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -39,7 +44,10 @@ from phri_analysis.simulate.truth import SensorNoise, Truth, write_truth
 
 __all__ = ["SETUPS", "WrittenSetup", "setup_config", "simulate_setup", "wrist_config"]
 
-SETUPS: tuple[str, ...] = ("paper", "wrist", "tf", "joints")
+SETUPS: tuple[str, ...] = ("paper", "wrist", "tf", "joints", "mocap_tsv", "mocap_c3d")
+
+#: The mocap export each mocap-file setup writes beside the recording.
+MOCAP_FILES: Mapping[str, str] = {"mocap_tsv": "mocap.tsv", "mocap_c3d": "mocap.c3d"}
 
 _SUFFIX = {"mcap": ".mcap", "bag": ".bag", "rosbag2": "", "db3": ""}
 
@@ -75,6 +83,9 @@ def setup_config(name: str) -> TrialConfig:
     """The trial config of setup ``name`` (see the module docstring)."""
     if name == "paper":
         return paper_setup()
+    if name in MOCAP_FILES:
+        mapping = {"streams": {"mocap_file": MOCAP_FILES[name]}}
+        return TrialConfig.from_mapping(mapping, source=f"{name} setup")
     data = {k: dict(v) for k, v in WRIST_MAPPING.items()}
     if name == "tf":
         data["pose"] = {"source": "tf", "parent_frame": "world", "child_frame": "grasp"}
@@ -185,16 +196,39 @@ def simulate_setup(
             )
             streams["joint_states"] = _joint_stream(clean, noise, rng)
         rec = Recording(streams, rec.metadata)
+    truth = sim.truth
+    mocap_file = MOCAP_FILES.get(name)
+    bodies = {k[6:]: v for k, v in rec.streams.items() if k.startswith("mocap/")}
+    if mocap_file is not None:  # the mocap in its own export, not in the recording
+        rec = Recording(
+            {k: v for k, v in rec.streams.items() if not k.startswith("mocap/")}, rec.metadata
+        )
+        t0 = min(int(b.stamp_ns[0]) for b in bodies.values())
+        truth = replace(truth, extra={**truth.extra, "mocap_file": mocap_file, "mocap_t0_ns": t0})
     out = Path(folder)
     trial = f"trial{_SUFFIX[fmt]}"
     with atomic_dir(out, force=force) as tmp:
         write_recording(rec, tmp / trial, fmt=fmt, config=cfg)
         if name == "joints":
             (tmp / "arm6.urdf").write_text(arm6_urdf(), encoding="utf-8")
-        write_truth(tmp / "truth.json", sim.truth)
+        if mocap_file is not None:
+            _write_mocap(tmp / mocap_file, bodies, rate_hz=cfg.sensors.mocap_rate_hz)
+        write_truth(tmp / "truth.json", truth)
         (tmp / "setup.toml").write_text(
             f"# phri simulate setup {name}: the config that reads {trial}\n" + cfg.to_toml(),
             encoding="utf-8",
         )
     # the config as the user would load it: relative paths from the folder
-    return WrittenSetup(out, out / trial, load_config(out / "setup.toml"), sim.truth)
+    return WrittenSetup(out, out / trial, load_config(out / "setup.toml"), truth)
+
+
+def _write_mocap(path: Path, bodies: Mapping[str, Stream], *, rate_hz: float) -> None:
+    """Bodies as a QTM 6D TSV (``.tsv``) or C3D (``.c3d``), time 0 at the first frame."""
+    if path.suffix == ".c3d":
+        from phri_analysis.io.c3d import write_c3d
+
+        write_c3d(path, bodies=bodies, rate_hz=rate_hz)
+    else:
+        from phri_analysis.io.qualisys import write_qtm_6d
+
+        write_qtm_6d(path, bodies, rate_hz=rate_hz)
