@@ -7,6 +7,7 @@ import typer
 from cli import (
     batch_cmd,
     calibrate_cmd,
+    config_cmd,
     demo_cmd,
     estimate_cmd,
     io_cmd,
@@ -48,6 +49,7 @@ def main(
 for _module in (
     simulate_cmd,
     io_cmd,
+    config_cmd,
     estimate_cmd,
     online_cmd,
     calibrate_cmd,

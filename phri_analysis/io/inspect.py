@@ -22,7 +22,15 @@ from phri_analysis.config import TrialConfig, paper_setup
 from phri_analysis.errors import MissingStreamError
 from phri_analysis.recording import Recording
 
-__all__ = ["GAP_FACTOR", "RecordingInfo", "StreamInfo", "TopicInfo", "inspect_recording"]
+__all__ = [
+    "GAP_FACTOR",
+    "RecordingInfo",
+    "StreamInfo",
+    "TfEdge",
+    "TopicInfo",
+    "inspect_recording",
+    "tf_edges",
+]
 
 #: A step longer than this many median steps counts as a gap.
 GAP_FACTOR = 3.0
@@ -268,11 +276,13 @@ def inspect_recording(
     warnings: list[str] = []
     topics: tuple[TopicInfo, ...] = ()
     extra: dict[str, Any] = {}
+    topic_of: dict[str, str] = {}
     if fmt in ("mcap", "rosbag2", "db3", "bag"):
         conns, entries, extra = _file_topics(p, fmt, salvage=salvage)
         warnings.extend(extra.pop("integrity", []))
         types = {c.topic: c.msgtype for c in conns}
         reqs, _ = plan_requests(types, cfg, extras=True)
+        topic_of = {r.name: r.topic for r in reqs if r.child_frame is None}
         by_topic: dict[str, str] = {}
         for r in reqs:
             by_topic[r.topic] = f"{by_topic[r.topic]}, {r.name}" if r.topic in by_topic else r.name
@@ -291,6 +301,9 @@ def inspect_recording(
             **extra,
             **{k: rec.metadata[k] for k in ("subject", "condition", "trial") if k in rec.metadata},
         }
+        ids = rec.metadata.get("ros_frame_ids", {})
+        if ids:  # header.frame_id of each decoded topic
+            extra["frame_ids"] = {topic_of[n]: f for n, f in ids.items() if n in topic_of}
     spans = [(t.start_ns, t.end_ns) for t in topics if t.start_ns is not None]
     spans += [(s.start_ns, s.end_ns) for s in streams if s.start_ns is not None]
     span = (
@@ -309,4 +322,63 @@ def inspect_recording(
         span_ns=span,
         warnings=tuple(dict.fromkeys(warnings)),  # salvage: file and reader warn alike
         metadata={k: v for k, v in extra.items() if k != "storage"},
+    )
+
+
+@dataclass(frozen=True)
+class TfEdge:
+    """One parent -> child transform of a recording's ``/tf`` / ``/tf_static``."""
+
+    parent: str
+    child: str
+    count: int
+    static: bool
+
+
+def tf_edges(path: str | os.PathLike[str]) -> tuple[TfEdge, ...]:
+    """Every parent -> child edge of the TF topics of a ROS / MCAP file (empty otherwise).
+
+    Frame names without a leading slash; ``static`` when it came on a
+    ``tf_static`` topic.  Messages are deserialized one by one (TF is small).
+    """
+    from phri_analysis.io import detect_format
+    from phri_analysis.io._streams import Conn, is_tf, make_deserializer
+
+    p = Path(path)
+    fmt = detect_format(p)
+    if fmt not in ("mcap", "rosbag2", "db3", "bag"):
+        return ()
+    counts: dict[tuple[str, str], list[int]] = {}
+
+    def add(conn: Conn, rows: NDArray[np.uint8], deser: Any) -> None:
+        static = conn.topic.lstrip("/").startswith("tf_static")
+        for row in rows:
+            for tr in deser(row.tobytes()).transforms:
+                key = (str(tr.header.frame_id).lstrip("/"), str(tr.child_frame_id).lstrip("/"))
+                c = counts.setdefault(key, [0, 0])
+                c[0] += 1
+                c[1] |= static
+
+    if fmt == "mcap":
+        from phri_analysis.io._mcapfile import read_mcap_raw
+        from phri_analysis.io.mcap import mcap_conns, raw_blocks
+
+        raw = read_mcap_raw(p, want=lambda ch: is_tf(ch.schema_name))
+        conns = [c for c in mcap_conns(raw) if is_tf(c.msgtype)]
+        blocks = raw_blocks(raw)(conns)
+        for conn, _log, rows in blocks:
+            add(conn, rows, make_deserializer(conn, p.name))
+    else:
+        from phri_analysis.io.rosbag import open_ros1, open_ros2
+
+        bag: Any = open_ros1(p) if fmt == "bag" else open_ros2(p)
+        try:
+            conns = [c for c in bag.conns if is_tf(c.msgtype)]
+            for conn, _log, rows in bag.blocks(conns):
+                add(conn, rows, make_deserializer(conn, p.name))
+        finally:
+            bag.close()
+    return tuple(
+        TfEdge(parent, child, n, bool(static))
+        for (parent, child), (n, static) in sorted(counts.items())
     )
