@@ -288,6 +288,10 @@ def propose_config(path: str | os.PathLike[str]) -> Proposal:
         open_roles["robot_twist_cmd"] = twists
     if csv_like:  # roles of a CSV folder are its file stems: keep the defaults it matched
         guess.pop("streams", None)
+        for key in [k for k in reasons if k.startswith("streams.")]:
+            del reasons[key]
+        if fmt == "csv":
+            notes.append("a CSV folder: roles come from its file names (ft_robot.csv ...)")
         if setup == "one-sensor":
             guess.pop("ft_sensors.ft_wrist", None)
             notes.append("a CSV folder with one wrench file: name it in [csv.streams]")

@@ -204,3 +204,17 @@ def test_config_init_refuses_to_overwrite(tmp_path: Path) -> None:
     assert res.exit_code == 0
     assert 'robot_pose = "pose_data_stamped"' in res.output
     tomllib.loads(res.output)
+
+
+def test_a_tf_chain_proposes_its_root_and_leaf() -> None:
+    from phri_analysis.config_init import _chain
+    from phri_analysis.io.inspect import TfEdge
+
+    chain = [
+        TfEdge("base_link", "link1", 10, True),
+        TfEdge("world", "base_link", 1, True),
+        TfEdge("link1", "tool0", 10, False),
+    ]
+    assert _chain(chain) == ("world", "tool0")
+    assert _chain([*chain, TfEdge("link1", "camera", 3, False)]) is None  # two leaves
+    assert _chain([*chain, TfEdge("map", "odom", 3, False)]) is None  # two roots

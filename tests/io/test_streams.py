@@ -101,6 +101,9 @@ def test_every_readable_topic_is_read_under_its_own_name(
     np.testing.assert_array_equal(got["wrist/ft"].values, rec["ft_human"].values)
     np.testing.assert_array_equal(got["arm/tool"].stamp_ns, rec["robot_pose"].stamp_ns)
     assert got["wrist/ft"].kind == "wrench"
+    # read under its own name, a topic keeps its header.frame_id (no role gives a phri frame)
+    assert got["wrist/ft"].frame == rec["ft_human"].frame == "s_h"
+    assert got["arm/tool"].frame == rec["robot_pose"].frame
     assert got["arm/tool"].kind == "pose"
     # without extras only the roles are read
     assert set(read_recording(path, require=()).streams) == {"ft_robot"}
