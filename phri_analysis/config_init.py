@@ -112,6 +112,8 @@ class Proposal:
     checks: Mapping[str, str] = field(default_factory=dict)
     reasons: Mapping[str, str] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    #: ``section`` -> key -> a value written commented out, for the user to uncomment
+    hints: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
     def of_kind(self, kind: str) -> tuple[Candidate, ...]:
         """Candidates of one kind (``wrench``, ``pose``, ``mocap``, ``twist``, ``joints``)."""
@@ -191,6 +193,7 @@ def propose_config(path: str | os.PathLike[str]) -> Proposal:
     checks: dict[str, str] = {}
     reasons: dict[str, str] = {}
     open_roles: dict[str, tuple[Candidate, ...]] = {}
+    hints: dict[str, dict[str, Any]] = {}
     notes: list[str] = []
     csv_like = fmt not in ("mcap", "rosbag2", "db3", "bag")
 
@@ -252,15 +255,34 @@ def propose_config(path: str | os.PathLike[str]) -> Proposal:
             checks["pose.parent_frame"] = "the world frame w (z up)"
             checks["pose.child_frame"] = "the frame r the object is held in (the flange / tool)"
         else:
-            open_roles["robot_pose (TF frames)"] = ()
-            notes.append("no pose topic; the TF tree has several roots or leaves: pick two frames")
+            roots = sorted({e.parent for e in tf} - {e.child for e in tf})
+            leaves = sorted({e.child for e in tf} - {e.parent for e in tf})
+            open_roles["robot_pose (TF child frame r)"] = tuple(
+                Candidate(f, "TF frame", "tf") for f in leaves
+            )
+            hints["pose"] = {
+                "source": "tf",
+                "parent_frame": roots[0] if len(roots) == 1 else " | ".join(roots),
+                "child_frame": " | ".join(leaves),
+            }
+            notes.append(
+                "no pose topic; the TF tree has several roots or leaves: uncomment the [pose] "
+                "lines and keep one frame each"
+            )
     elif base.of_kind("joints"):
         j = base.of_kind("joints")
         open_roles["robot_pose (joints + URDF)"] = j
+        hints["pose"] = {
+            "source": "joints",
+            "topic": j[0].topic,
+            "urdf": "robot.urdf",
+            "parent_frame": "world",
+            "child_frame": "tool0",
+        }
         notes.append(
             "no pose topic, no TF: JointState "
             + ", ".join(c.topic for c in j)
-            + " needs the robot's URDF ([pose] source = 'joints')"
+            + " needs the robot's URDF: uncomment the [pose] lines, give the URDF and its links"
         )
     elif setup != "none":
         notes.append("no pose topic, TF or JointState: estimation needs the robot pose")
@@ -307,6 +329,7 @@ def propose_config(path: str | os.PathLike[str]) -> Proposal:
         checks,
         reasons,
         tuple(notes),
+        hints,
     )
 
 
@@ -374,6 +397,10 @@ def _render(pr: Proposal) -> str:
                 or (one_sensor and section == "sensors" and key.endswith("_sign"))
                 or (one_sensor and section == "frames" and key not in ("p_r_h_m", "q_r_h_xyzw"))
             )
+            hint = pr.hints.get(section, {})
+            if key in hint:
+                lines.append(f"# {key} = {_value(hint[key])}  {CHECK} uncomment; keep one name")
+                continue
             shown = _value(value if value is not None else _PLACEHOLDER.get(key, ""))
             prefix = "# " if unused else ""
             note = "  # default (not in this recording)" if unused and value is not None else ""

@@ -119,8 +119,8 @@ def _fill(text: str, values: dict[str, str]) -> str:
     """What a user does: set the value of each marked line (the others stay as written)."""
     out = []
     for line in text.splitlines():
-        key = line.split(" = ", 1)[0]
-        if CHECK in line and key in values:
+        key = line.removeprefix("# ").split(" = ", 1)[0]
+        if CHECK in line and key in values:  # a marked line, maybe commented out
             line = f"{key} = {values[key]}"
         out.append(line)
     return "\n".join(out) + "\n"
@@ -218,3 +218,39 @@ def test_a_tf_chain_proposes_its_root_and_leaf() -> None:
     assert _chain(chain) == ("world", "tool0")
     assert _chain([*chain, TfEdge("link1", "camera", 3, False)]) is None  # two leaves
     assert _chain([*chain, TfEdge("map", "odom", 3, False)]) is None  # two roots
+
+
+@pytest.mark.parametrize("name", ["tf", "joints"])
+def test_tf_and_joints_setups_fill_and_estimate(tmp_path: Path, name: str) -> None:
+    w = simulate_setup(name, tmp_path / name, rng=np.random.default_rng(8), duration_s=20.0)
+    pr = propose_config(w.path)
+    assert pr.setup == "one-sensor"
+    assert "robot_pose" not in pr.guess.get("streams", {})
+    if name == "tf":  # world -> base_link -> tool0 -> grasp, plus base_link -> camera_link
+        assert [c.topic for c in pr.open_roles["robot_pose (TF child frame r)"]] == [
+            "camera_link",
+            "grasp",
+        ]
+        assert pr.hints["pose"]["parent_frame"] == "world"
+    else:
+        assert [c.topic for c in pr.open_roles["robot_pose (joints + URDF)"]] == ["/joint_states"]
+    sensor = w.config.ft_sensors[0]
+    pose = w.config.pose
+    values = {
+        "sign": str(sensor.sign),
+        "p_r_s_m": json.dumps(list(sensor.p_r_s_m)),
+        "q_r_s_xyzw": json.dumps(list(sensor.q_r_s_xyzw)),
+        "source": json.dumps(pose.source),
+        "parent_frame": json.dumps(pose.parent_frame),
+        "child_frame": json.dumps(pose.child_frame),
+    }
+    if name == "joints":
+        values |= {"topic": json.dumps(pose.topic), "urdf": json.dumps(pose.urdf)}
+    filled = w.folder / "filled.toml"  # beside the URDF it names
+    filled.write_text(_fill(pr.toml(), values))
+    res = runner.invoke(app, ["estimate", str(w.path), "--config", str(filled), "--json", "-"])
+    assert res.exit_code == 0, res.output
+    est = json.loads(res.stdout)
+    body = read_truth(w.folder / "truth.json").body
+    assert abs(est["mass_kg"] - body.mass_kg) / body.mass_kg < 2e-3
+    assert float(np.max(np.abs(np.array(est["com_m"]) - body.com_m))) < 1e-3
