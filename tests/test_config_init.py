@@ -65,7 +65,10 @@ def test_tf_tree_is_listed_and_a_branching_tree_picks_no_frames() -> None:
     pr = propose_config(TESTDATA / "ros1" / "rosbagjs_example.bag")
     assert {(e.parent, e.child) for e in pr.tf} >= {("world", "turtle1"), ("world", "turtle2")}
     assert "pose" not in pr.guess  # two leaves: no chain to pick
-    assert "robot_pose (TF frames)" in pr.open_roles
+    leaves = [c.topic for c in pr.open_roles["robot_pose (TF child frame r)"]]
+    assert leaves == ["carrot", "turtle2"]
+    assert pr.hints["pose"]["parent_frame"] == "world"
+    assert '# child_frame = "carrot | turtle2"' in pr.toml()
     assert "world -> turtle1" in pr.toml()
 
 
