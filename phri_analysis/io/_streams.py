@@ -426,8 +426,37 @@ class Accumulator:
                     p.values.append(dec.values)
                     p.frame_ids.add(dec.frame_id)
                 return
+        elif len(log_ns) > 1:
+            tf = decode_tf_block(rows, deserialize, ros1=ros1)
+            if tf is not None:
+                for parent, child, stamp_ns, values in tf:
+                    self._tf_columns(reqs, log_ns, parent, child, stamp_ns, values)
+                return
         for i in range(len(log_ns)):
             self.add_message(topic, msgtype, int(log_ns[i]), deserialize(rows[i].tobytes()))
+
+    def _tf_columns(
+        self,
+        reqs: Sequence[StreamRequest],
+        log_ns: NDArray[np.int64],
+        parent: str,
+        child: str,
+        stamp_ns: NDArray[np.int64],
+        values: NDArray[np.float64],
+    ) -> None:
+        """One transform's samples of a TF block into the streams that want it."""
+        for r in reqs:
+            if r.child_frame == "*":
+                name, frame = self._edge_name(r, parent, child), parent.lstrip("/")
+            elif r.child_frame is not None and r.child_frame.lstrip("/") == child.lstrip("/"):
+                name, frame = r.name, parent
+            else:
+                continue
+            p = self.parts[name]
+            p.log.append(np.asarray(log_ns, np.int64))
+            p.stamp.append(stamp_ns)
+            p.values.append(values)
+            p.frame_ids.add(frame)
 
     def add_message(self, topic: str, msgtype: str, log_ns: int, msg: Any) -> None:
         """One deserialized message (the slow path and TF)."""
@@ -456,13 +485,18 @@ class Accumulator:
     def _edge(self, r: StreamRequest, tr: Any) -> None:
         """One transform of a TF message into its edge's stream (created on first sight)."""
         st, vals, parent, _ = message_values("geometry_msgs/msg/TransformStamped", tr)
-        name = tf_edge_name(r.name, parent, str(tr.child_frame_id))
+        name = self._edge_name(r, parent, str(tr.child_frame_id))
+        self._one(name, self._log_ns, st, vals, parent.lstrip("/"))
+
+    def _edge_name(self, r: StreamRequest, parent: str, child: str) -> str:
+        """The edge's stream name, its parts created on first sight."""
+        name = tf_edge_name(r.name, parent, child)
         if name not in self.parts:
             self.parts[name] = _Parts()
             self.kinds[name] = "pose"
             self.types[name] = "tf2_msgs/msg/TFMessage"
             self.edges[name] = r.topic
-        self._one(name, self._log_ns, st, vals, parent.lstrip("/"))
+        return name
 
     def _joint_order(
         self, name: str, topic: str, names: list[str], vals: list[float]
@@ -563,6 +597,56 @@ class Accumulator:
         meta["ros_frame_ids"] = frame_ids
         meta.setdefault("config", config.to_dict())
         return Recording(streams, meta)
+
+
+def decode_tf_block(
+    rows: NDArray[np.uint8], deserialize: Callable[[bytes], Any], *, ros1: bool
+) -> list[tuple[str, str, NDArray[np.int64], NDArray[np.float64]]] | None:
+    """TF messages of one length decoded with numpy when they share one layout, else None.
+
+    The first message is deserialized; each transform's stamp and seven doubles
+    are located in its bytes, and every other row must equal it outside those
+    fields (the same frames, in the same order: one layout), so their values
+    are read at the same offsets.  Anything else (big-endian CDR, frames that
+    change) returns None and goes the per-message way.  Returns (parent,
+    child, stamp_ns (N,), values (N, 7)) per transform.
+    """
+    row0 = rows[0].tobytes()
+    try:
+        transforms = list(deserialize(row0).transforms)
+    except RecordingError:
+        return None
+    mask = np.ones(rows.shape[1], dtype=bool)
+    fields = []
+    start = 0
+    for tr in transforms:
+        st, vals, parent, _ = message_values("geometry_msgs/msg/TransformStamped", tr)
+        v_off = row0.find(np.asarray(vals, "<f8").tobytes(), start)
+        sec, nsec = divmod(st, 1_000_000_000)
+        if v_off < 0 or not -(2**31) <= sec < 2**31:
+            return None
+        s_off = row0.rfind(
+            np.array([sec], "<i4").tobytes() + np.array([nsec], "<u4").tobytes(), start, v_off
+        )
+        if s_off < 0:
+            return None
+        mask[s_off : s_off + 8] = False
+        mask[v_off : v_off + 56] = False
+        if ros1:
+            mask[max(s_off - 4, 0) : s_off] = False  # the header's seq counts up
+        fields.append((parent, str(tr.child_frame_id), s_off, v_off))
+        start = v_off + 56
+    if not fields or not np.array_equal(
+        rows[:, mask], np.broadcast_to(rows[0, mask], rows[:, mask].shape)
+    ):
+        return None
+    out = []
+    for parent, child, s_off, v_off in fields:
+        sec_a = np.ascontiguousarray(rows[:, s_off : s_off + 4]).view("<i4")[:, 0].astype(np.int64)
+        nsec_a = np.ascontiguousarray(rows[:, s_off + 4 : s_off + 8]).view("<u4")[:, 0]
+        values = np.ascontiguousarray(rows[:, v_off : v_off + 56]).view("<f8").astype(np.float64)
+        out.append((parent, child, sec_a * 1_000_000_000 + nsec_a.astype(np.int64), values))
+    return out
 
 
 def _static_last(
@@ -829,10 +913,33 @@ def make_deserializer(conn: Conn, source: str) -> Callable[[bytes], Any]:
                 raise RecordingError(msg) from None
 
         return from_json
-    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
-
     ros1 = conn.encoding == "ros1"
     msgtype = conn.msgtype if "/msg/" in conn.msgtype else normalize_type(conn.msgtype)
+    # building a typestore costs ~0.5 s; connections with one definition share one
+    key = (ros1, msgtype, conn.msgdef, conn.msgdef_format)
+    ts = _TYPESTORES.get(key)
+    if ts is None:
+        ts = _typestore(conn, source, ros1, msgtype)
+        _TYPESTORES[key] = ts
+
+    def deser(raw: bytes) -> Any:
+        try:
+            return ts.deserialize_ros1(raw, msgtype) if ros1 else ts.deserialize_cdr(raw, msgtype)
+        except Exception as err:
+            msg = f"{source}: cannot deserialize a {conn.msgtype} message on {conn.topic}: {err}"
+            raise RecordingError(msg) from err
+
+    return deser
+
+
+#: Typestores by (ros1, type, definition, format): one per message definition seen.
+_TYPESTORES: dict[tuple[bool, str, str, str], Any] = {}
+
+
+def _typestore(conn: Conn, source: str, ros1: bool, msgtype: str) -> Any:
+    """rosbags typestore with the defaults and ``conn``'s embedded definition."""
+    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+
     base = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.LATEST)
     ts = get_typestore(Stores.EMPTY)
     types = dict(base.fielddefs)
@@ -855,15 +962,7 @@ def make_deserializer(conn: Conn, source: str) -> Callable[[bytes], Any]:
     if msgtype not in ts.types:
         msg = f"{source}: no definition of message type {conn.msgtype} (topic {conn.topic})"
         raise RecordingError(msg)
-
-    def deser(raw: bytes) -> Any:
-        try:
-            return ts.deserialize_ros1(raw, msgtype) if ros1 else ts.deserialize_cdr(raw, msgtype)
-        except Exception as err:
-            msg = f"{source}: cannot deserialize a {conn.msgtype} message on {conn.topic}: {err}"
-            raise RecordingError(msg) from err
-
-    return deser
+    return ts
 
 
 _ENCODINGS = ("cdr", "ros1", "json")

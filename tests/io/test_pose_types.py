@@ -175,3 +175,32 @@ def test_header_less_pose_of_a_real_bag() -> None:
     )
     assert len(rec["robot_pose"]) == 1740
     assert rec["robot_pose"].stamp_source == "log"
+
+
+def test_tf_fast_block_equals_per_message(bag: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import phri_analysis.io._streams as streams
+
+    cfg = TrialConfig.from_mapping(
+        {
+            "pose": {"source": "tf", "parent_frame": "world", "child_frame": "tool0"},
+            "streams": {"tf_child_frames": {"robot_pose": "tool0"}},
+        }
+    )
+    calls: list[int] = []
+    real = streams.decode_tf_block
+
+    def counted(*args: Any, **kw: Any) -> Any:
+        out = real(*args, **kw)
+        calls.append(out is not None)
+        return out
+
+    monkeypatch.setattr(streams, "decode_tf_block", counted)
+    fast = read_recording(bag, cfg, require=())
+    assert any(calls)  # the numpy path was taken
+    monkeypatch.setattr(streams, "decode_tf_block", lambda *a, **k: None)
+    slow = read_recording(bag, cfg, require=())
+    assert set(fast.streams) == set(slow.streams)
+    for name in fast.streams:
+        assert fast[name].equals(slow[name]), name
+        assert fast[name].frame == slow[name].frame
+    np.testing.assert_array_equal(fast["robot_pose"].stamp_ns, T0 + np.arange(N) * 10_000_000)
