@@ -217,3 +217,18 @@ def test_default_orientations_put_gravity_on_each_axis() -> None:
     R = default_orientations(6)
     g_r = np.einsum("kji,j->ki", R, [0, 0, -1.0])
     np.testing.assert_allclose(np.abs(g_r).sum(axis=0), [2, 2, 2], atol=1e-12)
+
+
+def test_a_configured_clock_offset_moves_the_averaging_windows() -> None:
+    # pose stamps 0.8 s after the wrench's: the holds (pose clock) must average the
+    # wrench 0.8 s earlier, or each hold takes in part of the following move
+    sim = simulate_static_set(
+        rng=np.random.default_rng(9), options=StaticSetOptions(clock_offset_s=0.8)
+    )
+    right = TrialConfig.from_mapping({**CFG.to_dict(), "clock": {"pose_minus_ft_s": 0.8}})
+    holds = holds_from_recording(sim.recording, right)
+    fit = fit_static(holds, sensor_mounts(right, holds.sensors), config=right)
+    assert fit.mass_kg == pytest.approx(sim.truth.mass_kg, rel=2e-3)
+    assert fit.residual_ratio < 0.1
+    _h, wrong = _fit(sim)  # the offset not configured
+    assert wrong.residual_ratio > 10 * fit.residual_ratio
