@@ -302,19 +302,17 @@ def _rotation_words(Q: Array) -> str:
     return f"{ang:.0f}° about [{', '.join(f'{a:+.2f}' for a in axis)}]"
 
 
-#: Findings measured directly rank before those inferred from a refit; among
-#: refits that explain the data equally well, the simpler mistake first.
-_MEASURED = {"pose_jumps": 0, "clock_offset": 1}
-_SIMPLER = ("sign", "tared", "rotation", "inverted_pose", "gravity")
+#: Among fixes that explain the data equally well (ratios within 10 %), the simpler
+#: mistake first; a finding with no refit (pose jumps in a static set) comes last.
+_SIMPLER = ("sign", "tared", "rotation", "inverted_pose", "gravity", "clock_offset")
 
 
 def _rank(cands: list[Suggestion]) -> tuple[Suggestion, ...]:
-    def key(s: Suggestion) -> tuple[int, float, int]:
+    def key(s: Suggestion) -> tuple[float, int]:
         r = s.residual_ratio
-        # ratios within 10 % of each other are a tie
         rr = float(np.round(np.log(r) / np.log(1.1))) if np.isfinite(r) and r > 0 else np.inf
         simple = _SIMPLER.index(s.kind) if s.kind in _SIMPLER else len(_SIMPLER)
-        return (_MEASURED.get(s.kind, 2), rr, simple)
+        return (rr, simple)
 
     return tuple(sorted(cands, key=key))
 

@@ -179,7 +179,7 @@ def test_a_correct_trial_gets_no_suggestion(paper_trial: Any) -> None:
     est, d = series_diagnosis(paper_trial.recording)
     assert d.trusted
     assert d.suggestions == ()
-    assert d.residual_ratio < 1.0
+    assert d.residual_ratio < 0.5  # filtered noise: about 0.16 with the levers counted
     assert est.mass_kg == pytest.approx(paper_trial.truth.mass_kg, rel=0.02)
 
 
@@ -280,3 +280,14 @@ def test_the_pasted_estimation_switches_are_booleans(paper_trial: Any, key: str)
         estimate(sig, config=bad)
     est = estimate(sig, config=TrialConfig.from_mapping({"estimation": {"offsets": True}}))
     assert est.offsets is not None
+
+
+def test_a_harmless_pose_jump_ranks_after_the_fix_that_explains_the_data() -> None:
+    sim = simulate_static_set(rng=np.random.default_rng(17), sign=-1)
+    p = sim.recording["robot_pose"]
+    v = p.values.copy()
+    v[6000:6003, 0] += 0.05
+    _fit, d = static_diagnosis(sim.recording.with_streams(robot_pose=p.with_values(values=v)))
+    kinds = [s.kind for s in d.suggestions]
+    assert kinds[0] == "sign"
+    assert "pose_jumps" in kinds
