@@ -70,7 +70,7 @@ def _checked_conns(p: Path, conns: list[Conn]) -> list[Conn]:
     return conns
 
 
-def count_problem(
+def _count_problem(
     p: Path, topic: str, declared: int, found: int, what: str, *, salvage: bool
 ) -> str | None:
     """None when ``found == declared``; else a warning (``salvage``) or a RecordingError."""
@@ -123,7 +123,7 @@ class _Ros1:
         out = []
         for c in self.conns:
             found = len(self.reader.indexes.get(c.key, []))
-            w = count_problem(
+            w = _count_problem(
                 self.path,
                 c.topic,
                 self.declared.get(c.key, 0),
@@ -315,7 +315,13 @@ class _Ros2:
         out = []
         for topic, n in sorted(found.items()):
             declared = sum(c.count for c in self.conns if c.topic == topic)
-            w = count_problem(self.path, topic, declared, n, "metadata.yaml", salvage=salvage)
+            if declared == 0 and n:  # a bag whose metadata.yaml was never finalised
+                out.append(
+                    f"{self.path}: {topic}: metadata.yaml declares no messages, {n} found "
+                    "(a recording that was not closed cleanly? `ros2 bag reindex` rewrites it)"
+                )
+                continue
+            w = _count_problem(self.path, topic, declared, n, "metadata.yaml", salvage=salvage)
             if w:
                 out.append(w)
         return out

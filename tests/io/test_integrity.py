@@ -322,3 +322,18 @@ def test_a_json_message_is_checked_before_use(bad: bytes, what: str, tmp_path: P
     with pytest.raises(RecordingError, match=what) as err:
         read_recording(p, require=("ft_robot",))
     assert "/ft/robot" in str(err.value)
+
+
+def test_a_metadata_yaml_that_declares_no_messages_is_a_warning(
+    rec: Recording, tmp_path: Path
+) -> None:
+    """A bag that was not closed cleanly says 0: read what is there, and say so."""
+    import re
+
+    bag = tmp_path / "bag"
+    write_recording(rec, bag, fmt="db3")
+    meta = bag / "metadata.yaml"
+    meta.write_text(re.sub(r"(\s+- message_count: )\d+", r"\g<1>0", meta.read_text()))
+    got = read_recording(bag)
+    assert len(got["ft_robot"]) == len(rec["ft_robot"])
+    assert any("/ft/robot: metadata.yaml declares no messages" in w for w in got.warnings)
