@@ -22,10 +22,11 @@ from phri_analysis.preprocess.kalman import (
 from phri_analysis.preprocess.settings import PreprocessSettings
 
 
-def _filterpy(z: np.ndarray, m) -> tuple[np.ndarray, np.ndarray]:
+def _filterpy(z: np.ndarray, m, x0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     kf = KalmanFilter(dim_x=m.dim_x, dim_z=1)
     kf.F, kf.H, kf.Q, kf.R = m.F, m.H, m.Q, np.array([[m.R]])
-    kf.x, kf.P = np.zeros((m.dim_x, 1)), m.P0.copy()
+    kf.x = np.zeros((m.dim_x, 1)) if x0 is None else np.asarray(x0, float).reshape(-1, 1)
+    kf.P = m.P0.copy()
     mu, cov, _, _ = kf.batch_filter(z)
     xs, _, _, _ = filterpy_rts(mu, cov, [m.F] * len(z), [m.Q] * len(z))
     return mu[:, :, 0], xs[:, :, 0]
@@ -161,3 +162,58 @@ def test_filter_in_place_equals_a_new_array(rng: np.random.Generator, mode: str)
     got = s.copy()
     filt(got, out=got)
     np.testing.assert_array_equal(got, want)
+
+
+def test_prior_mean_x0_as_filterpy() -> None:
+    """A given prior mean x0 (n,) enters the filter and the smoother as in filterpy."""
+    m = integrator_model(dt_s=1e-3, q=1.0, r=1e-2, P0=np.eye(3) * 1e-4)
+    t = np.arange(300) * 1e-3
+    z = 2.0 + 0.5 * t
+    x0 = np.array([2.0, 0.5, 0.0])
+    ref_f, ref_s = _filterpy(z, m, x0)
+    np.testing.assert_allclose(kalman_filter(z, m, x0=x0), ref_f, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(rts_smoother(z, m, x0=x0), ref_s, rtol=1e-9, atol=1e-12)
+    assert np.max(np.abs(kalman_filter(z, m)[:50, 0] - ref_f[:50, 0])) > 0.1  # x0 matters
+
+
+@pytest.mark.parametrize("name", ["ca", "cj"])
+def test_cutoff_is_where_the_smoother_halves_a_sine(name: str) -> None:
+    """W(ω) = 1 / (1 + (ω/ω_c)^(2n)): the steady-state smoother passes a sine at the
+    cutoff with amplitude 1/2, one at a quarter of it whole, one at 4x hardly at all."""
+    dt, r, f_c = 1e-3, 1e-6, 10.0
+    q = q_from_cutoff(f_c, r=r, dt_s=dt, model=name)
+    n = {"ca": 3, "cj": 4}[name]
+    assert q == pytest.approx(r * dt * (2 * np.pi * f_c) ** (2 * n), rel=1e-12)
+    m = integrator_model(dt_s=dt, q=q, r=r, model=name)
+    assert m.cutoff_hz() == pytest.approx(f_c, rel=1e-12)
+    t = np.arange(20000) * dt
+    core = slice(5000, 15000)
+    for f, gain in ((f_c, 0.5), (f_c / 4, 1 / (1 + 0.25 ** (2 * n))), (4 * f_c, 4.0 ** (-2 * n))):
+        z = np.sin(2 * np.pi * f * t)
+        xs = rts_smoother(z, m)[:, 0]
+        measured = np.sqrt(2 * np.mean(xs[core] ** 2))
+        assert measured == pytest.approx(gain, abs=0.02), (f, measured, gain)
+
+
+@pytest.mark.parametrize(
+    ("cutoff", "r", "dt"), [(0.0, 1.0, 1.0), (1.0, 0.0, 1.0), (1.0, 1.0, 0.0)]
+)
+def test_q_from_cutoff_needs_positive_arguments(cutoff: float, r: float, dt: float) -> None:
+    with pytest.raises(PreprocessError, match="cutoff_hz, r and dt_s must be positive"):
+        q_from_cutoff(cutoff, r=r, dt_s=dt)
+
+
+def test_fallback_recursion_gives_the_same_states(
+    rng: np.random.Generator, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Where the modal (eigen-basis) recursion is refused, the per-sample loop runs: same
+    filtered and smoothed states."""
+    from phri_analysis.preprocess import kalman as kal
+
+    m = integrator_model(dt_s=1e-3, q=q_from_cutoff(12.0, r=1e-6, dt_s=1e-3), r=1e-6)
+    z = np.cumsum(rng.standard_normal((2000, 2)), axis=0) * 1e-3
+    assert gain_schedule(m, len(z)).n_transient < len(z)
+    modal_f, modal_s = kalman_filter(z, m), rts_smoother(z, m)
+    monkeypatch.setattr(kal, "_modal_recursion", lambda *a, **k: None)
+    np.testing.assert_allclose(kalman_filter(z, m), modal_f, rtol=1e-7, atol=1e-10)
+    np.testing.assert_allclose(rts_smoother(z, m), modal_s, rtol=1e-7, atol=1e-10)
