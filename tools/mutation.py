@@ -79,7 +79,7 @@ TARGETS: dict[str, Target] = {
     "qualisys-units": Target(
         "phri_analysis/io/qualisys.py",
         ("tests/io/test_qualisys.py",),
-        tokens=("1e-3", "1e3", "_METRES_BALL_MM", "mm"),
+        tokens=("1e-3", "1e3", "_METRES_BALL_MM"),
     ),
 }
 

@@ -421,3 +421,16 @@ def test_write_3d_round_trip(tmp_path: Path, rng: np.random.Generator) -> None:
     np.testing.assert_array_equal(e.markers["m1"].stamp_ns, stamps[keep] - stamps[0])
     np.testing.assert_allclose(e.markers["m1"].values, v[keep], atol=1e-9)
     assert e.n_lost == {"m1": 2}
+
+
+def test_metres_warning_threshold_is_10_mm(tmp_path: Path) -> None:
+    """Positions that stay strictly inside the 10 mm ball warn; reaching 10 mm does not."""
+    inside = [body_cells(np.array([9.999, 0.0, 0.0]), np.zeros(3))] * 3
+    edge = [body_cells(np.array([10.0, 0.0, 0.0]), np.zeros(3))] * 3
+    f = tmp_path / "m.tsv"
+    f.write_bytes(qtm_6d_text({"inside": inside, "edge": edge}).encode())
+    w = read_qtm_tsv(f).warnings
+    assert len(w) == 1
+    assert "inside" in w[0]
+    e = read_qtm_tsv(f).bodies["edge"]
+    np.testing.assert_allclose(e.values[:, :3], [[0.01, 0.0, 0.0]] * 3)  # mm -> m
