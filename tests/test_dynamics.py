@@ -128,7 +128,9 @@ def test_consistency_rejects_nan() -> None:
 
 
 def test_zero_mass_has_no_com() -> None:
-    with pytest.raises(FrameError, match="mass is zero"):
+    with pytest.raises(
+        FrameError, match=r"^theta: mass is zero, the centre of mass is undefined$"
+    ):
         inertial_from_theta(np.zeros(10))
 
 
@@ -204,3 +206,35 @@ def test_inertial_parameters_equality() -> None:
     assert a != InertialParameters(1.0, a.com_m, a.inertia_kg_m2 * 2)
     assert a != "a body"
     assert a.__eq__(object()) is NotImplemented
+
+
+def _theta(m: float, Jc_diag: list[float]) -> np.ndarray:
+    return InertialParameters.from_com_inertia(m, [0.0, 0.0, 0.0], np.diag(Jc_diag)).theta
+
+
+def test_consistency_reports_each_failure_exactly() -> None:
+    """Exact binary fractions, so each boundary is hit exactly."""
+    good = check_consistency(_theta(1.0, [0.25, 0.5, 0.625]))
+    assert good.consistent
+    np.testing.assert_array_equal(good.principal_moments_kg_m2, [0.25, 0.5, 0.625])
+    # zero mass: a failure, not an exception; no principal moments
+    zero = check_consistency(np.r_[0.0, np.zeros(3), 0.25, 0, 0, 0.5, 0, 0.625])
+    assert zero.failures[0] == "mass 0 kg is not positive"
+    assert zero.principal_moments_kg_m2.shape == (3,)
+    assert np.all(np.isnan(zero.principal_moments_kg_m2))
+    # a negative principal moment about the CoM, printed to 4 significant digits
+    neg = check_consistency(_theta(1.0, [-0.012345, 0.5, 0.625]))
+    assert neg.failures[0] == (
+        "inertia about the CoM is not positive definite "
+        "(principal moments [-0.0123  0.5     0.625 ] kg m²)"
+    )
+    # a zero principal moment is not positive either
+    flat = check_consistency(_theta(1.0, [0.0, 0.5, 0.5]))
+    assert flat.failures[0].startswith("inertia about the CoM is not positive definite")
+    # J3 = J1 + J2 exactly: the triangle holds (with equality), the pseudo-inertia is
+    # singular, λ_min = 0
+    edge = check_consistency(_theta(1.0, [0.25, 0.5, 0.75]))
+    assert edge.failures == ("pseudo-inertia is not positive definite (λ_min = 0)",)
+    # within tol of the triangle, but the pseudo-inertia is indefinite
+    near = check_consistency(_theta(1.0, [0.25, 0.5, 0.765625]), tol=0.03125)
+    assert near.failures == ("pseudo-inertia is not positive definite (λ_min = -0.00781)",)
