@@ -146,3 +146,11 @@ def test_continuous_q_keeps_the_first_sample() -> None:
     np.testing.assert_array_equal(continuous_q_xyzw(q[:1]), q[:1])
     assert continuous_q_xyzw(np.zeros((0, 4))).shape == (0, 4)
     np.testing.assert_array_equal(continuous_q_xyzw(q[0]), q[0])  # one sample, (4,)
+
+
+def test_as_vectors_returns_float64() -> None:
+    from phri_analysis.frames import as_vectors
+
+    out = as_vectors([1, 2, 3])
+    assert out.dtype == np.float64
+    np.testing.assert_array_equal(out, [1.0, 2.0, 3.0])
