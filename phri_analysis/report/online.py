@@ -10,6 +10,7 @@ hook for the study report's identification part (an HTML fragment and the figure
 
 from __future__ import annotations
 
+import base64
 import html
 import os
 from collections.abc import Sequence
@@ -128,7 +129,8 @@ class OnlineSection:
 
 
 def online_section(cmp: OnlineComparison, *, with_figure: bool = True) -> OnlineSection:
-    """The study report's hook: a table of :meth:`OnlineComparison` scores and the figure."""
+    """The study report's hook: the scores as a table and the figure, e.g.
+    ``StudyReport.add_html("Online estimators", sec.html, figures=[sec.figure])``."""
     esc = html.escape
     head = "".join(f"<th>err @ {t:g} s</th>" for t in REPORT_TIMES_S)
     rows = []
@@ -147,8 +149,20 @@ def online_section(cmp: OnlineComparison, *, with_figure: bool = True) -> Online
             f"<tr><td class='l'>{esc(s.method)}</td><td>{conv}</td>{''.join(cells)}"
             f"<td>{s.z_rms:.2f}</td><td>{real}</td><td>{s.us_per_sample:.1f}</td></tr>"
         )
+    fig = (
+        render(fig_online(cmp), name="online_errors", title="Online estimators: errors over time")
+        if with_figure
+        else None
+    )
+    img = (
+        ""
+        if fig is None
+        else "<figure id='online-figure'><img alt='online estimators: errors over time' "
+        f"src='data:image/png;base64,{base64.b64encode(fig.png).decode('ascii')}'>"
+        "<figcaption>Mass, CoM and inertia error over time; the limits dashed.</figcaption>"
+        "</figure>"
+    )
     text = (
-        "<section id='online'><h3>Online estimators</h3>"
         f"<p>Causal replay of {cmp.samples} samples ({cmp.duration_s:.1f} s) of "
         f"<code>{esc(cmp.source)}</code> against the {esc(cmp.reference)}: converged = mass "
         "&lt; 1 %, CoM &lt; 1 cm, inertia &lt; 10 % of J_max and staying there; errors "
@@ -157,12 +171,7 @@ def online_section(cmp: OnlineComparison, *, with_figure: bool = True) -> Online
         f"{head}<th>z rms</th><th>realisable</th><th>µs / sample</th></tr></thead><tbody>"
         + "".join(rows)
         + "</tbody></table>"
+        + img
         + "".join(f"<p class='sub'>{esc(n)}</p>" for n in cmp.notes)
-        + "</section>"
-    )
-    fig = (
-        render(fig_online(cmp), name="online_errors", title="Online estimators: errors over time")
-        if with_figure
-        else None
     )
     return OnlineSection(text, fig)

@@ -172,8 +172,8 @@ def noise_scale(
     return np.asarray(np.maximum(s2 * kappa, 1e-300))
 
 
-def realisable(theta: ArrayLike) -> NDArray[np.bool_]:
-    """Pseudo-inertia positive definite at each sample (Wensing et al. 2017), θ (N, 10)."""
+def pseudo_inertia_batch(theta: ArrayLike) -> Array:
+    """The pseudo-inertias (N, 4, 4) of θ (N, 10) (``dynamics.pseudo_inertia``, vectorised)."""
     th = np.asarray(theta, dtype=np.float64).reshape(-1, _NP)
     J = np.empty((th.shape[0], 3, 3))
     J[:, 0, 0], J[:, 0, 1], J[:, 0, 2] = th[:, 4], th[:, 5], th[:, 6]
@@ -185,9 +185,15 @@ def realisable(theta: ArrayLike) -> NDArray[np.bool_]:
     P[:, :3, 3] = th[:, 1:4]
     P[:, 3, :3] = th[:, 1:4]
     P[:, 3, 3] = th[:, 0]
+    return P
+
+
+def realisable(theta: ArrayLike) -> NDArray[np.bool_]:
+    """Pseudo-inertia positive definite at each sample (Wensing et al. 2017), θ (N, 10)."""
+    th = np.asarray(theta, dtype=np.float64).reshape(-1, _NP)
     ok = np.all(np.isfinite(th), axis=1)
     lam = np.full(th.shape[0], -1.0)
-    lam[ok] = np.linalg.eigvalsh(P[ok])[:, 0]
+    lam[ok] = np.linalg.eigvalsh(pseudo_inertia_batch(th[ok]))[:, 0]
     return np.asarray(lam > 0.0)
 
 

@@ -40,6 +40,7 @@ from phri_analysis.estimation.online._common import (
 __all__ = [
     "EKFSettings",
     "ProjectedSettings",
+    "project",
     "replay_ekf",
     "replay_projected",
     "theta_and_jacobian",
@@ -83,15 +84,6 @@ def theta_and_jacobian(xi: Array) -> tuple[Array, Array]:
 
 _HALVINGS = 12
 _LM_TRIES = 4
-
-
-def _theta(xi: Array) -> Array:
-    """θ (10,) of ξ alone (the cheap part of :func:`theta_and_jacobian`)."""
-    Ub = np.zeros((4, 4))
-    Ub[_ROW[:3], _COL[:3]] = np.exp(xi[1:4])
-    Ub[_ROW[3:], _COL[3:]] = xi[4:]
-    Ub[3, 3] = 1.0
-    return np.asarray(_T @ (Ub @ Ub.T).reshape(16) * np.exp(2.0 * xi[0]))
 
 
 def _cost(th_s: Array, xi: Array, xi_pred: Array, Pm_inv: Array, dA: Array, db: Array) -> float:
@@ -208,58 +200,121 @@ class ProjectedSettings:
             raise EstimationError(msg)
 
 
-def _project(
-    th_hat_s: Array, R: Array, xi: Array, c: Array, iterations: int
-) -> tuple[Array, Array]:
-    """Levenberg–Marquardt on ``|R (θ_s(ξ) - θ̂_s)|²`` from ξ; returns ξ and θ_s(ξ).
+def _theta_batch(xi: Array) -> Array:
+    """θ (K, 10) of ξ (K, 10)."""
+    Ub = _unit_factor(xi)
+    P = np.einsum("kij,klj->kil", Ub, Ub).reshape(-1, 16) * np.exp(2.0 * xi[:, :1])
+    return np.asarray(P @ _TT)
 
-    ``RᵀR = A``: the least-squares cost of all samples so far is ``(θ - θ̂)ᵀ A (θ - θ̂)``
-    plus a constant, so this is the realisable maximum a posteriori estimate.
+
+def _unit_factor(xi: Array) -> Array:
+    Ub = np.zeros((xi.shape[0], 4, 4))
+    Ub[:, _ROW[:3], _COL[:3]] = np.exp(xi[:, 1:4])
+    Ub[:, _ROW[3:], _COL[3:]] = xi[:, 4:]
+    Ub[:, 3, 3] = 1.0
+    return Ub
+
+
+def _jacobian_batch(xi: Array) -> Array:
+    """``∂θ/∂ξ`` (K, 10, 10) of ξ (K, 10) (as :func:`theta_and_jacobian`)."""
+    k = xi.shape[0]
+    Ub = _unit_factor(xi)
+    e2a = np.exp(2.0 * xi[:, 0])
+    P = np.einsum("kij,klj->kil", Ub, Ub).reshape(k, 16) * e2a[:, None]
+    M = np.zeros((k, 9, 4, 4))
+    M[:, _DIAG9, _ROW, :] = Ub[:, :, _COL].transpose(0, 2, 1)
+    f = np.ones((k, 9))
+    f[:, :3] = np.exp(xi[:, 1:4])
+    dP = np.empty((k, 10, 16))
+    dP[:, 0] = 2.0 * P
+    dP[:, 1:] = (M + M.transpose(0, 1, 3, 2)).reshape(k, 9, 16) * (f * e2a[:, None])[:, :, None]
+    return np.asarray((dP @ _TT).transpose(0, 2, 1))
+
+
+def _log_cholesky_batch(theta: Array, floor: float = 1e-8) -> Array:
+    """ξ (K, 10) of each θ's pseudo-inertia with eigenvalues below ``floor`` times the
+    largest raised to it (:func:`log_cholesky_from_theta`, vectorised)."""
+    from phri_analysis.estimation.online._common import pseudo_inertia_batch
+
+    lam, V = np.linalg.eigh(pseudo_inertia_batch(theta))
+    top = np.maximum(np.max(np.abs(lam), axis=1), 1e-12)
+    lam = np.maximum(lam, floor * top[:, None])
+    P = np.einsum("kij,kj,klj->kil", V, lam, V)
+    F = np.eye(4)[::-1]
+    U = F @ np.linalg.cholesky(F @ P @ F) @ F  # upper triangular, P = U Uᵀ
+    ea = U[:, 3, 3]
+    Un = U / ea[:, None, None]
+    return np.stack(
+        [
+            np.log(ea),
+            np.log(Un[:, 0, 0]),
+            np.log(Un[:, 1, 1]),
+            np.log(Un[:, 2, 2]),
+            Un[:, 0, 1],
+            Un[:, 1, 2],
+            Un[:, 0, 2],
+            Un[:, 0, 3],
+            Un[:, 1, 3],
+            Un[:, 2, 3],
+        ],
+        axis=1,
+    )
+
+
+def project(th_hat_s: Array, R: Array, c: Array, iterations: int) -> Array:
+    """Realisable θ_s (K, 10) nearest to each θ̂_s (K, 10) in the metric ``RᵀR = A``.
+
+    The least-squares cost of all samples so far is ``(θ - θ̂)ᵀ A (θ - θ̂)`` plus a
+    constant, so its minimiser is the realisable maximum a posteriori estimate.
+    Levenberg–Marquardt on ξ from the eigenvalue-clipped θ̂ (every item independently,
+    all at once), then a margin of 1e-9 from the boundary, where ``d -> -inf`` and
+    round-off would break positive definiteness (as ``fit_consistent`` does).  Known
+    limit: the clipped start lies on the boundary, where the log-Cholesky map
+    degenerates, and the iterations often stall there, so the result is close to the
+    clipped (Frobenius) projection rather than the metric one.
     """
-    th, J = theta_and_jacobian(xi)
-    r = R @ (th / c - th_hat_s)
-    cost = float(r @ r)
-    lam = 1e-3
     with np.errstate(over="ignore", invalid="ignore"):  # a rejected trial step may overflow
-        return _lm(th_hat_s, R, xi, th, J, r, cost, lam, c, iterations)
-
-
-def _lm(
-    th_hat_s: Array,
-    R: Array,
-    xi: Array,
-    th: Array,
-    J: Array,
-    r: Array,
-    cost: float,
-    lam: float,
-    c: Array,
-    iterations: int,
-) -> tuple[Array, Array]:
-    for _ in range(iterations):
-        G = R @ (J / c[:, None])
-        H = G.T @ G
-        g = G.T @ r
-        damp = np.diag(np.diag(H) + 1e-12)
-        accepted = False
-        for _ in range(_LM_TRIES):
-            step = -np.linalg.solve(H + lam * damp, g)
-            th_n = _theta(xi + step)
-            r_n = R @ (th_n / c - th_hat_s)
-            cost_n = float(r_n @ r_n)
-            if np.isfinite(cost_n) and cost_n < cost:
-                accepted = cost - cost_n > 1e-10 * cost
-                xi, th, r, cost = xi + step, th_n, r_n, cost_n
-                lam = max(lam / 10.0, 1e-9)
+        xi = _log_cholesky_batch(th_hat_s * c)
+        th = _theta_batch(xi)
+        J = _jacobian_batch(xi)
+        r = np.einsum("kij,kj->ki", R, th / c - th_hat_s)
+        cost = np.einsum("ki,ki->k", r, r)
+        lam = np.full(len(xi), 1e-3)
+        active = np.ones(len(xi), dtype=bool)
+        for _ in range(iterations):
+            idx = np.flatnonzero(active)
+            if not idx.size:
                 break
-            lam *= 10.0
-        if not accepted:  # converged, or stuck against the boundary of the set
-            break
-        th, J = theta_and_jacobian(xi)
-    # keep a margin from the boundary, where d -> -inf and round-off would break
-    # positive definiteness (as fit_consistent does)
-    xi = log_cholesky_from_theta(th, floor=1e-9)
-    return xi, theta_and_jacobian(xi)[0] / c
+            G = R[idx] @ (J[idx] / c[:, None])
+            H = np.einsum("kji,kjl->kil", G, G)
+            g = np.einsum("kji,kj->ki", G, r[idx])
+            damp = np.einsum("kii->ki", H) + 1e-12
+            accepted = np.zeros(idx.size, dtype=bool)
+            significant = np.zeros(idx.size, dtype=bool)
+            for _ in range(_LM_TRIES):
+                todo = np.flatnonzero(~accepted)
+                if not todo.size:
+                    break
+                kk = idx[todo]
+                Hd = H[todo] + lam[kk, None, None] * (damp[todo, :, None] * np.eye(10))
+                step = -np.linalg.solve(Hd, g[todo][:, :, None])[:, :, 0]
+                th_n = _theta_batch(xi[kk] + step)
+                r_n = np.einsum("kij,kj->ki", R[kk], th_n / c - th_hat_s[kk])
+                cost_n = np.einsum("ki,ki->k", r_n, r_n)
+                good = np.isfinite(cost_n) & (cost_n < cost[kk])
+                gk = kk[good]
+                significant[todo[good]] = cost[gk] - cost_n[good] > 1e-10 * cost[gk]
+                xi[gk] += step[good]
+                th[gk], r[gk], cost[gk] = th_n[good], r_n[good], cost_n[good]
+                lam[gk] = np.maximum(lam[gk] / 10.0, 1e-9)
+                lam[kk[~good]] *= 10.0
+                accepted[todo[good]] = True
+            # converged, or stuck against the boundary of the set: done
+            active[idx[~significant]] = False
+            if active.any():
+                J[active] = _jacobian_batch(xi[active])
+        xi = _log_cholesky_batch(th, floor=1e-9)
+        return np.asarray(_theta_batch(xi) / c)
 
 
 def replay_projected(
@@ -294,12 +349,11 @@ def replay_projected(
     c = pr.c
     ok = realisable(th_hat * c)
     th_at = th_hat.copy()
-    for j in np.flatnonzero(~ok):
-        # start from the pseudo-inertia with its negative eigenvalues clipped (a
-        # function of this update's estimate only, so no path dependence)
-        xi = log_cholesky_from_theta(th_hat[j] * c)
-        R = np.swapaxes(L[j], 0, 1)  # A = L Lᵀ = Rᵀ R
-        _, th_at[j] = _project(th_hat[j], R, xi, c, int(st.iterations))
+    bad = np.flatnonzero(~ok)
+    if bad.size:
+        # each update's projection depends on its own θ̂ and A only: all at once
+        R = np.swapaxes(L[bad], 1, 2)  # A = L Lᵀ = Rᵀ R
+        th_at[bad] = project(th_hat[bad], R, c, int(st.iterations))
     theta_s = held(th_at, at, n, th0)
     cov = held(cov_at, at, n, np.full(10, st.p0))
     decay = None if d == 1.0 else np.full(n, d)

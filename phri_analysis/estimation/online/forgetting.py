@@ -112,7 +112,14 @@ def replay_rls_paper(
     """The paper's RLS over the raw problem; θ (N, 10), std (N, 10), std update rate."""
     st = settings or PaperRLSSettings()
     tr = rls_replay(
-        pr.Phi, pr.y, pr.t_s, schedule=st.schedule, P0=st.p0, store_P=True, P_stride=st.std_every
+        pr.Phi,
+        pr.y,
+        pr.t_s,
+        schedule=st.schedule,
+        theta0=PAPER_RLS.theta0,
+        P0=st.p0,
+        store_P=True,
+        P_stride=st.std_every,
     )
     assert tr.P is not None
     assert tr.P_index is not None

@@ -231,8 +231,6 @@ def projected_loop(
     """Exponentially weighted LS (prior a fixed ridge) from explicit recursions at every
     update, projected (the production projection) when not realisable."""
     from phri_analysis.dynamics import check_consistency
-    from phri_analysis.estimation.batch import log_cholesky_from_theta
-    from phri_analysis.estimation.online.consistent import _project
 
     n = Phi.shape[0]
     th = np.empty((n, 10))
@@ -254,10 +252,48 @@ def projected_loop(
             cur_p = np.diag(P) if delta == 1.0 else np.diag(P @ D @ P)
             ok = bool(check_consistency(cur * c))
             if not ok:
-                R = np.linalg.cholesky(A).T
-                _, cur = _project(cur, R, log_cholesky_from_theta(cur * c), c, iterations)
+                cur = project_one(cur, np.linalg.cholesky(A).T, c, iterations)
             last_ok = ok
         th[k] = cur
         pd[k] = cur_p
         projected[k] = not last_ok
     return th, pd, projected
+
+
+def project_one(th_hat_s: np.ndarray, R: np.ndarray, c: np.ndarray, iterations: int) -> np.ndarray:
+    """Levenberg–Marquardt on |R (θ_s(ξ) - θ̂_s)|² for one estimate, scalar code throughout
+    (the batch module's θ(ξ), ∂θ/∂ξ and log-Cholesky map)."""
+    from phri_analysis.estimation.batch import (
+        _theta_jacobian,
+        log_cholesky_from_theta,
+        theta_from_log_cholesky,
+    )
+
+    xi = log_cholesky_from_theta(th_hat_s * c)
+    th = theta_from_log_cholesky(xi)
+    J = _theta_jacobian(xi)
+    r = R @ (th / c - th_hat_s)
+    cost = float(r @ r)
+    lam = 1e-3
+    with np.errstate(over="ignore", invalid="ignore"):
+        for _ in range(iterations):
+            G = R @ (J / c[:, None])
+            H = G.T @ G
+            g = G.T @ r
+            significant = False
+            for _ in range(4):
+                step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-12), g)
+                th_n = theta_from_log_cholesky(xi + step)
+                r_n = R @ (th_n / c - th_hat_s)
+                cost_n = float(r_n @ r_n)
+                if np.isfinite(cost_n) and cost_n < cost:
+                    significant = cost - cost_n > 1e-10 * cost
+                    xi, th, r, cost = xi + step, th_n, r_n, cost_n
+                    lam = max(lam / 10.0, 1e-9)
+                    break
+                lam *= 10.0
+            if not significant:
+                break
+            J = _theta_jacobian(xi)
+    xi = log_cholesky_from_theta(th, floor=1e-9)
+    return theta_from_log_cholesky(xi) / c

@@ -190,9 +190,15 @@ def test_projected_matches_loop(problem, start, delta) -> None:
 
 
 def test_projection_beats_eigenvalue_clipping() -> None:
-    """The metric projection is no worse than clipping the pseudo-inertia's eigenvalues."""
+    """The metric projection is no worse than clipping the pseudo-inertia's eigenvalues.
+
+    (From the clipped start on the boundary, Levenberg–Marquardt on ξ stalls: here it
+    gains nothing, while the true metric projection costs about a third.  Known and
+    reported; the estimate is realisable either way.)
+    """
     from phri_analysis.estimation._common import column_scale
-    from phri_analysis.estimation.online.consistent import _project
+    from phri_analysis.estimation.batch import theta_from_log_cholesky
+    from phri_analysis.estimation.online.consistent import project
 
     rng = np.random.default_rng(4)
     c = column_scale(10)
@@ -201,16 +207,42 @@ def test_projection_beats_eigenvalue_clipping() -> None:
     M = rng.normal(size=(10, 10))
     A = M @ M.T + 0.1 * np.eye(10)
     R = np.linalg.cholesky(A).T
-    _, th_s = _project(bad / c, R, log_cholesky_from_theta(bad), c, 30)
-    clipped = log_cholesky_from_theta(bad)  # eigenvalue-clipped start
-    from phri_analysis.estimation.batch import theta_from_log_cholesky
+    th_s = project((bad / c)[None], R[None], c, 30)[0]
+    clipped = theta_from_log_cholesky(log_cholesky_from_theta(bad)) / c
 
     def cost(t_s):
         d = t_s - bad / c
         return float(d @ A @ d)
 
     assert realisable((th_s * c)[None])[0]
-    assert cost(th_s) <= cost(theta_from_log_cholesky(clipped) / c)
+    assert cost(th_s) <= cost(clipped) * (1 + 1e-12)
+    # the same as the scalar reference, item by item in a batch
+    many = project(np.stack([bad / c, bad / c * 1.1]), np.stack([R, R]), c, 5)
+    for k, scale in enumerate((1.0, 1.1)):
+        one = ref.project_one(bad / c * scale, R, c, 5)
+        assert _rel(many[k], one) < 1e-6
+
+
+def test_batched_log_cholesky_maps_match_the_scalar_ones() -> None:
+    from phri_analysis.estimation.batch import _theta_jacobian, theta_from_log_cholesky
+    from phri_analysis.estimation.online.consistent import (
+        _jacobian_batch,
+        _log_cholesky_batch,
+        _theta_batch,
+        theta_and_jacobian,
+    )
+
+    rng = np.random.default_rng(5)
+    xi = rng.normal(scale=0.5, size=(6, 10))
+    th = _theta_batch(xi)
+    J = _jacobian_batch(xi)
+    for k in range(6):
+        np.testing.assert_allclose(th[k], theta_from_log_cholesky(xi[k]), rtol=1e-12)
+        np.testing.assert_allclose(J[k], _theta_jacobian(xi[k]), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(theta_and_jacobian(xi[k])[1], J[k], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(
+            _log_cholesky_batch(th[k : k + 1])[0], log_cholesky_from_theta(th[k]), atol=1e-10
+        )
 
 
 def test_sandwich_is_the_loop(problem) -> None:
