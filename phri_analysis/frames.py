@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial.transform import Rotation
 
 from phri_analysis.errors import FrameError
 
@@ -73,6 +72,9 @@ def R_from_q_xyzw(q_xyzw: ArrayLike) -> Array:
     if not np.all(np.isfinite(q)) or np.any(norm < 1e-9):
         msg = "q_xyzw: quaternions must be finite and non-zero"
         raise FrameError(msg)
+    # scipy imported here, not at module level: config imports this module at start-up
+    from scipy.spatial.transform import Rotation
+
     flat = q.reshape(-1, 4)
     return np.asarray(Rotation.from_quat(flat).as_matrix().reshape((*q.shape[:-1], 3, 3)))
 
@@ -83,6 +85,8 @@ def q_xyzw_from_R(R: ArrayLike) -> Array:
     if M.shape[-2:] != (3, 3):
         msg = f"R: expected shape (..., 3, 3), got {M.shape}"
         raise FrameError(msg)
+    from scipy.spatial.transform import Rotation
+
     q = Rotation.from_matrix(M.reshape(-1, 3, 3)).as_quat(canonical=True)
     return np.asarray(q.reshape((*M.shape[:-2], 4)))
 

@@ -609,12 +609,13 @@ def _chunk(
     ends = so + 9 + lens_all[order]
     gap_starts = np.concatenate([[0], ends])
     gap_ends = np.concatenate([so, [len(arr)]])
-    for a, b in zip(gap_starts, gap_ends, strict=True):
-        if b > a:
-            _walk(data, int(a), int(b), col, where)
-        elif b < a:  # overlapping index entries: the indexes are corrupt
-            msg = f"{where}: MCAP message index overlaps records (chunk at byte {body - 9})"
-            raise RecordingError(msg)
+    if np.any(gap_ends < gap_starts):  # overlapping index entries: the indexes are corrupt
+        msg = f"{where}: MCAP message index overlaps records (chunk at byte {body - 9})"
+        raise RecordingError(msg)
+    # only the gaps between indexed messages hold other records: walk just those
+    # (a Python loop over every message cost 0.1 s of a 200 s trial)
+    for k in np.flatnonzero(gap_ends > gap_starts):
+        _walk(data, int(gap_starts[k]), int(gap_ends[k]), col, where)
     first = 0
     for cid, entries in indexes:
         n = len(entries)
