@@ -189,18 +189,26 @@ def uniform_grid(t0: float, t1: float, rate_hz: float) -> Array:
     return np.arange(k0, k1 + 1, dtype=np.float64) / rate_hz
 
 
-def interp_linear(t_s: ArrayLike, values: ArrayLike, t_new_s: ArrayLike) -> Array:
-    """Linear interpolation of each column; ``t_new_s`` must lie inside ``t_s``."""
-    t = np.asarray(t_s, dtype=np.float64)
-    v = np.asarray(values, dtype=np.float64)
-    tn = np.asarray(t_new_s, dtype=np.float64)
-    tol = 1e-9
-    if len(tn) and (tn[0] < t[0] - tol or tn[-1] > t[-1] + tol):
+#: Tolerance (s) of the float time base when new times are checked against the samples.
+_TOL_S = 1e-9
+
+
+def _check_inside(t: Array, tn: Array) -> None:
+    """Raise unless the new times ``tn`` lie inside ``t`` (within ``_TOL_S``)."""
+    if len(tn) and (tn[0] < t[0] - _TOL_S or tn[-1] > t[-1] + _TOL_S):
         msg = (
             f"interpolation outside the samples: [{tn[0]:.6f}, {tn[-1]:.6f}] s "
             f"vs [{t[0]:.6f}, {t[-1]:.6f}] s"
         )
         raise PreprocessError(msg)
+
+
+def interp_linear(t_s: ArrayLike, values: ArrayLike, t_new_s: ArrayLike) -> Array:
+    """Linear interpolation of each column; ``t_new_s`` must lie inside ``t_s``."""
+    t = np.asarray(t_s, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    tn = np.asarray(t_new_s, dtype=np.float64)
+    _check_inside(t, tn)
     tn = np.clip(tn, t[0], t[-1])
     idx = np.clip(np.searchsorted(t, tn, side="right") - 1, 0, len(t) - 2)
     w = ((tn - t[idx]) / (t[idx + 1] - t[idx]))[:, None]
@@ -216,12 +224,6 @@ def interp_hold(t_s: ArrayLike, values: ArrayLike, t_new_s: ArrayLike) -> Array:
     t = np.asarray(t_s, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
     tn = np.asarray(t_new_s, dtype=np.float64)
-    tol = 1e-9
-    if len(tn) and (tn[0] < t[0] - tol or tn[-1] > t[-1] + tol):
-        msg = (
-            f"interpolation outside the samples: [{tn[0]:.6f}, {tn[-1]:.6f}] s "
-            f"vs [{t[0]:.6f}, {t[-1]:.6f}] s"
-        )
-        raise PreprocessError(msg)
-    idx = np.clip(np.searchsorted(t, tn + tol, side="right") - 1, 0, len(t) - 1)
+    _check_inside(t, tn)
+    idx = np.clip(np.searchsorted(t, tn + _TOL_S, side="right") - 1, 0, len(t) - 1)
     return np.asarray(v[idx])

@@ -273,6 +273,18 @@ def gram(Phi_w: Array, y_w: Array) -> tuple[Array, Array]:
     )
 
 
+def update_blocks(pr: OnlineProblem, every: int) -> tuple[Array, Array, Array, Array]:
+    """The block form of an estimator updating every ``every`` samples.
+
+    Returns the update samples ``at`` (M,), the information ``ΔA`` (M, 10, 10) and
+    ``Δb`` (M, 10) of each block, and the block lengths ``m`` (M,).
+    """
+    at = update_indices(len(pr), every)
+    X, r = gram(pr.Phi_w, pr.y_w)
+    m = np.diff(np.r_[-1, at]).astype(np.float64)
+    return at, block_sums(X, at), block_sums(r, at), m
+
+
 def update_indices(n: int, every: int) -> Array:
     """Samples after which an estimator updating every ``every`` samples updates."""
     m = max(1, int(every))

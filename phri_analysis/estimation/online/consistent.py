@@ -34,6 +34,7 @@ from phri_analysis.estimation.online._common import (
     gram,
     held,
     noise_scale,
+    update_blocks,
     update_indices,
 )
 
@@ -119,11 +120,7 @@ def replay_ekf(
     """The log-Cholesky EKF; θ (N, 10), std (N, 10), samples per update."""
     st = settings or EKFSettings()
     n = len(pr)
-    at = update_indices(n, st.update_every)
-    X, r = gram(pr.Phi_w, pr.y_w)
-    dA = block_sums(X, at)
-    db = block_sums(r, at)
-    m = np.diff(np.r_[-1, at]).astype(np.float64)
+    at, dA, db, m = update_blocks(pr, st.update_every)
     c = pr.c
     theta0 = np.asarray(theta0_s, dtype=np.float64) * c
     xi = log_cholesky_from_theta(theta0)

@@ -28,11 +28,11 @@ from phri_analysis.errors import EstimationError
 from phri_analysis.estimation.online._common import (
     NoiseScale,
     OnlineProblem,
-    block_sums,
     finish,
     gram,
     held,
     noise_scale,
+    update_blocks,
     update_indices,
 )
 
@@ -82,11 +82,7 @@ def replay_kalman(
     """The random-walk Kalman filter; θ (N, 10), std (N, 10), samples per update."""
     st = settings or KalmanSettings()
     n = len(pr)
-    at = update_indices(n, st.update_every)
-    X, r = gram(pr.Phi_w, pr.y_w)
-    dA = block_sums(X, at)
-    db = block_sums(r, at)
-    m = np.diff(np.r_[-1, at]).astype(np.float64)
+    at, dA, db, m = update_blocks(pr, st.update_every)
     theta = np.asarray(theta0_s, dtype=np.float64).copy()
     P = st.p0 * np.eye(10)
     eye = np.eye(10)
