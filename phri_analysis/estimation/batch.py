@@ -222,6 +222,22 @@ class _Scaled:
     s: Array  # (N,) per-sample (robust) weights
 
 
+def identifiable_subspace(G: Array, n: int, rtol: float) -> tuple[Identifiability, Array]:
+    """Identifiability of the scaled Gram ``G`` (p, p) summed over ``n`` samples, and the
+    basis (p, k) of its directions above ``rtol`` of the largest eigenvalue.
+
+    Shared by the whole-array and the chunked estimators (one definition of "identifiable").
+    """
+    p = G.shape[0]
+    ident = identifiability(G / n, rtol=rtol)
+    lam, V = np.linalg.eigh(0.5 * (G + G.T))
+    keep = lam >= rtol * lam[-1] if lam[-1] > 0 else np.zeros(p, dtype=bool)
+    if not np.any(keep):
+        msg = "the regressor is zero: no parameter can be estimated (is the recording empty?)"
+        raise EstimationError(msg)
+    return ident, np.asarray(V[:, keep])
+
+
 def _prepare(
     Phi: ArrayLike,
     y: ArrayLike,
@@ -250,13 +266,8 @@ def _prepare(
         if G.shape != (p, p):
             msg = f"ident_info: expected shape ({p}, {p}), got {G.shape}"
             raise EstimationError(msg)
-    ident = identifiability(G / n, rtol=rtol)
-    lam, V = np.linalg.eigh(0.5 * (G + G.T))
-    keep = lam >= rtol * lam[-1] if lam[-1] > 0 else np.zeros(p, dtype=bool)
-    if not np.any(keep):
-        msg = "the regressor is zero: no parameter can be estimated (is the recording empty?)"
-        raise EstimationError(msg)
-    return _Scaled(Ps, Y, c, w, Wh, 0.5 * (H + H.T), V[:, keep], ident, s)
+    ident, V1 = identifiable_subspace(G, n, rtol)
+    return _Scaled(Ps, Y, c, w, Wh, 0.5 * (H + H.T), V1, ident, s)
 
 
 def _restricted_inverse(pr: _Scaled) -> Array:

@@ -27,7 +27,6 @@ from phri_analysis.errors import EstimationError
 from phri_analysis.estimation._common import (
     Identifiability,
     column_scale,
-    identifiability,
     parameter_names,
 )
 from phri_analysis.estimation.batch import (
@@ -37,6 +36,7 @@ from phri_analysis.estimation.batch import (
     _weights,
     _whitener,
     consistent_solution,
+    identifiable_subspace,
 )
 
 __all__ = [
@@ -174,13 +174,8 @@ def _state(ps: _Passes, W: Array, s: Array, ident_info: Array, rtol: float) -> _
     if G.shape != (p, p):
         msg = f"ident_info: expected shape ({p}, {p}), got {G.shape}"
         raise EstimationError(msg)
-    ident = identifiability(G / n, rtol=rtol)
-    lam, V = np.linalg.eigh(0.5 * (G + G.T))
-    keep = lam >= rtol * lam[-1] if lam[-1] > 0 else np.zeros(p, dtype=bool)
-    if not np.any(keep):
-        msg = "the regressor is zero: no parameter can be estimated (is the recording empty?)"
-        raise EstimationError(msg)
-    return _State(W, s, 0.5 * (H + H.T), V[:, keep], ident)
+    ident, V1 = identifiable_subspace(G, n, rtol)
+    return _State(W, s, 0.5 * (H + H.T), V1, ident)
 
 
 def _ls_solve(ps: _Passes, st: _State, Hi: Array) -> Array:
