@@ -19,7 +19,7 @@ import mmap
 import os
 import struct
 import zlib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Generator, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -389,11 +389,21 @@ class _Collector:
     """Accumulates channels, counts and payload blocks while walking."""
 
     def __init__(
-        self, raw: McapRaw, want: Callable[[ChannelInfo], bool], *, salvage: bool = False
+        self,
+        raw: McapRaw,
+        want: Callable[[ChannelInfo], bool],
+        *,
+        salvage: bool = False,
+        log_times: bool = True,
     ) -> None:
         self.raw = raw
         self.want = want
         self.salvage = salvage
+        self.keep_log_times = log_times
+        #: payload blocks gathered since the last :meth:`take` (one piece)
+        self.blocks: dict[int, list[RawBlock]] = {}
+        self.piece_messages = 0
+        self.piece_bytes = 0
         self.schemas: dict[int, tuple[str, str, bytes]] = {}
         self.pending: dict[int, tuple[str, str, int, dict[str, str]]] = {}
         self.wanted: dict[int, bool] = {}
@@ -441,13 +451,22 @@ class _Collector:
     def add(self, cid: int, logs: NDArray[np.int64], rows: NDArray[np.uint8]) -> None:
         self.count_only(cid, logs)
         if self.wanted.get(cid):  # set only once the channel is known
-            self.raw.blocks.setdefault(cid, []).append(RawBlock(logs, rows))
+            self.blocks.setdefault(cid, []).append(RawBlock(logs, rows))
+            self.piece_messages += len(logs)
+            self.piece_bytes += rows.size
+
+    def take(self) -> dict[int, list[RawBlock]]:
+        """The blocks gathered since the last call (a piece), forgotten here."""
+        out, self.blocks = self.blocks, {}
+        self.piece_messages = self.piece_bytes = 0
+        return out
 
     def count_only(self, cid: int, logs: NDArray[np.int64]) -> None:
         if self.info(cid) is None:
             return
         self.raw.counts[cid] = self.raw.counts.get(cid, 0) + len(logs)
-        self.raw.log_times.setdefault(cid, []).append(logs)
+        if self.keep_log_times:
+            self.raw.log_times.setdefault(cid, []).append(logs)
         if len(logs):
             self.times(int(logs.min()), int(logs.max()))
 
@@ -641,36 +660,99 @@ def _log_times(logs: Any, where: str, cid: int) -> NDArray[np.int64]:
     return u.astype(np.int64)
 
 
+#: Default bounds of one piece of :func:`iter_mcap_raw`: messages, payload bytes.
+PIECE_MESSAGES = 250_000
+PIECE_BYTES = 64 << 20
+
+
 def read_mcap_raw(
-    path: str | os.PathLike[str], *, want: Callable[[ChannelInfo], bool], salvage: bool = False
+    path: str | os.PathLike[str],
+    *,
+    want: Callable[[ChannelInfo], bool],
+    salvage: bool = False,
+    log_times: bool = True,
 ) -> McapRaw:
     """Read the channels, counts, metadata and (for ``want``-ed channels) raw payloads.
 
     Chunk CRCs, the data section CRC and the statistics' message counts are
     checked: a mismatch is a RecordingError, or with ``salvage`` a warning in
-    ``McapRaw.warnings`` (a damaged chunk is then skipped).
+    ``McapRaw.warnings`` (a damaged chunk is then skipped).  ``log_times``:
+    keep every message's log time in ``McapRaw.log_times`` (8 bytes a message).
+    """
+    raw = McapRaw()
+    pieces = iter_mcap_raw(
+        path,
+        raw,
+        want=want,
+        salvage=salvage,
+        max_messages=_INT64_MAX,
+        max_bytes=_INT64_MAX,
+        log_times=log_times,
+    )
+    for piece in pieces:
+        for cid, blocks in piece.items():
+            raw.blocks.setdefault(cid, []).extend(blocks)
+    return raw
+
+
+def iter_mcap_raw(
+    path: str | os.PathLike[str],
+    raw: McapRaw,
+    *,
+    want: Callable[[ChannelInfo], bool],
+    salvage: bool = False,
+    max_messages: int = PIECE_MESSAGES,
+    max_bytes: int = PIECE_BYTES,
+    log_times: bool = False,
+) -> Iterator[dict[int, list[RawBlock]]]:
+    """The payloads of the ``want``-ed channels, a group of consecutive chunks at a time.
+
+    ``raw`` is filled as the file is walked (channels, counts, metadata,
+    warnings; not ``raw.blocks``).  Each yielded dict (channel id -> blocks,
+    in file order) holds the chunks read since the previous one, once they
+    reach ``max_messages`` messages or ``max_bytes`` payload bytes; the last
+    one (perhaps empty) comes after the data section CRC and the statistics'
+    counts were checked, and holds the messages outside chunks (an unchunked
+    file is one piece).  A truncated file or a failed check is raised after
+    the pieces before it were yielded.  Pages of the file already walked are
+    handed back to the OS (memory stays flat however long the file).
     """
     p = Path(path)
     where = str(p)
-    raw = McapRaw()
-    col = _Collector(raw, want, salvage=salvage)
+    col = _Collector(raw, want, salvage=salvage, log_times=log_times)
+    with _mapped(p) as (mm, size):
+        walk = _DataWalk(mm, size, col, where, max_messages, max_bytes)
+        end = yield from walk.run()
+        _check_summary(mm, size, end, col, where, walk.crc)
+        _summary_channels(mm, size, end, col)
+        rest = col.take()
+    if col.t_min is not None and col.t_max is not None:
+        raw.span_ns = (col.t_min, col.t_max)
+    yield rest
+
+
+def _open(p: Path) -> IO[bytes]:
     try:
-        fh = p.open("rb")
+        return p.open("rb")
     except FileNotFoundError as err:
         msg = f"{p}: file not found"
         raise RecordingError(msg) from err
     except OSError as err:
         msg = f"{p}: cannot open: {err.strerror}"
         raise RecordingError(msg) from err
-    with fh:
+
+
+@contextlib.contextmanager
+def _mapped(p: Path) -> Iterator[tuple[Any, int]]:
+    """The file mapped read-only, and its size; truncation inside is a RecordingError."""
+    with _open(p) as fh:
         size = os.fstat(fh.fileno()).st_size
         if size == 0:
             msg = f"{p}: empty file (0 bytes), not an MCAP recording"
             raise RecordingError(msg)
         mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
         try:
-            end = _read_all(mm, size, col, where)
-            _check_summary(mm, size, end, col, where)
+            yield mm, size
         except _Truncated:
             msg = f"{p}: truncated MCAP file ({size} bytes): a record runs past the end"
             raise RecordingError(msg) from None
@@ -680,9 +762,6 @@ def read_mcap_raw(
         finally:
             with contextlib.suppress(BufferError):  # views still alive: GC closes it
                 mm.close()
-    if col.t_min is not None and col.t_max is not None:
-        raw.span_ns = (col.t_min, col.t_max)
-    return raw
 
 
 def _message(buf: Any, body: int, length: int, where: str) -> tuple[int, int, int, int]:
@@ -697,87 +776,140 @@ def _message(buf: Any, body: int, length: int, where: str) -> tuple[int, int, in
     return int(cid), int(log), body + 22, length - 22
 
 
-def _read_all(mm: Any, size: int, col: _Collector, where: str) -> int:
-    """Walk the data section; return the offset of the DataEnd (or Footer) record."""
-    if size < 8 or mm[:8] != MAGIC:
-        msg = f"{where}: not an MCAP file (no MCAP magic at the start)"
-        raise FormatError(msg)
-    pos = 8
-    pending_chunk: tuple[int, int] | None = None
-    indexes: list[tuple[int, NDArray[np.uint64]]] = []
-    loose: dict[int, list[tuple[int, int, int]]] = {}
-    end: int | None = None
+def _message_index(
+    mm: Any, pos: int, body: int, length: int, where: str
+) -> tuple[int, NDArray[np.uint64]]:
+    """(channel id, entries (N, 2) of log time and offset) of a message index record."""
+    cid, rlen = struct.unpack_from("<HI", mm, body)
+    if 6 + rlen > length or rlen % 16:
+        msg = (
+            f"{where}: message index at byte {pos}: {rlen} bytes of entries "
+            f"in a record of {length}"
+        )
+        raise RecordingError(msg)
+    entries = np.frombuffer(mm, dtype="<u8", count=rlen // 8, offset=body + 6).reshape(-1, 2)
+    return int(cid), entries.copy()
 
-    def flush_chunk() -> None:
-        nonlocal pending_chunk
-        if pending_chunk is not None:
-            _chunk(mm, pending_chunk[0], pending_chunk[1], list(indexes), col, where)
-            pending_chunk = None
-        indexes.clear()
 
-    while pos < size:
-        op, body, length = _record(mm, pos, size)
-        if op == _OP_MSGINDEX:
-            cid, rlen = struct.unpack_from("<HI", mm, body)
-            if 6 + rlen > length or rlen % 16:
-                msg = (
-                    f"{where}: message index at byte {pos}: {rlen} bytes of entries "
-                    f"in a record of {length}"
-                )
-                raise RecordingError(msg)
-            entries = np.frombuffer(mm, dtype="<u8", count=rlen // 8, offset=body + 6).reshape(
-                -1, 2
-            )
-            indexes.append((cid, entries.copy()))
-        else:
-            flush_chunk()
-            if op == _OP_HEADER:
-                col.raw.profile, q = _str(mm, body)
-                col.raw.library, _ = _str(mm, q)
-            elif op == _OP_SCHEMA:
-                col.schema(mm, body)
-            elif op == _OP_CHANNEL:
-                col.channel(mm, body)
-            elif op == _OP_CHUNK:
-                pending_chunk = (body, length)
+def _top_record(mm: Any, op: int, body: int, col: _Collector) -> None:
+    """A header, schema, channel or metadata record of the data section into ``col``."""
+    if op == _OP_HEADER:
+        col.raw.profile, q = _str(mm, body)
+        col.raw.library, _ = _str(mm, q)
+    elif op == _OP_SCHEMA:
+        col.schema(mm, body)
+    elif op == _OP_CHANNEL:
+        col.channel(mm, body)
+    elif op == _OP_METADATA:
+        name, q = _str(mm, body)
+        values, _ = _map(mm, q)
+        col.raw.metadata[name] = values
+
+
+class _DataWalk:
+    """The data section record by record: chunks with their message indexes to
+    :func:`_chunk`, a piece of payloads handed out whenever it is full."""
+
+    def __init__(
+        self, mm: Any, size: int, col: _Collector, where: str, max_messages: int, max_bytes: int
+    ) -> None:
+        self.mm, self.size, self.col, self.where = mm, size, col, where
+        self.max_messages, self.max_bytes = max_messages, max_bytes
+        #: running CRC of the data section, when the DataEnd record stores one
+        self.crc: int | None = None if _stored_data_crc(mm, size) == 0 else 0
+        self.crc_at = 0
+        self.released = 0
+
+    def run(self) -> Generator[dict[int, list[RawBlock]], None, int]:
+        """Yield full pieces; return the offset of the DataEnd (or Footer) record."""
+        mm, size, col, where = self.mm, self.size, self.col, self.where
+        if size < 8 or mm[:8] != MAGIC:
+            msg = f"{where}: not an MCAP file (no MCAP magic at the start)"
+            raise FormatError(msg)
+        pos = 8
+        pending: tuple[int, int] | None = None
+        indexes: list[tuple[int, NDArray[np.uint64]]] = []
+        loose: dict[int, list[tuple[int, int, int]]] = {}
+        while pos < size:
+            op, body, length = _record(mm, pos, size)
+            if op == _OP_MSGINDEX:
+                indexes.append(_message_index(mm, pos, body, length, where))
+                pos = body + length
+                continue
+            if pending is not None:
+                _chunk(mm, pending[0], pending[1], indexes, col, where)
+                self.advance(pos)
+                if col.piece_messages >= self.max_messages or col.piece_bytes >= self.max_bytes:
+                    yield col.take()
+            pending, indexes = None, []
+            if op in (_OP_DATAEND, _OP_FOOTER):
+                break
+            if op == _OP_CHUNK:
+                pending = (body, length)
             elif op == _OP_MESSAGE:
                 cid, log, off, n = _message(mm, body, length, where)
                 loose.setdefault(cid, []).append((log, off, n))
-            elif op == _OP_METADATA:
-                name, q = _str(mm, body)
-                values, _ = _map(mm, q)
-                col.raw.metadata[name] = values
-            elif op in (_OP_DATAEND, _OP_FOOTER):
-                end = pos
-                break
-        pos = body + length
-    flush_chunk()
-    if end is None:
-        raise _Truncated
-    if loose:
-        _gather_messages(col, np.frombuffer(mm, dtype=np.uint8), loose)
-    # channels that never had a message still count
-    for cid in list(col.pending):
-        col.info(cid)
-    return end
+            else:
+                _top_record(mm, op, body, col)
+            pos = body + length
+        else:
+            raise _Truncated
+        self.advance(pos)
+        if loose:
+            _gather_messages(col, np.frombuffer(mm, dtype=np.uint8), loose)
+        # channels that never had a message still count
+        for cid in list(col.pending):
+            col.info(cid)
+        return pos
+
+    def advance(self, pos: int) -> None:
+        """The bytes before ``pos`` are read: into the running CRC, their pages released."""
+        if self.crc is not None and pos > self.crc_at:
+            self.crc = zlib.crc32(memoryview(self.mm)[self.crc_at : pos], self.crc)
+            self.crc_at = pos
+        page = mmap.PAGESIZE
+        upto = pos // page * page
+        if upto > self.released and hasattr(self.mm, "madvise"):
+            # resident pages of a mapping count in the RSS: without this a 1 GB file
+            # held 1 GB (they stay in the page cache, so a re-read costs nothing)
+            self.mm.madvise(mmap.MADV_DONTNEED, self.released, upto - self.released)
+            self.released = upto
 
 
-def _check_summary(mm: Any, size: int, end: int, col: _Collector, where: str) -> None:
-    """Data section CRC (DataEnd) and per-channel counts of the Statistics record."""
+def _stored_data_crc(mm: Any, size: int) -> int | None:
+    """The data section CRC of the DataEnd record, found from the footer (0: none
+    stored); None when the footer does not lead to it."""
+    try:
+        if size < 8 + 13 + 37 or mm[size - 8 : size] != MAGIC:
+            return None
+        fop, fbody, flen = _record(mm, size - 8 - 29, size - 8)
+        if fop != _OP_FOOTER or flen != 20:
+            return None
+        (summary_start,) = struct.unpack_from("<Q", mm, fbody)
+        at = int(summary_start or size - 8 - 29) - 13
+        if not 8 <= at <= size - 13 or mm[at] != _OP_DATAEND:
+            return None
+        length, crc = struct.unpack_from("<QI", mm, at + 1)
+        return int(crc) if length == 4 else None
+    except (_Truncated, struct.error):
+        return None
+
+
+def _check_summary(
+    mm: Any, size: int, end: int, col: _Collector, where: str, crc_found: int | None = None
+) -> None:
+    """Data section CRC (DataEnd) and per-channel counts of the Statistics record.
+
+    crc_found : the CRC of the bytes before ``end`` when computed while walking
+    """
     op, body, length = _record(mm, end, size)
     if op == _OP_DATAEND and length >= 4:
         (crc,) = struct.unpack_from("<I", mm, body)
-        if crc and zlib.crc32(memoryview(mm)[:end]) != crc:
+        if crc and crc_found is None:
+            crc_found = zlib.crc32(memoryview(mm)[:end])
+        if crc and crc_found != crc:
             col.damaged(f"{where}: data section CRC mismatch (stored {crc:#010x}): corrupt bytes")
-    if size < 8 + 29 + 8 or mm[size - 8 : size] != MAGIC:
-        return  # no footer to find the summary by: nothing declared, nothing to check
-    fop, fbody, flen = _record(mm, size - 8 - 29, size - 8)
-    if fop != _OP_FOOTER or flen != 20:
-        return
-    summary_start, _offsets, _crc = struct.unpack_from("<QQI", mm, fbody)
-    if not end < summary_start <= size - 8 - 29:
-        return
-    stats = _statistics(mm, int(summary_start), size - 8 - 29)
+    stats = _summary_statistics(mm, size, end)
     if stats is None:
         return
     for cid, declared in sorted(stats.items()):
@@ -788,6 +920,44 @@ def _check_summary(mm: Any, size: int, end: int, col: _Collector, where: str) ->
                 f"{where}: {topic}: {found} messages found but the MCAP statistics declare "
                 f"{declared} (messages lost or damaged)"
             )
+
+
+def _summary_channels(mm: Any, size: int, end: int, col: _Collector) -> None:
+    """Channels only the summary declares (rosbag2 lists every topic there, and
+    writes a channel into the data section with its first message)."""
+    start = _summary_start(mm, size, end)
+    pos, stop = start or 0, size - 8 - 29
+    while start is not None and pos < stop:
+        op, body, length = _record(mm, pos, stop)
+        if op == _OP_SCHEMA:
+            (sid,) = struct.unpack_from("<H", mm, body)
+            if sid not in col.schemas:
+                col.schema(mm, body)
+        elif op == _OP_CHANNEL:
+            (cid,) = struct.unpack_from("<H", mm, body)
+            if cid not in col.raw.channels and cid not in col.pending:
+                col.channel(mm, body)
+        pos = body + length
+    for cid in list(col.pending):
+        col.info(cid)
+
+
+def _summary_start(mm: Any, size: int, end: int) -> int | None:
+    """Offset of the summary section (after the data section's ``end``); None: none."""
+    if size < 8 + 29 + 8 or mm[size - 8 : size] != MAGIC:
+        return None  # no footer to find the summary by: nothing declared, nothing to check
+    fop, fbody, flen = _record(mm, size - 8 - 29, size - 8)
+    if fop != _OP_FOOTER or flen != 20:
+        return None
+    summary_start, _offsets, _crc = struct.unpack_from("<QQI", mm, fbody)
+    if not end < summary_start <= size - 8 - 29:
+        return None
+    return int(summary_start)
+
+
+def _summary_statistics(mm: Any, size: int, end: int) -> dict[int, int] | None:
+    start = _summary_start(mm, size, end)
+    return None if start is None else _statistics(mm, start, size - 8 - 29)
 
 
 _OP_STATISTICS = 11
@@ -808,3 +978,148 @@ def _statistics(mm: Any, start: int, stop: int) -> dict[int, int] | None:
             return {int(c): int(k) for c, k in zip(cids, counts, strict=True)}
         pos = body + length
     return None
+
+
+# ---------------------------------------------------------------- the summary alone
+
+_OP_CHUNK_INDEX, _OP_METADATA_INDEX = 8, 13
+
+
+@dataclass
+class McapSummary:
+    """What an MCAP file's summary section declares, read without the data section.
+
+    counts : channel id -> messages (Statistics), None when not declared;
+    span_ns : (first, last) log time of all messages; channel_spans_ns : per
+    channel, from the message indexes of its first and last chunks (log time, ns)
+    """
+
+    profile: str = ""
+    library: str = ""
+    channels: dict[int, ChannelInfo] = field(default_factory=dict)
+    counts: dict[int, int] | None = None
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    span_ns: tuple[int, int] | None = None
+    chunk_count: int = 0
+    channel_spans_ns: dict[int, tuple[int, int]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class _ChunkIndex:
+    start_ns: int
+    end_ns: int
+    #: channel id -> offset of its message index record
+    index_at: dict[int, int]
+
+
+def read_mcap_summary(path: str | os.PathLike[str]) -> McapSummary | None:
+    """The summary section of an MCAP file: channels, counts, metadata, time spans.
+
+    None when the file has no complete summary (no footer, no channel records,
+    fewer channels than its statistics count, or a summary that does not parse):
+    the file must then be walked (:func:`read_mcap_raw`).  A file that cannot be
+    opened is a RecordingError.
+    """
+    p = Path(path)
+    with _mapped(p) as (mm, size):
+        try:
+            return _summary(mm, size)
+        except (_Truncated, struct.error, RecordingError, UnicodeDecodeError):
+            return None
+
+
+def _summary(mm: Any, size: int) -> McapSummary | None:
+    if size < 8 + 9 or mm[:8] != MAGIC:
+        return None
+    start = _summary_start(mm, size, 7)
+    if start is None:
+        return None
+    out = McapSummary()
+    op, body, _ = _record(mm, 8, size)
+    if op == _OP_HEADER:
+        out.profile, q = _str(mm, body)
+        out.library, _ = _str(mm, q)
+    col = _Collector(McapRaw(), lambda ch: False)
+    chunks: list[_ChunkIndex] = []
+    declared_channels = -1
+    pos, stop = start, size - 8 - 29
+    while pos < stop:
+        op, body, length = _record(mm, pos, stop)
+        if op == _OP_SCHEMA:
+            col.schema(mm, body)
+        elif op == _OP_CHANNEL:
+            col.channel(mm, body)
+        elif op == _OP_STATISTICS:
+            declared_channels, out.span_ns = _statistics_head(mm, body)
+            out.counts = _statistics(mm, pos, body + length)
+        elif op == _OP_CHUNK_INDEX:
+            chunks.append(_chunk_index(mm, body))
+        elif op == _OP_METADATA_INDEX:
+            (at,) = struct.unpack_from("<Q", mm, body)
+            mop, mbody, _ = _record(mm, int(at), size)
+            if mop == _OP_METADATA:
+                name, q = _str(mm, mbody)
+                out.metadata[name], _ = _map(mm, q)
+        pos = body + length
+    for cid in list(col.pending):
+        col.info(cid)
+    out.channels = col.raw.channels
+    if not out.channels or len(out.channels) < declared_channels:
+        return None
+    out.chunk_count = len(chunks)
+    out.channel_spans_ns = _channel_spans(mm, size, chunks, set(out.channels))
+    return out
+
+
+def _statistics_head(mm: Any, body: int) -> tuple[int, tuple[int, int] | None]:
+    """(channel count, (first, last) log time or None) of a Statistics record."""
+    (n_msg,) = struct.unpack_from("<Q", mm, body)
+    (n_channels,) = struct.unpack_from("<I", mm, body + 10)
+    t0, t1 = struct.unpack_from("<QQ", mm, body + 26)
+    return int(n_channels), (int(t0), int(t1)) if n_msg and t1 <= _INT64_MAX else None
+
+
+def _chunk_index(mm: Any, body: int) -> _ChunkIndex:
+    t0, t1, _start, _length, n = struct.unpack_from("<QQQQI", mm, body)
+    if n % 10:
+        raise _Truncated
+    at: dict[int, int] = {}
+    for k in range(n // 10):
+        cid, off = struct.unpack_from("<HQ", mm, body + 36 + 10 * k)
+        at[int(cid)] = int(off)
+    return _ChunkIndex(int(t0), int(t1), at)
+
+
+def _channel_spans(
+    mm: Any, size: int, chunks: list[_ChunkIndex], cids: set[int]
+) -> dict[int, tuple[int, int]]:
+    """Per channel (first, last) log time from the message indexes of the chunks that
+    can hold them (by the chunk indexes' time ranges): a few records read per channel."""
+    out: dict[int, tuple[int, int]] = {}
+    for cid in sorted(cids):
+        mine = [c for c in chunks if cid in c.index_at]
+        lo: int | None = None
+        hi: int | None = None
+        for c in sorted(mine, key=lambda c: c.start_ns):
+            if lo is not None and c.start_ns > lo:
+                break
+            logs = _index_log_times(mm, size, c.index_at[cid])
+            if len(logs):
+                lo = int(logs.min()) if lo is None else min(lo, int(logs.min()))
+        for c in sorted(mine, key=lambda c: -c.end_ns):
+            if hi is not None and c.end_ns < hi:
+                break
+            logs = _index_log_times(mm, size, c.index_at[cid])
+            if len(logs):
+                hi = int(logs.max()) if hi is None else max(hi, int(logs.max()))
+        if lo is not None and hi is not None:
+            out[cid] = (lo, hi)
+    return out
+
+
+def _index_log_times(mm: Any, size: int, at: int) -> NDArray[np.int64]:
+    op, body, length = _record(mm, at, size)
+    if op != _OP_MSGINDEX:
+        raise _Truncated
+    cid, entries = _message_index(mm, at, body, length, "")
+    return _log_times(entries[:, 0], "", cid)

@@ -16,7 +16,7 @@ the samples needing either is an error.  NaN rows are kept (NaN is phri's
 from __future__ import annotations
 
 import re
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,6 +32,8 @@ __all__ = [
     "KIND_TYPES",
     "MAX_REPAIR_FRACTION",
     "Accumulator",
+    "RepairBudget",
+    "StreamParts",
     "StreamRequest",
     "assemble",
     "message_values",
@@ -349,7 +351,9 @@ def message_values(msgtype: str, msg: Any) -> tuple[int, list[float], str, str |
 
 
 @dataclass
-class _Parts:
+class StreamParts:
+    """Decoded samples of one stream: log times, header stamps (ns), values (N, K)."""
+
     log: list[NDArray[np.int64]] = field(default_factory=list)
     stamp: list[NDArray[np.int64]] = field(default_factory=list)
     values: list[NDArray[np.float64]] = field(default_factory=list)
@@ -365,7 +369,7 @@ class Accumulator:
         self.by_topic: dict[str, list[StreamRequest]] = {}
         for r in self.requests:
             self.by_topic.setdefault(r.topic, []).append(r)
-        self.parts: dict[str, _Parts] = {r.name: _Parts() for r in self.requests}
+        self.parts: dict[str, StreamParts] = {r.name: StreamParts() for r in self.requests}
         self.kinds: dict[str, str] = {}
         self.types: dict[str, str] = {}
         self.warnings: list[str] = []
@@ -492,7 +496,7 @@ class Accumulator:
         """The edge's stream name, its parts created on first sight."""
         name = tf_edge_name(r.name, parent, child)
         if name not in self.parts:
-            self.parts[name] = _Parts()
+            self.parts[name] = StreamParts()
             self.kinds[name] = "pose"
             self.types[name] = "tf2_msgs/msg/TFMessage"
             self.edges[name] = r.topic
@@ -535,9 +539,25 @@ class Accumulator:
         p.stamp.append(np.array([b for _, b, _ in items], dtype=np.int64))
         p.values.append(np.array([c for _, _, c in items], dtype=np.float64))
 
-    def _edge_stream(self, name: str, topic: str) -> tuple[Stream, list[str]]:
+    def take_parts(self) -> dict[str, StreamParts]:
+        """The samples decoded since the last call, per stream (one array each, in
+        arrival order); forgotten here (the frame ids seen are kept)."""
+        for name in list(self._pending):
+            self._flush(name)
+        out: dict[str, StreamParts] = {}
+        for name, p in self.parts.items():
+            out[name] = StreamParts(frame_ids=set(p.frame_ids))
+            if p.log:
+                out[name].log = [np.concatenate(p.log)]
+                out[name].stamp = [np.concatenate(p.stamp)]
+                out[name].values = [np.concatenate(p.values)]
+            p.log, p.stamp, p.values = [], [], []
+        return out
+
+    def _edge_stream(
+        self, name: str, topic: str, p: StreamParts, *, piece: bool = False
+    ) -> tuple[Stream, list[str]]:
         """One TF edge as a pose stream in its parent frame (static: its last value)."""
-        p = self.parts[name]
         src = f"{self.source}:{topic}[{name.partition(':')[2]}]"
         log = np.concatenate(p.log).astype(np.int64)
         stamp = np.concatenate(p.stamp).astype(np.int64)
@@ -549,22 +569,42 @@ class Accumulator:
             stamp, values, warnings = _static_last(stamp, values, src)
             log = stamp
         stream, w = assemble(
-            name=name, kind="pose", log=[log], stamp=[stamp], values=[values], source=src
+            name=name,
+            kind="pose",
+            log=[log],
+            stamp=[stamp],
+            values=[values],
+            source=src,
+            all_nan_error=not piece,
         )
         parent = sorted(p.frame_ids)[0] if p.frame_ids else ""
         return stream.with_values(frame=parent), warnings + w
 
-    def finish(self, config: TrialConfig, metadata: Mapping[str, Any]) -> Recording:
-        """All requested streams that got a type, assembled (see :func:`assemble`)."""
+    def finish(
+        self,
+        config: TrialConfig,
+        metadata: Mapping[str, Any],
+        *,
+        parts: Mapping[str, StreamParts] | None = None,
+        budgets: Mapping[str, RepairBudget] | None = None,
+    ) -> Recording:
+        """All requested streams that got a type, assembled (see :func:`assemble`).
+
+        parts : a piece's samples (from :meth:`take_parts`) instead of all
+            that were added; a stream every sample of which is NaN is then no error
+        budgets : the repairs of each whole stream so far (see :func:`assemble`)
+        """
         for name in list(self._pending):
             self._flush(name)
+        piece = parts is not None
+        parts = self.parts if parts is None else parts
         streams: dict[str, Stream] = {}
         warnings = list(self.warnings)
         frame_ids: dict[str, str] = {}
         for r in self.requests:
             if r.name in streams or r.name not in self.kinds or r.child_frame == "*":
                 continue
-            p = self.parts[r.name]
+            p = parts.get(r.name, StreamParts())
             if r.child_frame is not None and not any(len(x) for x in p.stamp):
                 continue  # no transform with this child frame: the stream is absent
             kind = self.kinds[r.name]
@@ -579,6 +619,8 @@ class Accumulator:
                 frame=sorted(p.frame_ids)[0] if r.extra and p.frame_ids else None,
                 columns=self.joint_names.get(r.name),
                 headerless=self.types.get(r.name) == _POSE,
+                all_nan_error=not piece,
+                budget=(budgets or {}).get(r.name),
             )
             warnings.extend(w)
             streams[r.name] = stream
@@ -589,7 +631,9 @@ class Accumulator:
                         f"{src}: header.frame_id varies ({', '.join(sorted(p.frame_ids))})"
                     )
         for name, topic in self.edges.items():
-            stream, w = self._edge_stream(name, topic)
+            if name not in parts:
+                continue
+            stream, w = self._edge_stream(name, topic, parts[name], piece=piece)
             streams[name] = stream
             warnings.extend(w)
         meta = dict(metadata)
@@ -659,6 +703,16 @@ def _static_last(
     return stamp[-1:], values[-1:], []
 
 
+@dataclass
+class RepairBudget:
+    """Repairs of a stream read in pieces: ``n`` samples in all (the bound is a
+    fraction of it), samples out of order and duplicates found so far."""
+
+    n: int
+    back: int = 0
+    dup: int = 0
+
+
 def assemble(
     *,
     name: str,
@@ -670,11 +724,15 @@ def assemble(
     frame: str | None = None,
     columns: Sequence[str] | None = None,
     headerless: bool = False,
+    all_nan_error: bool = True,
+    budget: RepairBudget | None = None,
 ) -> tuple[Stream, list[str]]:
     """Concatenate decoded parts into a Stream, with the bounded repairs.
 
     columns : the value columns when the kind has none fixed (JointState names);
-    headerless : the type has no header (``geometry_msgs/Pose``): log time, said so.
+    headerless : the type has no header (``geometry_msgs/Pose``): log time, said so;
+    all_nan_error : a stream all NaN is an error (not for one piece of a file);
+    budget : the repairs of the whole stream when these parts are one piece of it.
 
     * a zero ``header.stamp`` is replaced by the log time (stamp_source
       ``log`` when every stamp was zero), with a warning;
@@ -716,13 +774,15 @@ def assemble(
                 "using log time for those"
             )
     n = len(st)
+    budget = RepairBudget(n) if budget is None else budget
     if n > 1:
         back = int(np.count_nonzero(np.diff(st) < 0))
         if back:
-            if back > MAX_REPAIR_FRACTION * n:
+            budget.back += back
+            if budget.back > MAX_REPAIR_FRACTION * budget.n:
                 msg = (
-                    f"{source}: stamps not monotonic: {back} of {n} samples go back in time "
-                    f"(more than {MAX_REPAIR_FRACTION:.0%}; refusing to reorder)"
+                    f"{source}: stamps not monotonic: {budget.back} of {budget.n} samples go "
+                    f"back in time (more than {MAX_REPAIR_FRACTION:.0%}; refusing to reorder)"
                 )
                 raise RecordingError(msg)
             order = np.argsort(st, kind="stable")
@@ -735,9 +795,10 @@ def assemble(
                 axis=1,
             )
             n_diff = int(np.count_nonzero(~same))
-            if len(dup) > MAX_REPAIR_FRACTION * n or n_diff:
+            budget.dup += len(dup)
+            if budget.dup > MAX_REPAIR_FRACTION * budget.n or n_diff:
                 msg = (
-                    f"{source}: {len(dup)} duplicated stamps of {n} "
+                    f"{source}: {budget.dup} duplicated stamps of {budget.n} "
                     f"({n_diff} with different values), e.g. {int(st[dup[0]])} ns"
                 )
                 raise RecordingError(msg)
@@ -747,7 +808,7 @@ def assemble(
             warnings.append(f"{source}: {len(dup)} duplicated messages dropped")
     nan_rows = int(np.count_nonzero(np.isnan(vals).any(axis=1))) if len(vals) else 0
     if nan_rows:
-        if nan_rows == len(vals):
+        if nan_rows == len(vals) and all_nan_error:
             msg = f"{source}: every sample of stream {name} is NaN"
             raise RecordingError(msg)
         warnings.append(
@@ -794,7 +855,7 @@ def config_key(name: str) -> str:
 def missing_error(
     source: str,
     require: Required,
-    recording: Recording,
+    recording: Recording | Collection[str],
     config: TrialConfig,
     topics: Iterable[str] | Mapping[str, str],
     *,
@@ -807,7 +868,10 @@ def missing_error(
     closest topics present with their types (:func:`closest_topics`) and
     every topic present.
     """
-    missing = [r for r in require if r not in recording.streams or not len(recording[r])]
+    if isinstance(recording, Recording):
+        missing = [r for r in require if r not in recording.streams or not len(recording[r])]
+    else:  # the names of the streams there (with samples)
+        missing = [r for r in require if r not in recording]
     if not missing:
         return
     types = dict(topics) if isinstance(topics, Mapping) else dict.fromkeys(topics, "?")
@@ -968,25 +1032,78 @@ def _typestore(conn: Conn, source: str, ros1: bool, msgtype: str) -> Any:
 _ENCODINGS = ("cdr", "ros1", "json")
 
 
-def read_connections(
+@dataclass(frozen=True)
+class ReadPlan:
+    """What :func:`read_connections` decodes, decided before any message is read.
+
+    requests : the streams to read; wanted : the connections they read;
+    topics : topic -> type of every connection; given : the streams the config
+    file names (they must be there); warnings : requested topics skipped.
+    """
+
+    requests: list[StreamRequest]
+    wanted: list[Conn]
+    topics: dict[str, str]
+    given: list[str]
+    warnings: list[str]
+
+    def accumulator(self, source: str) -> Accumulator:
+        """An Accumulator of the requests, every wanted connection's type checked."""
+        acc = Accumulator(self.requests, source)
+        for c in self.wanted:
+            acc.set_type(c.topic, c.msgtype)
+        return acc
+
+    def metadata(self, metadata: Mapping[str, Any], *, warnings: bool = True) -> dict[str, Any]:
+        """``metadata`` plus the file's topics and (``warnings``) the plan's warnings."""
+        meta = dict(metadata)
+        meta["warnings"] = [*meta.get("warnings", []), *(self.warnings if warnings else [])]
+        meta["topics"] = {t: normalize_type(m) for t, m in sorted(self.topics.items())}
+        return meta
+
+    def check(
+        self,
+        source: str,
+        require: Required,
+        rec: Recording,
+        config: TrialConfig,
+        *,
+        needed_by: str = "",
+    ) -> None:
+        """MissingStreamError for required (or config-named) streams absent from ``rec``."""
+        self.check_present(
+            source, require, {n for n in rec.streams if len(rec[n])}, config, needed_by=needed_by
+        )
+
+    def check_present(
+        self,
+        source: str,
+        require: Required,
+        present: Collection[str],
+        config: TrialConfig,
+        *,
+        needed_by: str = "",
+    ) -> None:
+        """MissingStreamError for required (or config-named) streams not in ``present``."""
+        missing_error(source, require, present, config, self.topics, needed_by=needed_by)
+        where = f"[streams] of {config.source}" if config.source else "the config's [streams]"
+        missing_error(
+            source, self.given, present, config, self.topics, needed_by=f"named in {where}"
+        )
+
+
+def plan_connections(
     *,
     source: str,
     conns: Sequence[Conn],
-    blocks: Blocks,
     config: TrialConfig,
     require: Required,
-    metadata: Mapping[str, Any],
     extras: bool = False,
-    needed_by: str = "",
-) -> Recording:
-    """Decode the configured streams of a file's connections into a Recording.
+) -> ReadPlan:
+    """The streams to read from ``conns`` (see :func:`read_connections`).
 
-    A requested stream whose topic has an unreadable type or encoding is an
-    error when ``require``-d or named by the config file, else a warning.  A
-    stream whose topic the config file gives (not a default) must be there;
-    ``needed_by`` says what needs the required ones (in the error).  With ``extras`` every
-    other readable topic is decoded under its own name (:func:`plan_requests`),
-    else other topics are never decoded.
+    A requested topic of an unreadable type or encoding is an error when the
+    stream is ``require``-d or named by the config file, else a plan warning.
     """
     topics: dict[str, str] = {}
     for c in conns:
@@ -1011,40 +1128,82 @@ def read_connections(
             warnings.append(text + "; skipped")
             continue
         kept.append(r)
-    acc = Accumulator(kept, source)
-    wanted = [c for c in conns if acc.wants(c.topic)]
-    for c in wanted:
-        acc.set_type(c.topic, c.msgtype)
-    desers: dict[Any, Callable[[bytes], Any]] = {}
-    for c, log, rows in blocks(wanted):
+    wanted_topics = {r.topic for r in kept}
+    wanted = [c for c in conns if c.topic in wanted_topics]
+    return ReadPlan(kept, wanted, topics, given, warnings)
+
+
+def feed(
+    acc: Accumulator,
+    blocks: Iterable[tuple[Conn, NDArray[np.int64], NDArray[np.uint8]]],
+    source: str,
+    desers: dict[Any, Callable[[bytes], Any]],
+) -> None:
+    """Decode ``blocks`` (connection, log times (N,), payload rows (N, L)) into ``acc``.
+
+    desers : per-connection deserializers, built on first need (kept across calls)
+    """
+    for c, log, rows in blocks:
         if c.key not in desers:
             desers[c.key] = _lazy(c, source)
         if c.encoding == "json":
-            d = desers[c.key]
-            for i in range(len(log)):
-                msg = d(rows[i].tobytes())
-                try:
-                    acc.add_message(c.topic, c.msgtype, int(log[i]), msg)
-                except RecordingError:
-                    raise
-                except (AttributeError, TypeError, ValueError, OverflowError) as err:
-                    # a JSON message is untyped: any field may be missing or of another type
-                    text = (
-                        f"{source}: topic {c.topic}: the JSON message logged at {int(log[i])} ns "
-                        f"does not have the fields of {c.msgtype}: {type(err).__name__}: {err}"
-                    )
-                    raise RecordingError(text) from None
+            _feed_json(acc, c, log, rows, source, desers[c.key])
         else:
             acc.add_block(
                 c.topic, c.msgtype, log, rows, ros1=c.encoding == "ros1", deserialize=desers[c.key]
             )
-    meta = dict(metadata)
-    meta["warnings"] = [*meta.get("warnings", []), *warnings]
-    meta["topics"] = {t: normalize_type(m) for t, m in sorted(topics.items())}
-    rec = acc.finish(config, meta)
-    missing_error(source, require, rec, config, topics, needed_by=needed_by)
-    where = f"[streams] of {config.source}" if config.source else "the config's [streams]"
-    missing_error(source, given, rec, config, topics, needed_by=f"named in {where}")
+
+
+def _feed_json(
+    acc: Accumulator,
+    c: Conn,
+    log: NDArray[np.int64],
+    rows: NDArray[np.uint8],
+    source: str,
+    deser: Callable[[bytes], Any],
+) -> None:
+    for i in range(len(log)):
+        msg = deser(rows[i].tobytes())
+        try:
+            acc.add_message(c.topic, c.msgtype, int(log[i]), msg)
+        except RecordingError:
+            raise
+        except (AttributeError, TypeError, ValueError, OverflowError) as err:
+            # a JSON message is untyped: any field may be missing or of another type
+            text = (
+                f"{source}: topic {c.topic}: the JSON message logged at {int(log[i])} ns "
+                f"does not have the fields of {c.msgtype}: {type(err).__name__}: {err}"
+            )
+            raise RecordingError(text) from None
+
+
+def read_connections(
+    *,
+    source: str,
+    conns: Sequence[Conn],
+    blocks: Blocks,
+    config: TrialConfig,
+    require: Required,
+    metadata: Mapping[str, Any],
+    extras: bool = False,
+    needed_by: str = "",
+) -> Recording:
+    """Decode the configured streams of a file's connections into a Recording.
+
+    A requested stream whose topic has an unreadable type or encoding is an
+    error when ``require``-d or named by the config file, else a warning.  A
+    stream whose topic the config file gives (not a default) must be there;
+    ``needed_by`` says what needs the required ones (in the error).  With ``extras`` every
+    other readable topic is decoded under its own name (:func:`plan_requests`),
+    else other topics are never decoded.
+    """
+    plan = plan_connections(
+        source=source, conns=conns, config=config, require=require, extras=extras
+    )
+    acc = plan.accumulator(source)
+    feed(acc, blocks(plan.wanted), source, {})
+    rec = acc.finish(config, plan.metadata(metadata))
+    plan.check(source, require, rec, config, needed_by=needed_by)
     return rec
 
 

@@ -20,19 +20,36 @@ import numpy as np
 from numpy.typing import NDArray
 
 from phri_analysis.config import TrialConfig, paper_setup
-from phri_analysis.io._mcapfile import ChannelInfo, McapRaw, read_mcap_raw
+from phri_analysis.errors import RecordingError
+from phri_analysis.io._mcapfile import (
+    PIECE_BYTES,
+    PIECE_MESSAGES,
+    ChannelInfo,
+    McapRaw,
+    McapSummary,
+    iter_mcap_raw,
+    read_mcap_raw,
+    read_mcap_summary,
+)
+from phri_analysis.io._pieces import PieceCutter
 from phri_analysis.io._streams import (
     Conn,
+    ReadPlan,
+    RepairBudget,
     Required,
+    StreamParts,
+    feed,
     is_tf,
     kind_of_type,
+    parse_tf_edge_name,
+    plan_connections,
     pose_source_topics,
     read_connections,
     stream_topics,
 )
 from phri_analysis.recording import Recording
 
-__all__ = ["mcap_conns", "read_mcap", "trial_metadata"]
+__all__ = ["iter_mcap", "mcap_conns", "read_mcap", "trial_metadata"]
 
 _DEFAULT_REQUIRE = ("ft_robot", "ft_human", "robot_pose")
 
@@ -51,8 +68,9 @@ def _msgdef_format(ch: ChannelInfo) -> str:
     }.get(ch.schema_encoding, "")
 
 
-def mcap_conns(raw: McapRaw) -> list[Conn]:
+def mcap_conns(raw: McapRaw | McapSummary) -> list[Conn]:
     """The channels of an MCAP file as :class:`Conn` (type = schema name)."""
+    counts = raw.counts or {}
     return [
         Conn(
             key=cid,
@@ -63,13 +81,13 @@ def mcap_conns(raw: McapRaw) -> list[Conn]:
             if _msgdef_format(ch) != "jsonschema"
             else "",
             msgdef_format=_msgdef_format(ch),
-            count=raw.counts.get(cid, 0),
+            count=counts.get(cid, 0),
         )
         for cid, ch in sorted(raw.channels.items())
     ]
 
 
-def trial_metadata(raw: McapRaw) -> dict[str, Any]:
+def trial_metadata(raw: McapRaw | McapSummary) -> dict[str, Any]:
     """subject, condition, trial from the MCAP metadata record ``trial`` (ints as ints)."""
     out: dict[str, Any] = {}
     for k, v in raw.metadata.get("trial", {}).items():
@@ -137,21 +155,179 @@ def read_mcap(
     cfg = config or paper_setup()
     p = Path(path)
     raw = read_mcap_raw(p, want=_want(cfg, extras=extras), salvage=salvage)
-    meta: dict[str, Any] = {
-        "warnings": list(raw.warnings),
-        "source_path": str(p),
-        "format": "mcap",
-        "mcap_profile": raw.profile,
-        "mcap_library": raw.library,
-        **trial_metadata(raw),
-    }
     return read_connections(
         source=p.name,
         conns=mcap_conns(raw),
         blocks=raw_blocks(raw),
         config=cfg,
         require=require,
-        metadata=meta,
+        metadata=_metadata(p, raw, None, raw.warnings),
         extras=extras,
         needed_by=needed_by,
     )
+
+
+def iter_mcap(
+    path: str | os.PathLike[str],
+    config: TrialConfig | None = None,
+    *,
+    require: Required = _DEFAULT_REQUIRE,
+    extras: bool = False,
+    needed_by: str = "",
+    salvage: bool = False,
+    max_messages: int = PIECE_MESSAGES,
+    max_bytes: int = PIECE_BYTES,
+) -> Iterator[Recording]:
+    """Read a bare MCAP file as Recordings of consecutive pieces, in file order.
+
+    Each piece holds the messages of a group of consecutive chunks (about
+    ``max_messages`` messages or ``max_bytes`` payload bytes): the whole file's
+    payloads are never in memory at once.  The pieces have the streams and
+    metadata of :func:`read_mcap` (the arguments mean the same), and
+    concatenating their ``stamp_ns`` and ``values`` gives read_mcap's exactly:
+    each piece is held until the next is decoded, and only its samples
+    stamped before the next piece's first stamp are handed out (see
+    :mod:`phri_analysis.io._pieces`).  Differences: ``warnings`` are those of
+    the piece (the first also has the topics skipped); a static TF edge is
+    in every piece from its first sight on (its last value so far); a stream
+    of a TF child frame or edge is absent from pieces without its samples.
+
+    The channels and counts come from the file's summary: a missing or
+    empty required stream raises MissingStreamError here, before any
+    message is read (a TF child frame that never comes, after the last
+    piece).  A file without a complete summary, or without chunks, is one
+    piece (:func:`read_mcap`).  Integrity checks are read_mcap's; those of
+    the whole file (data section CRC, statistics' counts, truncation) come
+    after the pieces before them were yielded.
+    """
+    cfg = config or paper_setup()
+    p = Path(path)
+    summary = read_mcap_summary(p)
+    if summary is None or summary.chunk_count == 0:
+        return iter(
+            [
+                read_mcap(
+                    p, cfg, require=require, extras=extras, needed_by=needed_by, salvage=salvage
+                )
+            ]
+        )
+    plan = plan_connections(
+        source=p.name, conns=mcap_conns(summary), config=cfg, require=require, extras=extras
+    )
+    plan.check_present(p.name, require, _declared(plan, summary), cfg, needed_by=needed_by)
+    reader = _PieceReader(p, cfg, plan, summary, salvage=salvage)
+    return reader.run(require, needed_by, max_messages, max_bytes)
+
+
+def _declared(plan: ReadPlan, summary: McapSummary) -> set[str]:
+    """The planned streams whose topics have messages by the summary's statistics
+    (a TF child frame: when its topic has any)."""
+    counts = summary.counts
+    n_topic: dict[str, int] = {}
+    for c in plan.wanted:
+        n = 1 if counts is None else counts.get(c.key, 0)
+        n_topic[c.topic] = n_topic.get(c.topic, 0) + n
+    return {r.name for r in plan.requests if n_topic.get(r.topic, 0) > 0}
+
+
+class _PieceReader:
+    """The decoding side of :func:`iter_mcap`: raw pieces -> Recordings."""
+
+    def __init__(
+        self, p: Path, cfg: TrialConfig, plan: ReadPlan, summary: McapSummary, *, salvage: bool
+    ) -> None:
+        self.p, self.cfg, self.plan, self.summary = p, cfg, plan, summary
+        self.salvage = salvage
+        self.raw = McapRaw()
+        self.acc = plan.accumulator(p.name)
+        self.conn_of = {c.key: c for c in plan.wanted}
+        self.samples: dict[str, int] = {}
+        self.finite: set[str] = set()
+        self.n_warnings = 0
+        headerless = {n for n, t in self.acc.types.items() if t == "geometry_msgs/msg/Pose"}
+        self.cutter = PieceCutter(headerless, sticky=_static_edge)
+        self.budgets = _budgets(plan, summary)
+
+    def run(
+        self, require: Required, needed_by: str, max_messages: int, max_bytes: int
+    ) -> Iterator[Recording]:
+        desers: dict[Any, Any] = {}
+        pieces = iter_mcap_raw(
+            self.p,
+            self.raw,
+            want=lambda ch: ch.id in self.conn_of,
+            salvage=self.salvage,
+            max_messages=max_messages,
+            max_bytes=max_bytes,
+        )
+        for blocks in pieces:
+            wanted = [
+                (c, b.log_time_ns, b.rows) for c in self.plan.wanted for b in blocks.get(c.key, [])
+            ]
+            del blocks
+            feed(self.acc, wanted, self.p.name, desers)
+            del wanted
+            out = self.cutter.push(self.acc.take_parts())
+            if out is not None:
+                yield self.recording(out)
+        last = self.recording(self.cutter.final())
+        self.check_whole(require, needed_by)
+        yield last
+
+    def recording(self, parts: dict[str, StreamParts]) -> Recording:
+        """One piece's Recording; its samples counted for the whole-file checks."""
+        first = self.n_warnings == 0 and not self.samples
+        new = self.raw.warnings[self.n_warnings :]
+        self.n_warnings = len(self.raw.warnings)
+        meta = _metadata(self.p, self.raw, self.summary, new)
+        rec = self.acc.finish(
+            self.cfg, self.plan.metadata(meta, warnings=first), parts=parts, budgets=self.budgets
+        )
+        for name, s in rec.streams.items():
+            self.samples[name] = self.samples.get(name, 0) + len(s)
+            if name not in self.finite and len(s) and not np.isnan(s.values).any(axis=1).all():
+                self.finite.add(name)
+        return rec
+
+    def check_whole(self, require: Required, needed_by: str) -> None:
+        """What only the whole file shows: a stream all NaN, a required one never seen."""
+        for name, n in self.samples.items():
+            if n and name not in self.finite:
+                msg = f"{self.p.name}: every sample of stream {name} is NaN"
+                raise RecordingError(msg)
+        present = {n for n, k in self.samples.items() if k}
+        self.plan.check_present(self.p.name, require, present, self.cfg, needed_by=needed_by)
+
+
+def _budgets(plan: ReadPlan, summary: McapSummary) -> dict[str, RepairBudget]:
+    """Per stream, its messages by the statistics: the repairs bounded over the whole file."""
+    if summary.counts is None:
+        return {}
+    n_topic: dict[str, int] = {}
+    for c in plan.wanted:
+        n_topic[c.topic] = n_topic.get(c.topic, 0) + summary.counts.get(c.key, 0)
+    return {
+        r.name: RepairBudget(n_topic.get(r.topic, 0))
+        for r in plan.requests
+        if r.child_frame is None
+    }
+
+
+def _static_edge(name: str) -> bool:
+    edge = parse_tf_edge_name(name)
+    return edge is not None and edge[0]
+
+
+def _metadata(
+    p: Path, raw: McapRaw, summary: McapSummary | None, warnings: Sequence[str]
+) -> dict[str, Any]:
+    """The file-level metadata of a Recording read from ``p``."""
+    src = raw if summary is None else summary
+    return {
+        "warnings": list(warnings),
+        "source_path": str(p),
+        "format": "mcap",
+        "mcap_profile": raw.profile or src.profile,
+        "mcap_library": raw.library or src.library,
+        **trial_metadata(raw if "trial" in raw.metadata else src),
+    }

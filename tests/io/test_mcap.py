@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -117,3 +118,228 @@ def test_not_an_mcap(tmp_path: Path) -> None:
     p.write_bytes(b"\x89MCAP0\r\n" + b"\x01" + b"\xff" * 8)
     with pytest.raises(RecordingError, match="truncated"):
         read_recording(p)
+
+
+# ---------------------------------------------------------------- iter_mcap: in pieces
+
+POSE_MSGDEF = (
+    "std_msgs/Header header\ngeometry_msgs/Pose pose\n"
+    "================================================================================\n"
+    "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+    "================================================================================\n"
+    "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+    "================================================================================\n"
+    "MSG: geometry_msgs/Pose\ngeometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n"
+    "================================================================================\n"
+    "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n"
+    "================================================================================\n"
+    "MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"
+)
+
+
+def _jittered_stamps(rng: np.random.Generator, n: int, period: int) -> np.ndarray:
+    """Header stamps at ``period`` ns that step back now and then (0.5 % swapped
+    neighbours), with one zero stamp and one repeated sample."""
+    st = 5 * 10**9 + np.arange(n, dtype=np.int64) * period
+    for i in rng.choice(n - 1, size=max(1, n // 200), replace=False):
+        st[i], st[i + 1] = st[i + 1], st[i]
+    st[n // 3] = 0
+    return st
+
+
+def _ros2_library_file(path: Path, rng: np.random.Generator, *, data_crc: bool = False) -> Path:
+    """Wrenches and poses written by mcap_ros2's Writer in small chunks; log time
+    monotone, header stamps stepping back across chunk boundaries."""
+    from mcap.writer import CompressionType
+    from mcap.writer import Writer as McapWriter
+    from mcap_ros2.writer import Writer
+
+    n = 900
+    stamps = {
+        "/ft/robot": _jittered_stamps(rng, n, 1_000_000),
+        "/ft/human": _jittered_stamps(rng, n, 1_000_000),
+        "/robot/ee_pose": _jittered_stamps(rng, n, 1_000_000),
+    }
+    vals = {t: rng.normal(size=(n, 6 if t.startswith("/ft") else 7)) for t in stamps}
+    with path.open("wb") as fh, pytest.MonkeyPatch.context() as m:
+        if data_crc:  # the mcap library's own option: a data section CRC in DataEnd
+            import mcap_ros2.writer
+
+            m.setattr(
+                mcap_ros2.writer,
+                "McapWriter",
+                functools.partial(McapWriter, enable_data_crcs=True),
+            )
+        w = Writer(fh, chunk_size=4096, compression=CompressionType.LZ4)
+        wrench = w.register_msgdef("geometry_msgs/msg/WrenchStamped", WRENCH_MSGDEF)
+        pose = w.register_msgdef("geometry_msgs/msg/PoseStamped", POSE_MSGDEF)
+        for i in range(n):
+            for topic in stamps:
+                s, v = int(stamps[topic][i]), vals[topic][i]
+                head = {"stamp": {"sec": s // 10**9, "nanosec": s % 10**9}, "frame_id": "f"}
+                if topic == "/robot/ee_pose":
+                    msg = {
+                        "header": head,
+                        "pose": {
+                            "position": dict(zip("xyz", v[:3], strict=True)),
+                            "orientation": dict(zip("xyzw", v[3:], strict=True)),
+                        },
+                    }
+                    w.write_message(topic, pose, msg, 5 * 10**9 + i * 1_000_000 + 7)
+                else:
+                    msg = _wrench_dict(s, v, "f")
+                    w.write_message(topic, wrench, msg, 5 * 10**9 + i * 1_000_000 + 7)
+                    if topic == "/ft/robot":
+                        ft_msg = msg
+            if i == n - 1:
+                w._writer.add_metadata("trial", {"subject": "S2", "trial": "3"})
+            if i == n // 2 and n % 2 == 0:
+                # an exact repeat of a sample (same stamp, same values): dropped once
+                w.write_message("/ft/robot", wrench, ft_msg, 5 * 10**9 + i * 1_000_000 + 8)
+        w.finish()
+    return path
+
+
+def _same_as_whole(pieces: list, whole) -> None:  # type: ignore[no-untyped-def]
+    """The pieces concatenate to the whole read, stream by stream, exactly."""
+    assert len(pieces) > 3
+    for name, s in whole.streams.items():
+        got = [p[name] for p in pieces if name in p]
+        np.testing.assert_array_equal(np.concatenate([g.stamp_ns for g in got]), s.stamp_ns)
+        np.testing.assert_array_equal(np.concatenate([g.values for g in got]), s.values)
+        assert {(g.kind, g.frame, g.source, g.columns, g.stamp_source) for g in got} == {
+            (s.kind, s.frame, s.source, s.columns, s.stamp_source)
+        }
+    for p in pieces:
+        assert set(p.streams) == set(whole.streams)
+        drop = ("warnings",)
+        assert {k: v for k, v in p.metadata.items() if k not in drop} == {
+            k: v for k, v in whole.metadata.items() if k not in drop
+        }
+
+
+def test_iter_mcap_pieces_concatenate_to_read_mcap(
+    tmp_path: Path, rng: np.random.Generator
+) -> None:
+    from phri_analysis.io.mcap import iter_mcap, read_mcap
+
+    path = _ros2_library_file(tmp_path / "lib.mcap", rng)
+    whole = read_mcap(path, extras=True)
+    assert any("out of order" in w for w in whole.warnings)  # the case the cutting is for
+    assert any("duplicated" in w for w in whole.warnings)
+    pieces = list(iter_mcap(path, extras=True, max_messages=150))
+    _same_as_whole(pieces, whole)
+    assert pieces[0].metadata["subject"] == "S2"  # from the summary's metadata index
+    # one piece per group of chunks: smaller groups, more pieces, the same streams
+    more = list(iter_mcap(path, extras=True, max_messages=40))
+    assert len(more) > len(pieces)
+    _same_as_whole(more, whole)
+
+
+def test_iter_mcap_on_phri_written_files(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import phri_analysis.io._mcapfile as mf
+    from phri_analysis.io import write_recording
+    from phri_analysis.io.mcap import iter_mcap, read_mcap
+    from phri_analysis.simulate.trial import simulate_identification
+
+    rec = simulate_identification(rng=np.random.default_rng(5), duration_s=3.0).recording
+    path = tmp_path / "sim.mcap"
+    with monkeypatch.context() as m:
+        m.setattr(mf, "write_mcap_fast", functools.partial(mf.write_mcap_fast, chunk_size=1 << 15))
+        write_recording(rec, path, fmt="mcap")
+    whole = read_mcap(path, extras=True)
+    _same_as_whole(list(iter_mcap(path, extras=True, max_messages=1000)), whole)
+    _same_as_whole(list(iter_mcap(path, extras=True, max_bytes=1 << 15)), whole)
+
+
+@pytest.mark.parametrize(
+    "name",
+    sorted(
+        str(p.relative_to(Path(__file__).parents[1] / "data"))
+        for p in (Path(__file__).parents[1] / "data").rglob("*.mcap")
+    ),
+)
+def test_iter_mcap_third_party_files(name: str) -> None:
+    """ROS 2 bags' MCAP files (rosbag2's own test data): a summary read, the same
+    metadata and streams as read_mcap."""
+    from phri_analysis.io._mcapfile import read_mcap_raw, read_mcap_summary
+    from phri_analysis.io.mcap import iter_mcap, read_mcap
+
+    path = Path(__file__).parents[1] / "data" / name
+    whole = read_mcap(path, extras=True, require=())
+    pieces = list(iter_mcap(path, extras=True, require=(), max_messages=1))
+    assert len(pieces) == 1  # one chunk each
+    assert pieces[0].equals(whole)
+    assert pieces[0].metadata == whole.metadata
+    summary = read_mcap_summary(path)
+    assert summary is not None
+    raw = read_mcap_raw(path, want=lambda ch: True)
+    assert {c: ch.topic for c, ch in summary.channels.items()} == {
+        c: ch.topic for c, ch in raw.channels.items()
+    }
+    spans = {
+        c: (int(np.concatenate(t).min()), int(np.concatenate(t).max()))
+        for c, t in raw.log_times.items()
+        if sum(map(len, t))
+    }
+    assert summary.channel_spans_ns == spans
+
+
+def test_iter_mcap_missing_topic_is_one_error_before_any_chunk(
+    tmp_path: Path, rng: np.random.Generator, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import phri_analysis.io.mcap as mcap_mod
+    from phri_analysis.errors import MissingStreamError
+
+    path = _ros2_library_file(tmp_path / "lib.mcap", rng)
+
+    def no_walk(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the data section was walked")
+
+    monkeypatch.setattr(mcap_mod, "iter_mcap_raw", no_walk)
+    with pytest.raises(MissingStreamError, match=r"/qualisys/human/pose.*closest topics"):
+        mcap_mod.iter_mcap(path, require=("ft_robot", "mocap/human"))  # raised on the call
+
+
+def test_iter_mcap_integrity_errors_name_the_file(
+    tmp_path: Path, rng: np.random.Generator
+) -> None:
+    from phri_analysis.io.mcap import iter_mcap, read_mcap
+
+    path = _ros2_library_file(tmp_path / "lib.mcap", rng, data_crc=True)
+    whole = read_mcap(path, extras=True)
+    _same_as_whole(list(iter_mcap(path, extras=True, max_messages=150)), whole)
+    data = bytearray(path.read_bytes())
+    at = data.find(b"S2")  # the metadata record: covered by the data section CRC only
+    data[at + 1 : at + 2] = b"3"
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match="data section CRC mismatch") as err:
+        list(iter_mcap(bad, max_messages=150))
+    assert str(bad) in str(err.value)
+    salvaged = list(iter_mcap(bad, max_messages=150, salvage=True))
+    assert sum("data section CRC" in w for p in salvaged for w in p.warnings) == 1
+    # truncated: the footer is gone, so one piece, and read_mcap's error
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(bytes(data[: len(data) // 2]))
+    with pytest.raises(RecordingError, match="truncated MCAP file") as err:
+        list(iter_mcap(cut))
+    assert str(cut) in str(err.value)
+
+
+def test_iter_mcap_raw_pieces_are_bounded(tmp_path: Path, rng: np.random.Generator) -> None:
+    from phri_analysis.io._mcapfile import McapRaw, iter_mcap_raw, read_mcap_raw
+
+    path = _ros2_library_file(tmp_path / "lib.mcap", rng)
+    raw = McapRaw()
+    sizes = [
+        sum(len(b.log_time_ns) for bs in piece.values() for b in bs)
+        for piece in iter_mcap_raw(path, raw, want=lambda ch: True, max_messages=100)
+    ]
+    whole = read_mcap_raw(path, want=lambda ch: True)
+    assert sum(sizes) == sum(whole.counts.values()) == sum(raw.counts.values())
+    # a piece is handed out at the first chunk boundary past the bound (4 KiB chunks:
+    # under 60 messages each)
+    assert len(sizes) > 10
+    assert max(sizes) < 100 + 60
+    assert not raw.log_times  # not kept unless asked
