@@ -131,7 +131,7 @@ class RLSTrajectory:
     P_diag: Array = field(repr=False)
     delta: Array = field(repr=False)
     P: Array | None = field(default=None, repr=False)
-    P_index: Array | None = field(default=None, repr=False)
+    P_index: NDArray[np.int64] | None = field(default=None, repr=False)
     P_final: Array | None = field(default=None, repr=False)
 
     @property

@@ -143,7 +143,8 @@ def _load(recording: Recording, settings: PreprocessSettings, names: tuple[str, 
         mc = recording[_MOCAP_HUMAN]
         mocap = timed_stream(_MOCAP_HUMAN, mc, kind="pose", t_ref_ns=t_ref_ns, allow_nan_rows=True)
         notes.extend(mocap.notes)
-    rate = settings.rate_hz or 1e9 / float(np.median(np.diff(np.sort(ref.stamp_ns))))
+    steps = np.diff(np.sort(ref.stamp_ns)).astype(np.float64)
+    rate = settings.rate_hz or 1e9 / float(np.median(steps))
     return _Loaded(t_ref_ns, streams, mocap, float(rate), tuple(notes))
 
 

@@ -57,7 +57,7 @@ def random_body(
 
 def _box_inertia(mass: float, dims: np.ndarray) -> np.ndarray:
     d2 = np.asarray(dims, dtype=np.float64) ** 2
-    return mass / 12.0 * np.diag([d2[1] + d2[2], d2[0] + d2[2], d2[0] + d2[1]])
+    return np.asarray(mass / 12.0 * np.diag([d2[1] + d2[2], d2[0] + d2[2], d2[0] + d2[1]]))
 
 
 def random_carried_object(

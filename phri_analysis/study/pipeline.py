@@ -544,7 +544,7 @@ def analyse_study(
     for task, out in zip(tasks, outcomes, strict=True):
         if out.error is not None:
             failures.append(TrialFailure(task.row, out.error))
-        else:
+        elif out.value is not None:
             results.append(out.value)
     order = {r.key: i for i, r in enumerate(manifest.rows)}
     failures.sort(key=lambda f: order[f.row.key])

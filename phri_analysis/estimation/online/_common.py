@@ -45,6 +45,8 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+#: Sample indices (the updates of an online estimator).
+Index = NDArray[np.int64]
 _NP = 10
 
 
@@ -245,7 +247,7 @@ def timed(fn: Callable[[], tuple[Array, Array]]) -> tuple[Array, Array, float]:
     return a, b, time.perf_counter() - t0
 
 
-def held(values: Array, at: Array, n: int, before: Array) -> Array:
+def held(values: Array, at: Index, n: int, before: Array) -> Array:
     """Expand values computed after the samples ``at`` (M,) increasing to all n samples.
 
     Sample k gets the value of the latest update at or before k (what the estimator
@@ -259,7 +261,7 @@ def held(values: Array, at: Array, n: int, before: Array) -> Array:
     return out
 
 
-def block_sums(x: Array, at: Array) -> Array:
+def block_sums(x: Array, at: Index) -> Array:
     """Sums of ``x`` (N, ...) over the blocks ending at the samples ``at`` (M,)."""
     starts = np.r_[0, at[:-1] + 1]
     return np.asarray(np.add.reduceat(x, starts, axis=0))
@@ -273,7 +275,7 @@ def gram(Phi_w: Array, y_w: Array) -> tuple[Array, Array]:
     )
 
 
-def update_blocks(pr: OnlineProblem, every: int) -> tuple[Array, Array, Array, Array]:
+def update_blocks(pr: OnlineProblem, every: int) -> tuple[Index, Array, Array, Array]:
     """The block form of an estimator updating every ``every`` samples.
 
     Returns the update samples ``at`` (M,), the information ``ΔA`` (M, 10, 10) and
@@ -285,7 +287,7 @@ def update_blocks(pr: OnlineProblem, every: int) -> tuple[Array, Array, Array, A
     return at, block_sums(X, at), block_sums(r, at), m
 
 
-def update_indices(n: int, every: int) -> Array:
+def update_indices(n: int, every: int) -> Index:
     """Samples after which an estimator updating every ``every`` samples updates."""
     m = max(1, int(every))
     idx = np.arange(m - 1, n, m)

@@ -27,6 +27,7 @@ from phri_analysis.dynamics import theta_from_pseudo_inertia
 from phri_analysis.errors import EstimationError
 from phri_analysis.estimation.batch import log_cholesky_from_theta
 from phri_analysis.estimation.online._common import (
+    Index,
     NoiseScale,
     OnlineProblem,
     block_sums,
@@ -359,7 +360,7 @@ def replay_projected(
     return th_out, std, int(st.update_every)
 
 
-def forgotten_sums(x: Array, at: Array, delta: float) -> Array:
+def forgotten_sums(x: Array, at: Index, delta: float) -> Array:
     """``S_j = Σ_{i ≤ at_j} δ^{at_j - i} x_i`` (M, ...) for x (N, ...): the exponentially
     weighted sums at the update samples (the cumulative sums for δ = 1)."""
     blocks = block_sums(x, at) if delta == 1.0 else None

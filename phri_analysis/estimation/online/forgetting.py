@@ -27,6 +27,7 @@ from scipy.signal import lfilter
 
 from phri_analysis.errors import EstimationError
 from phri_analysis.estimation.online._common import (
+    Index,
     NoiseScale,
     OnlineProblem,
     finish,
@@ -66,7 +67,7 @@ class EFRASettings:
             raise EstimationError(msg)
 
 
-def _sandwich_diag(Phi: Array, noise_shape: Array, delta: Array, P: Array, at: Array) -> Array:
+def _sandwich_diag(Phi: Array, noise_shape: Array, delta: Array, P: Array, at: Index) -> Array:
     """diag(P_k D_k P_k) at samples ``at`` (M,) with D filtered by δ² (module docstring).
 
     Phi : (N, 6, 10); noise_shape : (6, 6); delta : (N,); P : (M, 10, 10).
@@ -92,7 +93,7 @@ def _std_held(
     noise_shape: Array,
     delta: Array,
     P: Array,
-    at: Array,
+    at: Index,
     theta_s: Array,
     noise: NoiseScale | None,
 ) -> tuple[Array, Array]:

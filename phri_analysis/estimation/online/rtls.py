@@ -29,6 +29,7 @@ from scipy.signal import lfilter
 
 from phri_analysis.errors import EstimationError
 from phri_analysis.estimation.online._common import (
+    Index,
     NoiseScale,
     OnlineProblem,
     finish,
@@ -83,7 +84,7 @@ def _augmented(pr: OnlineProblem) -> Array:
     return np.asarray(np.einsum("nki,nkj->nij", Z, Z)[:, _IU11[0], _IU11[1]])
 
 
-def _ls_cov_diag(pr: OnlineProblem, at: Array, p0: float) -> Array:
+def _ls_cov_diag(pr: OnlineProblem, at: Index, p0: float) -> Array:
     """diag of ``(I / p0 + Σ_{i ≤ k} Φ_wᵀ Φ_w)⁻¹`` at the samples ``at``."""
     X = np.einsum("nki,nkj->nij", pr.Phi_w, pr.Phi_w)
     A = np.cumsum(X, axis=0)[at] + np.eye(10) / p0
