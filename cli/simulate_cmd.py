@@ -199,7 +199,7 @@ def register(app: typer.Typer) -> None:
         rest_s: float = typer.Option(5.0, "--rest-s", help="Seconds of rest between trials."),
         seed: int = typer.Option(0, "--seed", help="Random seed."),
         fmt: str = typer.Option(
-            "mcap", "--format", help="mcap, rosbag2, db3, bag, csv or parquet (keeps markers)."
+            "mcap", "--format", help="mcap, rosbag2, db3, bag, parquet or csv (without markers)."
         ),
         config: Path | None = typer.Option(None, "--config", help="Trial config (TOML)."),
         force: bool = typer.Option(False, "--force", help="Replace existing outputs."),
@@ -207,8 +207,9 @@ def register(app: typer.Typer) -> None:
         """Simulate identification trials separated by rest in one recording.
 
         Writes truth.json (the spans in its extra.moving_s) and times.csv
-        (start_s,stop_s) beside OUT; the parquet format also keeps the marker
-        stream events/trial (+1 start, -1 stop).
+        (start_s,stop_s) beside OUT; every format but csv also keeps the marker
+        stream events/trial (+1 start, -1 stop; a std_msgs/Int8 topic
+        /events/trial in the ROS formats).
         """
         import numpy as np
 

@@ -159,6 +159,7 @@ def read_recording(
     needed_by: str = "",
     extras: bool = False,
     salvage: bool = False,
+    events: Sequence[str] = (),
 ) -> Recording:
     """Read any supported recording into a :class:`Recording`.
 
@@ -172,7 +173,10 @@ def read_recording(
     of a readable type under its own name (``phri info`` / ``phri import``).
     Integrity problems (MCAP CRCs, message counts against the file's
     statistics, metadata.yaml or ROS 1 index) are RecordingErrors, or with
-    ``salvage`` warnings (damaged MCAP chunks skipped).
+    ``salvage`` warnings (damaged MCAP chunks skipped).  ``events`` names marker
+    topics of a ROS or MCAP file to read as event streams (kind ``other``,
+    column ``event``: :mod:`phri_analysis.io.events`), each under the topic
+    without its leading slash; other formats keep the streams they hold.
     """
     from phri_analysis.config import paper_setup
 
@@ -183,7 +187,13 @@ def read_recording(
 
         rec = _with_unit_warnings(
             read_mcap(
-                path, cfg, require=require, extras=extras, needed_by=needed_by, salvage=salvage
+                path,
+                cfg,
+                require=require,
+                extras=extras,
+                needed_by=needed_by,
+                salvage=salvage,
+                events=events,
             ),
             path,
         )
@@ -192,7 +202,13 @@ def read_recording(
 
         rec = _with_unit_warnings(
             read_rosbag(
-                path, cfg, require=require, extras=extras, needed_by=needed_by, salvage=salvage
+                path,
+                cfg,
+                require=require,
+                extras=extras,
+                needed_by=needed_by,
+                salvage=salvage,
+                events=events,
             ),
             path,
         )

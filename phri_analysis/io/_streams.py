@@ -26,6 +26,19 @@ from numpy.typing import NDArray
 from phri_analysis.config import TrialConfig
 from phri_analysis.errors import FormatError, MissingStreamError, RecordingError
 from phri_analysis.io._cdr import FIXED_TYPES, decode_block, normalize_type
+from phri_analysis.io.events import (
+    EVENT_COLUMNS,
+    EVENT_TYPES,
+    START_WORDS,
+    STOP_WORDS,
+    alternates,
+    alternating,
+    event_stream_name,
+    event_value,
+    has_stamp,
+    is_event_type,
+    ros_time_ns,
+)
 from phri_analysis.recording import KIND_COLUMNS, Recording, Stream, StreamKind
 
 __all__ = [
@@ -36,6 +49,7 @@ __all__ = [
     "StreamParts",
     "StreamRequest",
     "assemble",
+    "event_requests",
     "message_values",
     "missing_error",
     "plan_requests",
@@ -129,11 +143,17 @@ def match_topic(wanted: str, topics: Iterable[str]) -> str | None:
 
 
 def closest_topics(
-    wanted: str, topics: Mapping[str, str], *, kind: str | None = None, n: int = 3
+    wanted: str,
+    topics: Mapping[str, str],
+    *,
+    kind: str | None = None,
+    n: int = 3,
+    prefer: Callable[[str], bool] | None = None,
 ) -> str:
     """``topic (type)`` of the ``n`` topics nearest ``wanted``, those of ``kind`` first.
 
-    topics : topic -> message type of the recording; ``(none)`` when empty.
+    topics : topic -> message type of the recording; ``(none)`` when empty;
+    prefer : instead of ``kind``, whether a message type goes first.
     """
     import difflib
 
@@ -142,7 +162,12 @@ def closest_topics(
     bare = wanted.lstrip("/")
 
     def rank(t: str) -> tuple[int, float, str]:
-        same_kind = kind is not None and kind_of_type(topics[t]) == kind and not is_tf(topics[t])
+        if prefer is not None:
+            same_kind = prefer(topics[t])
+        else:
+            same_kind = (
+                kind is not None and kind_of_type(topics[t]) == kind and not is_tf(topics[t])
+            )
         ratio = difflib.SequenceMatcher(None, bare, t.lstrip("/")).ratio()
         return (0 if same_kind else 1, -ratio, t)
 
@@ -189,6 +214,8 @@ class StreamRequest:
     child_frame: str | None = None
     #: read under the topic's own name (no role maps it)
     extra: bool = False
+    #: a marker topic read as an event stream (:mod:`phri_analysis.io.events`)
+    event: bool = False
 
 
 def plan_requests(
@@ -300,18 +327,7 @@ def is_tf(msgtype: str) -> bool:
 
 
 def _stamp(header: Any) -> int:
-    st = header.stamp
-    sec = getattr(st, "sec", None)
-    if sec is None:
-        sec = st.secs if hasattr(st, "secs") else 0
-    nsec = getattr(st, "nanosec", None)
-    if nsec is None:
-        nsec = st.nsecs if hasattr(st, "nsecs") else 0
-    ns = int(sec) * 1_000_000_000 + int(nsec)
-    if not -(2**63) <= ns < 2**63:  # a JSON message can say anything
-        msg = f"header stamp {sec!r} s {nsec!r} ns is beyond the int64 nanosecond range"
-        raise ValueError(msg)
-    return ns
+    return ros_time_ns(header.stamp)
 
 
 def _v3(v: Any) -> list[float]:
@@ -381,8 +397,8 @@ class Accumulator:
 
     def set_type(self, topic: str, msgtype: str) -> None:
         """Check ``topic``'s type is readable as the requested streams."""
-        kind = kind_of_type(msgtype)
         for r in self.by_topic.get(topic, []):
+            kind = "other" if r.event else kind_of_type(msgtype)
             if kind is None:
                 readable = ", ".join(sorted({*FIXED_TYPES, *_READ_KIND, "tf2_msgs/msg/TFMessage"}))
                 msg = (
@@ -390,7 +406,11 @@ class Accumulator:
                     f"which phri cannot read as a stream; readable types: {readable}"
                 )
                 raise RecordingError(msg)
-            t = "tf2_msgs/msg/TFMessage" if is_tf(msgtype) else normalize_type(msgtype)
+            t = (
+                "tf2_msgs/msg/TFMessage"
+                if is_tf(msgtype) and not r.event
+                else normalize_type(msgtype)
+            )
             if r.name in self.kinds and self.types.get(r.name) != t:
                 msg = (
                     f"{self.source}: stream {r.name} (topic {topic}) has connections of "
@@ -468,6 +488,11 @@ class Accumulator:
         if not reqs:
             return
         self._log_ns = log_ns
+        if reqs[0].event:  # a marker topic is read only as events
+            stamp, event = event_value(msgtype, msg)
+            for r in reqs:
+                self._one(r.name, log_ns, stamp, [event], "")
+            return
         if is_tf(msgtype):
             for tr in msg.transforms:
                 child = str(tr.child_frame_id).lstrip("/")
@@ -554,6 +579,34 @@ class Accumulator:
             p.log, p.stamp, p.values = [], [], []
         return out
 
+    def _event_stream(self, name: str, source: str, p: StreamParts) -> tuple[Stream, list[str]]:
+        """A marker topic's samples as an ``event`` stream (value-less types alternate).
+
+        Whole streams only: :func:`phri_analysis.io.mcap.iter_mcap` reads no marker topics.
+        """
+        t = self.types[name]
+        stream, warnings = assemble(
+            name=name,
+            kind="other",
+            log=p.log,
+            stamp=p.stamp,
+            values=p.values,
+            source=source,
+            frame="",
+            columns=EVENT_COLUMNS,
+            headerless="" if has_stamp(t) else t.replace("/msg/", "/"),
+        )
+        if alternates(t):
+            return stream.with_values(values=alternating(len(stream))), warnings
+        neither = int(np.count_nonzero(stream.values[:, 0] == 0))
+        if neither:
+            warnings.append(
+                f"{source}: {neither} of {len(stream)} marker messages are neither start nor "
+                f"stop (words: {', '.join(sorted(START_WORDS))} / "
+                f"{', '.join(sorted(STOP_WORDS))}); ignored"
+            )
+        return stream, warnings
+
     def _edge_stream(
         self, name: str, topic: str, p: StreamParts, *, piece: bool = False
     ) -> tuple[Stream, list[str]]:
@@ -609,6 +662,10 @@ class Accumulator:
                 continue  # no transform with this child frame: the stream is absent
             kind = self.kinds[r.name]
             src = f"{self.source}:{r.topic}" + (f"[{r.child_frame}]" if r.child_frame else "")
+            if r.event:
+                streams[r.name], w = self._event_stream(r.name, src, p)
+                warnings.extend(w)
+                continue
             stream, w = assemble(
                 name=r.name,
                 kind=kind,
@@ -618,7 +675,7 @@ class Accumulator:
                 source=src,
                 frame=sorted(p.frame_ids)[0] if r.extra and p.frame_ids else None,
                 columns=self.joint_names.get(r.name),
-                headerless=self.types.get(r.name) == _POSE,
+                headerless="geometry_msgs/Pose" if self.types.get(r.name) == _POSE else "",
                 all_nan_error=not piece,
                 budget=(budgets or {}).get(r.name),
             )
@@ -723,14 +780,14 @@ def assemble(
     source: str,
     frame: str | None = None,
     columns: Sequence[str] | None = None,
-    headerless: bool = False,
+    headerless: str = "",
     all_nan_error: bool = True,
     budget: RepairBudget | None = None,
 ) -> tuple[Stream, list[str]]:
     """Concatenate decoded parts into a Stream, with the bounded repairs.
 
     columns : the value columns when the kind has none fixed (JointState names);
-    headerless : the type has no header (``geometry_msgs/Pose``): log time, said so;
+    headerless : the type, when it has no header (``geometry_msgs/Pose``): log time, said so;
     all_nan_error : a stream all NaN is an error (not for one piece of a file);
     budget : the repairs of the whole stream when these parts are one piece of it.
 
@@ -762,7 +819,7 @@ def assemble(
     if headerless:
         st = logs
         stamp_source = "log"
-        warnings.append(f"{source}: geometry_msgs/Pose has no header; stamps are the log time")
+        warnings.append(f"{source}: {headerless} has no header; stamps are the log time")
     elif nz:
         st = np.where(zero, logs, st)
         if nz == len(st):
@@ -1099,22 +1156,25 @@ def plan_connections(
     config: TrialConfig,
     require: Required,
     extras: bool = False,
+    events: Sequence[str] = (),
 ) -> ReadPlan:
     """The streams to read from ``conns`` (see :func:`read_connections`).
 
     A requested topic of an unreadable type or encoding is an error when the
-    stream is ``require``-d or named by the config file, else a plan warning.
+    stream is ``require``-d, named by the config file or a marker topic
+    (``events``, :func:`event_requests`), else a plan warning.
     """
     topics: dict[str, str] = {}
     for c in conns:
         topics.setdefault(c.topic, c.msgtype)
     reqs, _absent = plan_requests(topics, config, extras=extras)
+    reqs += event_requests(source, topics, events)
     given = named_streams(config)
     warnings: list[str] = []
     kept: list[StreamRequest] = []
     for r in reqs:
         cs = [c for c in conns if c.topic == r.topic]
-        bad = [c for c in cs if kind_of_type(c.msgtype) is None or c.encoding not in _ENCODINGS]
+        bad = [c for c in cs if not _readable(r, c.msgtype) or c.encoding not in _ENCODINGS]
         if bad:
             c = bad[0]
             why = (
@@ -1123,7 +1183,7 @@ def plan_connections(
                 else f"type {c.msgtype} cannot be read as a stream"
             )
             text = f"{source}: topic {r.topic} (stream {r.name}): {why}"
-            if r.name in require or r.name in given:
+            if r.name in require or r.name in given or r.event:
                 raise (RecordingError if c.encoding in _ENCODINGS else FormatError)(text)
             warnings.append(text + "; skipped")
             continue
@@ -1187,6 +1247,7 @@ def read_connections(
     metadata: Mapping[str, Any],
     extras: bool = False,
     needed_by: str = "",
+    events: Sequence[str] = (),
 ) -> Recording:
     """Decode the configured streams of a file's connections into a Recording.
 
@@ -1195,16 +1256,47 @@ def read_connections(
     stream whose topic the config file gives (not a default) must be there;
     ``needed_by`` says what needs the required ones (in the error).  With ``extras`` every
     other readable topic is decoded under its own name (:func:`plan_requests`),
-    else other topics are never decoded.
+    else other topics are never decoded.  ``events`` are marker topics read
+    as event streams (:func:`event_requests`: each must be there).
     """
     plan = plan_connections(
-        source=source, conns=conns, config=config, require=require, extras=extras
+        source=source, conns=conns, config=config, require=require, extras=extras, events=events
     )
     acc = plan.accumulator(source)
     feed(acc, blocks(plan.wanted), source, {})
     rec = acc.finish(config, plan.metadata(metadata))
     plan.check(source, require, rec, config, needed_by=needed_by)
     return rec
+
+
+def _readable(r: StreamRequest, msgtype: str) -> bool:
+    return is_event_type(msgtype) if r.event else kind_of_type(msgtype) is not None
+
+
+def event_requests(
+    source: str, topics: Mapping[str, str], events: Sequence[str]
+) -> list[StreamRequest]:
+    """Requests of the marker topics ``events``, matched with or without the leading slash.
+
+    Each must be there (MissingStreamError naming ``source`` and the closest
+    topics, marker types first) with a marker type (RecordingError otherwise).
+    """
+    out = []
+    for wanted in events:
+        topic = match_topic(wanted, topics)
+        if topic is None:
+            closest = closest_topics(wanted, topics, prefer=is_event_type)
+            msg = f"{source}: marker topic {wanted} not found; closest topics present: {closest}"
+            raise MissingStreamError(msg)
+        if not is_event_type(topics[topic]):
+            readable = ", ".join(sorted(t.replace("/msg/", "/") for t in EVENT_TYPES))
+            msg = (
+                f"{source}: marker topic {topic} has type {normalize_type(topics[topic])}, "
+                f"which phri cannot read as start/stop events; marker types: {readable}"
+            )
+            raise RecordingError(msg)
+        out.append(StreamRequest(event_stream_name(topic), topic, event=True))
+    return out
 
 
 def _lazy(conn: Conn, source: str) -> Callable[[bytes], Any]:

@@ -184,11 +184,14 @@ def _stream_infos(rec: Recording) -> tuple[StreamInfo, ...]:
 
 def _readability(conns: list[Any]) -> dict[str, tuple[bool, str]]:
     from phri_analysis.io._streams import kind_of_type
+    from phri_analysis.io.events import is_event_type
 
     out: dict[str, tuple[bool, str]] = {}
     for c in conns:
         if c.encoding not in ("cdr", "ros1", "json"):
             out[c.topic] = (False, f"unknown serialization format {c.encoding!r}")
+        elif is_event_type(c.msgtype):
+            out.setdefault(c.topic, (False, "a marker type: phri split --markers TOPIC"))
         elif kind_of_type(c.msgtype) is None:
             out.setdefault(c.topic, (False, "not a stream type (listed only)"))
         else:

@@ -95,16 +95,16 @@ def trial_metadata(raw: McapRaw | McapSummary) -> dict[str, Any]:
     return out
 
 
-def _wanted_topic(config: TrialConfig) -> set[str]:
-    """Configured topics, bare (no leading slash: either spelling matches)."""
-    wanted = {t.lstrip("/") for t in stream_topics(config).values()}
+def _wanted_topic(config: TrialConfig, events: Sequence[str] = ()) -> set[str]:
+    """Configured (and marker) topics, bare (no leading slash: either spelling matches)."""
+    wanted = {t.lstrip("/") for t in [*stream_topics(config).values(), *events]}
     if config.streams.tf_child_frames:
         wanted |= {"tf", "tf_static"}
     return wanted | {t.lstrip("/") for t in pose_source_topics(config)}
 
 
-def _want(config: TrialConfig, *, extras: bool = False) -> Any:
-    wanted = _wanted_topic(config)
+def _want(config: TrialConfig, *, extras: bool = False, events: Sequence[str] = ()) -> Any:
+    wanted = _wanted_topic(config, events)
 
     def want(ch: ChannelInfo) -> bool:
         t = ch.topic.lstrip("/")
@@ -138,6 +138,7 @@ def read_mcap(
     extras: bool = False,
     needed_by: str = "",
     salvage: bool = False,
+    events: Sequence[str] = (),
 ) -> Recording:
     """Read a bare MCAP file into a Recording.
 
@@ -151,10 +152,11 @@ def read_mcap(
     needed_by : what needs the required streams, for the error message
     salvage : a chunk whose CRC does not match is skipped with a warning, and counts
         that disagree with the statistics are warnings (RecordingError otherwise)
+    events : marker topics read as event streams (:mod:`phri_analysis.io.events`)
     """
     cfg = config or paper_setup()
     p = Path(path)
-    raw = read_mcap_raw(p, want=_want(cfg, extras=extras), salvage=salvage)
+    raw = read_mcap_raw(p, want=_want(cfg, extras=extras, events=events), salvage=salvage)
     return read_connections(
         source=p.name,
         conns=mcap_conns(raw),
@@ -164,6 +166,7 @@ def read_mcap(
         metadata=_metadata(p, raw, None, raw.warnings),
         extras=extras,
         needed_by=needed_by,
+        events=events,
     )
 
 

@@ -454,6 +454,7 @@ def read_rosbag(
     extras: bool = False,
     needed_by: str = "",
     salvage: bool = False,
+    events: Sequence[str] = (),
 ) -> Recording:
     """Read a ROS 1 ``.bag``, a ROS 2 bag folder or a bare ``.db3`` into a Recording.
 
@@ -466,6 +467,7 @@ def read_rosbag(
     needed_by : what needs the required streams, for the error message
     salvage : message counts that disagree with the ROS 1 index or metadata.yaml (and
         MCAP CRC mismatches) are warnings, not errors; damaged MCAP chunks are skipped
+    events : marker topics read as event streams (:mod:`phri_analysis.io.events`)
     """
     cfg = config or paper_setup()
     p = Path(path)
@@ -507,6 +509,7 @@ def read_rosbag(
             metadata=meta,
             extras=extras,
             needed_by=needed_by,
+            events=events,
         )
         if isinstance(bag, _Ros2):
             lost = bag.warnings + bag.count_warnings(found, salvage=salvage)

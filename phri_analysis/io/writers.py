@@ -11,6 +11,10 @@
 * ``bag`` — a ROS 1 bag (v2.0) through rosbags' rosbag1 Writer.
 * ``csv`` — the CSV + QTM folder of :mod:`phri_analysis.io.ftcsv`.
 
+An event stream (kind ``other``, the one column ``event``: a session's trial
+markers) goes to the ROS formats as ``std_msgs/Int8`` on ``/<stream name>``
+(+1 start, -1 stop), which ``read_recording(..., events=(name,))`` reads back.
+
 Topics come from ``config.streams``; payloads are serialised from numpy
 (:func:`phri_analysis.io._cdr.encode_block`), byte-identical to rosbags'
 ``serialize_cdr`` / ``serialize_ros1``.  Message log time = header stamp.
@@ -35,6 +39,7 @@ from phri_analysis.io._streams import (
     parse_tf_edge_name,
     topic_for_stream,
 )
+from phri_analysis.io.events import EVENT_COLUMNS, event_messages
 from phri_analysis.recording import Recording, Stream
 
 __all__ = ["FORMATS", "write_recording"]
@@ -67,28 +72,35 @@ def _payloads(recording: Recording, config: TrialConfig, *, ros1: bool) -> list[
         if parse_tf_edge_name(name) is not None or stream.kind == "joints":
             outs.append(_message_payloads(name, stream, config, ros1=ros1))
             continue
-        if stream.kind not in KIND_TYPES:
+        if stream.kind == "other" and stream.columns == EVENT_COLUMNS:
+            out = _event_payloads(name, stream, ros1=ros1)
+        elif stream.kind in KIND_TYPES:
+            msgtype = KIND_TYPES[stream.kind]
+            rows = encode_block(msgtype, stream.stamp_ns, stream.values, stream.frame, ros1=ros1)
+            out = _Out(topic_for_stream(name, config), msgtype, stream.stamp_ns, rows)
+        else:
             msg = (
                 f"stream {name}: kind {stream.kind!r} cannot be written to a ROS recording "
-                f"(writable kinds: {', '.join(KIND_TYPES)})"
+                f"(writable kinds: {', '.join(KIND_TYPES)}, joints, and other with the "
+                "one column event)"
             )
             raise RecordingError(msg)
-        topic = topic_for_stream(name, config)
-        if topic in topics_used:
-            msg = f"streams {topics_used[topic]} and {name} would share topic {topic}"
+        _check_stamps(name, stream.stamp_ns, ros1=ros1)
+        if out.topic in topics_used:
+            msg = f"streams {topics_used[out.topic]} and {name} would share topic {out.topic}"
             raise RecordingError(msg)
-        topics_used[topic] = name
-        stamps = stream.stamp_ns
-        if len(stamps) and (stamps.min() < 0 or (ros1 and stamps.max() >= _MAX_ROS1_NS)):
-            msg = (
-                f"stream {name}: stamp {int(stamps.min())} ns is outside ROS time "
-                "(stamps must be >= 0)"
-            )
-            raise RecordingError(msg)
-        msgtype = KIND_TYPES[stream.kind]
-        rows = encode_block(msgtype, stamps, stream.values, stream.frame, ros1=ros1)
-        outs.append(_Out(topic, msgtype, np.asarray(stamps, np.int64), rows))
+        topics_used[out.topic] = name
+        outs.append(out)
     return outs
+
+
+def _check_stamps(name: str, stamps: NDArray[np.int64], *, ros1: bool) -> None:
+    if len(stamps) and (stamps.min() < 0 or (ros1 and stamps.max() >= _MAX_ROS1_NS)):
+        msg = (
+            f"stream {name}: stamp {int(stamps.min())} ns is outside ROS time "
+            "(stamps must be >= 0)"
+        )
+        raise RecordingError(msg)
 
 
 def ros_typestore(*, ros1: bool) -> Any:
@@ -156,6 +168,20 @@ def _message_payloads(name: str, stream: Stream, config: TrialConfig, *, ros1: b
         raise RecordingError(msg)
     rows = np.frombuffer(b"".join(blobs), np.uint8).reshape(len(blobs), -1)
     return _Out(topic, msgtype, np.asarray(stream.stamp_ns, np.int64), rows)
+
+
+def _event_payloads(name: str, stream: Stream, *, ros1: bool) -> _Out:
+    """An event stream as ``std_msgs/Int8`` (+1 start, -1 stop) on ``/<name>``, log time = stamp.
+
+    Int8 has no header: the reader stamps it with the log time, which is the stamp here.
+    """
+    ts = ros_typestore(ros1=ros1)
+    msgtype = "std_msgs/msg/Int8"
+    ser = ts.serialize_ros1 if ros1 else ts.serialize_cdr
+    data = event_messages(stream.values[:, 0]).tolist()
+    blobs = [bytes(ser(ts.types[msgtype](data=int(x)), msgtype)) for x in data]
+    rows = np.frombuffer(b"".join(blobs), np.uint8).reshape(len(blobs), -1)
+    return _Out("/" + name.lstrip("/"), msgtype, np.asarray(stream.stamp_ns, np.int64), rows)
 
 
 def _merged(outs: list[_Out]) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:

@@ -110,9 +110,12 @@ def write_session(
 ) -> tuple[Path, Path, Path]:
     """Write the session recording, ``truth.json`` and ``times.csv`` beside it.
 
-    fmt : ``parquet`` keeps the marker stream; the ROS and CSV formats cannot
-    carry an event stream of kind ``other`` and leave it out (``times.csv``
-    holds the same spans as ``start_s,stop_s``).  Returns the three paths.
+    fmt : ``parquet`` keeps the marker stream as it is; ``mcap``, ``rosbag2``,
+    ``db3`` and ``bag`` write it as the topic ``/events/trial`` of
+    ``std_msgs/Int8`` (+1 start, -1 stop, stamped by the log time), which
+    ``phri split --at markers --markers events/trial`` reads; ``csv`` cannot
+    carry it and leaves it out.  ``times.csv`` holds the same spans as
+    ``start_s,stop_s``.  Returns the three paths.
     """
     from phri_analysis.fsutil import check_output, write_text_atomic
     from phri_analysis.io import write_recording
@@ -127,8 +130,10 @@ def write_session(
     if fmt == "parquet":
         write_parquet(session.recording, path, force=force)
     else:
-        streams = {n: s for n, s in session.recording.streams.items() if n != MARKER_STREAM}
-        rec = Recording(streams, session.recording.metadata)
+        rec = session.recording
+        if fmt == "csv":
+            streams = {n: s for n, s in rec.streams.items() if n != MARKER_STREAM}
+            rec = Recording(streams, rec.metadata)
         write_recording(rec, path, fmt=fmt, config=config, force=force)
     write_truth(truth_path, session.truth, kinematics=False, force=force)
     rows = "".join(f"{a:.6f},{b:.6f}\n" for a, b in session.spans_s)

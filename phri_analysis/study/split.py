@@ -14,7 +14,9 @@ preprocessing):
   end);
 * ``markers`` — an event stream of the recording (kind ``other``): a column
   ``event`` with +1 (start) and -1 (stop), or without it alternate samples
-  start and stop;
+  start and stop; in a ROS bag or MCAP file, a marker topic of a plain type
+  (``std_msgs/Int8``, ``Bool``, ``String`` "start"/"stop", ``Empty`` ...: see
+  :mod:`phri_analysis.io.events`), named with or without its leading slash;
 * ``times`` — a CSV with ``start_s,stop_s`` per trial (seconds on the same
   time base).
 
@@ -47,6 +49,7 @@ __all__ = [
     "SessionSplit",
     "TrialSpan",
     "find_trials",
+    "marker_stream",
     "split_recording_file",
     "split_session",
     "trials_at_markers",
@@ -168,14 +171,35 @@ def trials_at_rest(
     return tuple(spans)
 
 
-def trials_at_markers(recording: Recording, stream: str) -> tuple[TrialSpan, ...]:
-    """Trials between start (+1) and stop (-1) events of ``stream`` (kind ``other``)."""
-    if stream not in recording:
-        msg = (
-            f"marker stream {stream!r} not in the session "
-            f"(streams: {', '.join(recording.streams)})"
-        )
-        raise StudyError(msg)
+def marker_stream(recording: Recording, wanted: str, *, source: str = "") -> str:
+    """The stream named ``wanted``, with or without a leading slash (a ROS topic's name).
+
+    StudyError naming ``source`` (the file) and the closest streams when none is.
+    """
+    names = list(recording.streams)
+    found = next((n for n in names if n.lstrip("/") == wanted.lstrip("/")), None)
+    if found is not None:
+        return found
+    import difflib
+
+    src = source or Path(str(recording.metadata.get("source_path", "session"))).name
+    close = difflib.get_close_matches(wanted.lstrip("/"), names, n=3, cutoff=0.0)
+    msg = (
+        f"{src}: marker stream {wanted!r} not in the session; closest streams: "
+        f"{', '.join(close) or '(none)'}"
+    )
+    raise StudyError(msg)
+
+
+def trials_at_markers(
+    recording: Recording, stream: str, *, source: str = ""
+) -> tuple[TrialSpan, ...]:
+    """Trials between start (+1) and stop (-1) events of ``stream`` (kind ``other``).
+
+    Events 0 (neither) are skipped; without an ``event`` column the samples
+    alternate start, stop.  source : the file, named in the errors.
+    """
+    stream = marker_stream(recording, stream, source=source)
     st = recording[stream]
     t0 = _t0_ns(recording)
     order = np.argsort(st.stamp_ns, kind="stable")
@@ -237,15 +261,19 @@ def find_trials(
     markers: str | None = None,
     times: str | os.PathLike[str] | None = None,
     min_rest_s: float = 1.0,
+    source: str = "",
 ) -> tuple[TrialSpan, ...]:
-    """The trials of a session by ``method`` (``rest``, ``markers``, ``times``)."""
+    """The trials of a session by ``method`` (``rest``, ``markers``, ``times``).
+
+    source : the session file, named in the errors.
+    """
     if method == "rest":
         return trials_at_rest(recording, min_rest_s=min_rest_s)
     if method == "markers":
         if markers is None:
             msg = "split at markers: name the marker stream"
             raise StudyError(msg)
-        return trials_at_markers(recording, markers)
+        return trials_at_markers(recording, markers, source=source)
     if method == "times":
         if times is None:
             msg = "split at times: give the CSV of start_s,stop_s"
@@ -330,11 +358,24 @@ def split_recording_file(
     condition: str = "reference",
     force: bool = False,
 ) -> SessionSplit:
-    """Read a session file, find its trials (:func:`find_trials`), split it."""
+    """Read a session file, find its trials (:func:`find_trials`), split it.
+
+    With ``method="markers"``, the marker topic of a ROS or MCAP file is read
+    as an event stream (``read_recording(..., events=...)``: the message types
+    of :mod:`phri_analysis.io.events`).
+    """
     from phri_analysis.io import read_recording
 
-    rec = read_recording(session, config)
-    spans = find_trials(rec, method=method, markers=markers, times=times, min_rest_s=min_rest_s)
+    events = (markers,) if method == "markers" and markers else ()
+    rec = read_recording(session, config, events=events)
+    spans = find_trials(
+        rec,
+        method=method,
+        markers=markers,
+        times=times,
+        min_rest_s=min_rest_s,
+        source=Path(session).name,
+    )
     return split_session(
         rec,
         out_dir,

@@ -223,3 +223,33 @@ def test_bad_inputs_leave_nothing(tmp_path: Path, rng: np.random.Generator) -> N
 
 def test_formats_constant() -> None:
     assert FORMATS == ("mcap", "rosbag2", "db3", "bag", "csv")
+
+
+@pytest.mark.parametrize("fmt", ["mcap", "db3", "bag"])
+def test_an_event_stream_is_an_int8_topic(
+    tmp_path: Path, rng: np.random.Generator, fmt: str
+) -> None:
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    stamps = T0 + np.array([1, 3, 4, 9], dtype=np.int64) * 10**8
+    events = Stream(stamps, np.array([[1.0], [-1.0], [1.0], [-1.0]]), "other", ("event",))
+    rec = make_recording(rng, 30).with_streams(**{"events/trial": events})
+    name = {"mcap": "t.mcap", "db3": "t", "bag": "t.bag"}[fmt]
+    out = write_recording(rec, tmp_path / name, fmt=fmt)
+    got: list[tuple[int, int]] = []
+    if fmt == "mcap":
+        from mcap.reader import make_reader
+
+        ts = get_typestore(Stores.LATEST)
+        with out.open("rb") as fh:
+            for schema, chan, m in make_reader(fh).iter_messages(topics=["/events/trial"]):
+                assert (schema.name, chan.message_encoding) == ("std_msgs/msg/Int8", "cdr")
+                got.append((m.log_time, ts.deserialize_cdr(m.data, schema.name).data))
+    else:
+        with AnyReader([out], default_typestore=get_typestore(Stores.LATEST)) as reader:
+            conns = [c for c in reader.connections if c.topic == "/events/trial"]
+            assert [c.msgtype for c in conns] == ["std_msgs/msg/Int8"]
+            for c, log, raw in reader.messages(connections=conns):
+                got.append((log, reader.deserialize(raw, c.msgtype).data))
+    assert got == list(zip(stamps.tolist(), [1, -1, 1, -1], strict=True))

@@ -10,13 +10,25 @@ import pytest
 from typer.testing import CliRunner
 
 from cli.main import app
+from phri_analysis.config import paper_setup
 from phri_analysis.errors import StudyError
+from phri_analysis.io import read_recording
+from phri_analysis.io._cdr import encode_block
+from phri_analysis.io._streams import KIND_TYPES, topic_for_stream
+from phri_analysis.io.writers import ros_typestore
 from phri_analysis.recording import Recording, read_parquet, write_parquet
-from phri_analysis.simulate.session import MARKER_STREAM, SimulatedSession, simulate_session
+from phri_analysis.simulate.session import (
+    MARKER_STREAM,
+    SimulatedSession,
+    simulate_session,
+    write_session,
+)
 from phri_analysis.study.manifest import read_manifest
 from phri_analysis.study.split import (
+    SPLIT_METHODS,
     TrialSpan,
     find_trials,
+    split_recording_file,
     split_session,
     trials_at_markers,
     trials_at_rest,
@@ -178,3 +190,74 @@ def test_cli_simulate_session_writes_times_and_truth(tmp_path: Path) -> None:
     spans = trials_from_csv(out.parent / "times.csv")
     assert [(s.start_s, s.stop_s) for s in spans] == [(3.0, 5.0), (7.0, 9.0)]
     assert MARKER_STREAM in read_parquet(out)
+
+
+# ------------------------------------------------ sessions as a lab records them: ROS and MCAP
+
+_NAMES = {"mcap": "session.mcap", "rosbag2": "session"}  # ROS 1 and db3: tests/io
+
+
+@pytest.fixture(scope="module", params=list(_NAMES))
+def session_file(
+    request: pytest.FixtureRequest,
+    session: SimulatedSession,
+    tmp_path_factory: pytest.TempPathFactory,
+) -> tuple[Path, Path, Recording]:
+    """The session as ``phri simulate session`` writes it: (recording, times.csv, read back).
+
+    Read back as split reads it, with the marker topic as an event stream.
+    """
+    fmt = str(request.param)
+    path, _truth, times = write_session(
+        session, tmp_path_factory.mktemp(fmt) / _NAMES[fmt], fmt=fmt
+    )
+    return path, times, read_recording(path, events=("/" + MARKER_STREAM,))
+
+
+@pytest.mark.parametrize("method", SPLIT_METHODS)
+def test_a_ros_or_mcap_session_gives_the_ten_trials(
+    session: SimulatedSession, session_file: tuple[Path, Path, Recording], method: str
+) -> None:
+    _path, times, rec = session_file
+    spans = find_trials(rec, method=method, markers="/" + MARKER_STREAM, times=times)
+    _assert_truth(spans, session.spans_s)
+
+
+def _string_marker_session(session: SimulatedSession, path: Path) -> Path:
+    """The session's three required streams (at 100 Hz) and a std_msgs/String marker topic."""
+    from mcap.writer import Writer
+
+    ts = ros_typestore(ros1=False)
+
+    def channel(w: Writer, topic: str, msgtype: str) -> int:
+        text = ts.generate_msgdef(msgtype, ros_version=2)[0].encode()
+        return w.register_channel(topic, "cdr", w.register_schema(msgtype, "ros2msg", text))
+
+    rec = session.recording
+    with path.open("wb") as fh:
+        w = Writer(fh)
+        w.start("ros2", "test")
+        for name in ("ft_robot", "ft_human", "robot_pose"):
+            full = rec[name]  # 100 Hz is plenty to cut at markers
+            st = full.with_values(stamp_ns=full.stamp_ns[::10], values=full.values[::10])
+            msgtype = KIND_TYPES[st.kind]
+            ch = channel(w, topic_for_stream(name, paper_setup()), msgtype)
+            rows = encode_block(msgtype, st.stamp_ns, st.values, st.frame, ros1=False)
+            for t, row in zip(st.stamp_ns.tolist(), rows, strict=True):
+                w.add_message(ch, t, row.tobytes(), t)
+        ch = channel(w, "/session/marker", "std_msgs/msg/String")
+        mk = rec[MARKER_STREAM]
+        for t, e in zip(mk.stamp_ns.tolist(), mk.values[:, 0], strict=True):
+            text = "Trial start" if e > 0 else "STOP"
+            msg = ts.types["std_msgs/msg/String"](data=text)
+            w.add_message(ch, t, bytes(ts.serialize_cdr(msg, "std_msgs/msg/String")), t)
+        w.finish()
+    return path
+
+
+def test_a_string_marker_topic_gives_the_ten_trials(
+    session: SimulatedSession, tmp_path: Path
+) -> None:
+    path = _string_marker_session(session, tmp_path / "strings.mcap")
+    out = split_recording_file(path, tmp_path / "t", method="markers", markers="session/marker")
+    _assert_truth(out.spans, session.spans_s)
