@@ -372,7 +372,7 @@ def _decompress(data: Any, compression: str, size: int, where: str) -> Any:
         if compression == "zstd":
             import zstandard
 
-            return zstandard.ZstdDecompressor().decompress(bytes(data), max_output_size=size)
+            return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
         if compression == "lz4":
             import lz4.frame
 
@@ -524,10 +524,13 @@ def _gather(
     data_off: NDArray[np.int64],
     data_len: NDArray[np.int64],
 ) -> None:
-    for length in np.unique(data_len):
-        m = data_len == length
+    if len(data_len) and data_len.min() == data_len.max():  # the rule; np.unique is slow
+        groups: list[tuple[int, Any]] = [(int(data_len[0]), slice(None))]
+    else:
+        groups = [(int(n), data_len == n) for n in np.unique(data_len)]
+    for length, m in groups:
         if not length:
-            col.add(cid, logs[m], np.zeros((int(m.sum()), 0), np.uint8))
+            col.add(cid, logs[m], np.zeros((len(logs[m]), 0), np.uint8))
             continue
         # rows of a strided window view: copies n*length bytes, no n*length index array
         windows = sliding_window_view(arr, int(length))
@@ -583,21 +586,25 @@ def _index_lengths(
     if not len(all_off_u) or int(all_off_u.max()) + _MSG_HEAD > len(arr):
         return None
     all_off = all_off_u.astype(np.int64)
-    windows = sliding_window_view(arr, 8)
-    lens_u = np.ascontiguousarray(windows[all_off + 1]).view("<u8")[:, 0]
+    # one gather of each record's head (opcode, length, channel id), read as packed fields
+    head = np.ascontiguousarray(sliding_window_view(arr, 11)[all_off]).view(_HEAD)[:, 0]
+    lens_u = head["length"]
     cids = np.concatenate([np.full(len(e), cid, np.int64) for cid, e in indexes])
-    rec_cid = np.ascontiguousarray(windows[all_off + 9][:, :2]).view("<u2")[:, 0]
     if (
-        np.any(arr[all_off] != _OP_MESSAGE)
+        np.any(head["op"] != _OP_MESSAGE)
         or np.any(lens_u < 22)
         or np.any(lens_u > len(arr))
-        or np.any(rec_cid != cids)
+        or np.any(head["channel"] != cids)
     ):
         return None
     lens = lens_u.astype(np.int64)
     if np.any(all_off + 9 + lens > len(arr)):
         return None
     return lens
+
+
+#: The first 11 bytes of a message record: opcode, record length, channel id.
+_HEAD = np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2")])
 
 
 def _chunk(
@@ -623,9 +630,10 @@ def _chunk(
         return
     # records the indexes cover are messages; the gaps hold schemas/channels
     all_off = np.concatenate([e[:, 1] for _, e in indexes]).astype(np.int64)
-    order = np.argsort(all_off)
-    so = all_off[order]
-    ends = so + 9 + lens_all[order]
+    # starts and ends sorted apart (no argsort): the k-th end is the k-th start's
+    # exactly when no two records overlap, which is what the check below asks
+    so = np.sort(all_off)
+    ends = np.sort(all_off + 9 + lens_all)
     gap_starts = np.concatenate([[0], ends])
     gap_ends = np.concatenate([so, [len(arr)]])
     if np.any(gap_ends < gap_starts):  # overlapping index entries: the indexes are corrupt

@@ -27,6 +27,7 @@ from phri_analysis.io._mcapfile import (
     ChannelInfo,
     McapRaw,
     McapSummary,
+    RawBlock,
     iter_mcap_raw,
     read_mcap_raw,
     read_mcap_summary,
@@ -156,18 +157,49 @@ def read_mcap(
     """
     cfg = config or paper_setup()
     p = Path(path)
-    raw = read_mcap_raw(p, want=_want(cfg, extras=extras, events=events), salvage=salvage)
-    return read_connections(
+    summary = read_mcap_summary(p)
+    if summary is None or not summary.chunk_count:  # the channels are known once walked
+        want = _want(cfg, extras=extras, events=events)
+        raw = read_mcap_raw(p, want=want, salvage=salvage, log_times=False)
+        return read_connections(
+            source=p.name,
+            conns=mcap_conns(raw),
+            blocks=raw_blocks(raw),
+            config=cfg,
+            require=require,
+            metadata=_metadata(p, raw, None, raw.warnings),
+            extras=extras,
+            needed_by=needed_by,
+            events=events,
+        )
+    # the channels from the summary: the chunks decoded a group at a time, so that
+    # only the decoded arrays add up (the raw payloads of a 900 s file were 0.5 GB)
+    plan = plan_connections(
         source=p.name,
-        conns=mcap_conns(raw),
-        blocks=raw_blocks(raw),
+        conns=mcap_conns(summary),
         config=cfg,
         require=require,
-        metadata=_metadata(p, raw, None, raw.warnings),
         extras=extras,
-        needed_by=needed_by,
         events=events,
     )
+    if not salvage:  # the statistics are checked: a missing topic fails before the walk
+        plan.check_present(p.name, require, _declared(plan, summary), cfg, needed_by=needed_by)
+    raw = McapRaw()
+    acc = plan.accumulator(p.name)
+    ids = {c.key for c in plan.wanted}
+    desers: dict[Any, Any] = {}
+    for blocks in iter_mcap_raw(p, raw, want=lambda ch: ch.id in ids, salvage=salvage):
+        feed(acc, _piece_blocks(plan, blocks), p.name, desers)
+    rec = acc.finish(cfg, plan.metadata(_metadata(p, raw, summary, raw.warnings)))
+    plan.check(p.name, require, rec, cfg, needed_by=needed_by)
+    return rec
+
+
+def _piece_blocks(
+    plan: ReadPlan, blocks: dict[int, list[RawBlock]]
+) -> list[tuple[Conn, NDArray[np.int64], NDArray[np.uint8]]]:
+    """One piece's payloads as (connection, log times, rows), connection by connection."""
+    return [(c, b.log_time_ns, b.rows) for c in plan.wanted for b in blocks.pop(c.key, [])]
 
 
 def iter_mcap(
@@ -264,12 +296,7 @@ class _PieceReader:
             max_bytes=max_bytes,
         )
         for blocks in pieces:
-            wanted = [
-                (c, b.log_time_ns, b.rows) for c in self.plan.wanted for b in blocks.get(c.key, [])
-            ]
-            del blocks
-            feed(self.acc, wanted, self.p.name, desers)
-            del wanted
+            feed(self.acc, _piece_blocks(self.plan, blocks), self.p.name, desers)
             out = self.cutter.push(self.acc.take_parts())
             if out is not None:
                 yield self.recording(out)

@@ -56,7 +56,7 @@ def test_a_crash_is_reported_by_replay(work: Path, monkeypatch: pytest.MonkeyPat
     def broken(*args: object, **kwargs: object) -> None:
         raise KeyError("boom")
 
-    monkeypatch.setattr(mcap, "read_mcap_raw", broken)
+    monkeypatch.setattr(mcap, "read_mcap_summary", broken)
     files = _files("mcap", work)[:1]
     crashes = list(FR.replay("mcap", files, work / "base"))
     assert [type(e) for _, e in crashes] == [KeyError]
