@@ -171,7 +171,7 @@ def decode_block(msgtype: str, rows: NDArray[np.uint8], *, ros1: bool) -> Decode
     vals = (
         np.ascontiguousarray(rows[:, lay.values : lay.values + 8 * lay.n_values])
         .view("<f8")
-        .astype(np.float64)
+        .astype(np.float64, copy=False)
     )
     fa, fb = lay.frame
     frame_id = bytes(rows[0, fa:fb]).decode("utf-8", "replace")

@@ -639,17 +639,17 @@ class Accumulator:
         metadata: Mapping[str, Any],
         *,
         parts: Mapping[str, StreamParts] | None = None,
+        piece: bool = False,
         budgets: Mapping[str, RepairBudget] | None = None,
     ) -> Recording:
         """All requested streams that got a type, assembled (see :func:`assemble`).
 
-        parts : a piece's samples (from :meth:`take_parts`) instead of all
-            that were added; a stream every sample of which is NaN is then no error
+        parts : the samples (from :meth:`take_parts`) instead of all that were added;
+        piece : they are one piece of the file: a stream all NaN is no error
         budgets : the repairs of each whole stream so far (see :func:`assemble`)
         """
         for name in list(self._pending):
             self._flush(name)
-        piece = parts is not None
         parts = self.parts if parts is None else parts
         streams: dict[str, Stream] = {}
         warnings = list(self.warnings)
@@ -760,6 +760,12 @@ def _static_last(
     return stamp[-1:], values[-1:], []
 
 
+def _joined(parts: list[NDArray[Any]], empty: NDArray[Any]) -> NDArray[Any]:
+    if len(parts) == 1:
+        return parts[0]
+    return np.concatenate(parts) if parts else empty
+
+
 @dataclass
 class RepairBudget:
     """Repairs of a stream read in pieces: ``n`` samples in all (the bound is a
@@ -804,10 +810,11 @@ def assemble(
     """
     cols = tuple(columns) if columns is not None else KIND_COLUMNS[kind]
     k = len(cols)
-    log_l, st_l, v_l = list(log), list(stamp), list(values)
-    logs = np.concatenate(log_l) if log_l else np.zeros(0, np.int64)
-    st = np.concatenate(st_l) if st_l else np.zeros(0, np.int64)
-    vals = np.concatenate(v_l) if v_l else np.zeros((0, k))
+    # one part is used as it is (the readers' parts are theirs to give away): a
+    # 1-hour file's streams are not copied once more
+    logs = _joined(list(log), np.zeros(0, np.int64))
+    st = _joined(list(stamp), np.zeros(0, np.int64))
+    vals = _joined(list(values), np.zeros((0, k)))
     warnings: list[str] = []
     if len(logs) > 1 and np.any(np.diff(logs) < 0):
         # parts come per connection and per payload length: restore arrival order

@@ -12,7 +12,7 @@ unknown or unparsable schemas elsewhere are listed, never fatal.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -172,8 +172,32 @@ def read_mcap(
             needed_by=needed_by,
             events=events,
         )
-    # the channels from the summary: the chunks decoded a group at a time, so that
-    # only the decoded arrays add up (the raw payloads of a 900 s file were 0.5 GB)
+    return _read_indexed(
+        p,
+        cfg,
+        summary,
+        require=require,
+        extras=extras,
+        needed_by=needed_by,
+        salvage=salvage,
+        events=events,
+    )
+
+
+def _read_indexed(
+    p: Path,
+    cfg: TrialConfig,
+    summary: McapSummary,
+    *,
+    require: Required,
+    extras: bool,
+    needed_by: str,
+    salvage: bool,
+    events: Sequence[str],
+) -> Recording:
+    """read_mcap of a file with a summary: the channels from it, the chunks decoded a
+    group at a time (the raw payloads of a 900 s file were 0.5 GB), the samples
+    written into arrays of the declared counts (no copy when they are joined)."""
     plan = plan_connections(
         source=p.name,
         conns=mcap_conns(summary),
@@ -188,11 +212,69 @@ def read_mcap(
     acc = plan.accumulator(p.name)
     ids = {c.key for c in plan.wanted}
     desers: dict[Any, Any] = {}
+    gathered = _Gathered({name: b.n for name, b in _budgets(plan, summary).items()})
     for blocks in iter_mcap_raw(p, raw, want=lambda ch: ch.id in ids, salvage=salvage):
         feed(acc, _piece_blocks(plan, blocks), p.name, desers)
-    rec = acc.finish(cfg, plan.metadata(_metadata(p, raw, summary, raw.warnings)))
+        gathered.add(acc.take_parts())
+    meta = plan.metadata(_metadata(p, raw, summary, raw.warnings))
+    rec = acc.finish(cfg, meta, parts=gathered.parts())
     plan.check(p.name, require, rec, cfg, needed_by=needed_by)
     return rec
+
+
+class _Gathered:
+    """Per stream, the pieces' samples copied into arrays of ``sizes`` samples (the
+    declared counts); what does not fit (or has no size) is kept as parts after them."""
+
+    def __init__(self, sizes: Mapping[str, int]) -> None:
+        self.sizes = sizes
+        self.filled: dict[str, tuple[StreamParts, int]] = {}
+        self.rest: dict[str, StreamParts] = {}
+
+    def add(self, parts: Mapping[str, StreamParts]) -> None:
+        for name, p in parts.items():
+            rest = self.rest.setdefault(name, StreamParts())
+            rest.frame_ids |= p.frame_ids
+            if not p.log:
+                continue
+            log, stamp, values = p.log[0], p.stamp[0], p.values[0]
+            size = self.sizes.get(name, 0)
+            if name not in self.filled and size >= len(log) and not rest.log:
+                arrays = StreamParts(
+                    [np.empty(size, np.int64)],
+                    [np.empty(size, np.int64)],
+                    [np.empty((size, values.shape[1]))],
+                )
+                self.filled[name] = (arrays, 0)
+            if name in self.filled and not rest.log:
+                arrays, n = self.filled[name]
+                if n + len(log) <= size and values.shape[1] == arrays.values[0].shape[1]:
+                    arrays.log[0][n : n + len(log)] = log
+                    arrays.stamp[0][n : n + len(log)] = stamp
+                    arrays.values[0][n : n + len(log)] = values
+                    self.filled[name] = (arrays, n + len(log))
+                    continue
+            rest.log.append(log)
+            rest.stamp.append(stamp)
+            rest.values.append(values)
+
+    def parts(self) -> dict[str, StreamParts]:
+        """Every stream's samples: the filled arrays (cut to their samples), then the rest."""
+        out: dict[str, StreamParts] = {}
+        for name, rest in self.rest.items():
+            p = StreamParts(frame_ids=set(rest.frame_ids))
+            if name in self.filled:
+                arrays, n = self.filled[name]
+                p.log, p.stamp, p.values = (
+                    [arrays.log[0][:n]],
+                    [arrays.stamp[0][:n]],
+                    [arrays.values[0][:n]],
+                )
+            p.log += rest.log
+            p.stamp += rest.stamp
+            p.values += rest.values
+            out[name] = p
+        return out
 
 
 def _piece_blocks(
@@ -311,7 +393,11 @@ class _PieceReader:
         self.n_warnings = len(self.raw.warnings)
         meta = _metadata(self.p, self.raw, self.summary, new)
         rec = self.acc.finish(
-            self.cfg, self.plan.metadata(meta, warnings=first), parts=parts, budgets=self.budgets
+            self.cfg,
+            self.plan.metadata(meta, warnings=first),
+            parts=parts,
+            piece=True,
+            budgets=self.budgets,
         )
         for name, s in rec.streams.items():
             self.samples[name] = self.samples.get(name, 0) + len(s)

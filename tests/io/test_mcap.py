@@ -343,3 +343,34 @@ def test_iter_mcap_raw_pieces_are_bounded(tmp_path: Path, rng: np.random.Generat
     assert len(sizes) > 10
     assert max(sizes) < 100 + 60
     assert not raw.log_times  # not kept unless asked
+
+
+@pytest.mark.parametrize("change", [-7, 7])
+def test_read_mcap_when_the_statistics_count_is_wrong(
+    tmp_path: Path, rng: np.random.Generator, change: int
+) -> None:
+    """The samples are gathered into arrays of the declared counts: more or fewer
+    messages than declared (read with salvage) still come out whole and in order."""
+    import struct
+
+    from phri_analysis.io.mcap import read_mcap
+
+    path = _ros2_library_file(tmp_path / "lib.mcap", rng)
+    good = read_mcap(path, extras=True)
+    data = bytearray(path.read_bytes())
+    (summary_start,) = struct.unpack_from("<Q", data, len(data) - 8 - 29 + 9)
+    pos = summary_start
+    while data[pos] != 11:  # Statistics
+        pos += 9 + struct.unpack_from("<Q", data, pos + 1)[0]
+    (n_pairs,) = struct.unpack_from("<I", data, pos + 9 + 42)
+    for k in range(n_pairs // 10):  # every channel's declared count changed
+        at = pos + 9 + 46 + 10 * k + 2
+        struct.pack_into("<Q", data, at, struct.unpack_from("<Q", data, at)[0] + change)
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match="statistics declare"):
+        read_mcap(bad, extras=True)
+    got = read_mcap(bad, extras=True, salvage=True)
+    for name in good:
+        np.testing.assert_array_equal(got[name].stamp_ns, good[name].stamp_ns)
+        np.testing.assert_array_equal(got[name].values, good[name].values)
