@@ -41,8 +41,8 @@ from phri_analysis.preprocess.resample import (
     interp_hold,
     interp_linear,
     longest_clean_stretch,
+    grid_indices,
     timed_stream,
-    uniform_grid,
 )
 from phri_analysis.preprocess.settings import PreprocessSettings, settings_from_config
 from phri_analysis.preprocess.signals import Gap, ProcessingLog, TrialSignals
@@ -153,12 +153,6 @@ def _grid(
 ) -> tuple[Array, list[Gap], list[str]]:
     """The common uniform grid, every gap found, notes (trims)."""
     spans = {n: ts.span(shifts.get(n, 0.0)) for n, ts in loaded.streams.items()}
-    t0, t1, notes = common_window(
-        spans,
-        max_trim_s=settings.max_trim_s,
-        on_gap=settings.on_gap,
-        quiet_s=2.0 / loaded.rate_hz,
-    )
     gaps: list[Gap] = []
     for n, ts in loaded.streams.items():
         gaps += find_gaps(
@@ -167,6 +161,28 @@ def _grid(
             max_gap_s=settings.max_gap_s,
             shift_s=shifts.get(n, 0.0),
         )
+    k0, k1, notes = grid_window(spans, gaps, settings, loaded.rate_hz)
+    return np.arange(k0, k1 + 1, dtype=np.float64) / loaded.rate_hz, gaps, notes
+
+
+def grid_window(
+    spans: dict[str, tuple[float, float]],
+    gaps: list[Gap],
+    settings: PreprocessSettings,
+    rate_hz: float,
+) -> tuple[int, int, list[str]]:
+    """Grid indices ``k0..k1`` (times ``k / rate_hz``) of the common window, and its notes.
+
+    spans : each stream's (first, last) time on the trial base (clock offsets applied);
+    gaps : every gap of every stream (:func:`find_gaps`).  Streams that start late or
+    stop early and unbridged gaps are errors or reported trims (``[preprocess] on_gap``).
+    """
+    t0, t1, notes = common_window(
+        spans,
+        max_trim_s=settings.max_trim_s,
+        on_gap=settings.on_gap,
+        quiet_s=2.0 / rate_hz,
+    )
     bad = [g for g in gaps if not g.bridged and g.stop_s > t0 and g.start_s < t1]
     if bad:
         if settings.on_gap == "error":
@@ -187,8 +203,8 @@ def _grid(
             + ")"
         )
         t0, t1 = s0, s1
-    grid = uniform_grid(t0, t1, loaded.rate_hz)
-    return grid, gaps, notes
+    k0, k1 = grid_indices(t0, t1, rate_hz)
+    return k0, k1, notes
 
 
 def _pose_on_grid(
@@ -275,10 +291,17 @@ def _raw(
     offset_s: float,
     *,
     kinematics: bool = True,
+    grid: Array | None = None,
+    dt_s: float | None = None,
 ) -> _Raw:
-    shifts = {"robot_pose": offset_s}
-    grid, gaps, notes = _grid(loaded, settings, shifts)
-    dt = float(grid[1] - grid[0])
+    """The raw channels on the common grid (or on ``grid``, a part of it, given with
+    the whole grid's period ``dt_s``: differences of nearby float times differ in
+    their last bits, and the filter's gains are sensitive to the period)."""
+    gaps: list[Gap] = []
+    notes: list[str] = []
+    if grid is None:
+        grid, gaps, notes = _grid(loaded, settings, {"robot_pose": offset_s})
+    dt = float(grid[1] - grid[0]) if dt_s is None else dt_s
     n = len(grid)
     causal = settings.mode == "causal"
     # causal mode holds the latest sample (nothing stamped after the tick)

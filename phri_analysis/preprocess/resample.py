@@ -22,6 +22,7 @@ __all__ = [
     "TimedStream",
     "common_window",
     "find_gaps",
+    "grid_indices",
     "interp_hold",
     "interp_linear",
     "longest_clean_stretch",
@@ -180,13 +181,19 @@ def longest_clean_stretch(t0: float, t1: float, gaps: Sequence[Gap]) -> tuple[fl
 
 def uniform_grid(t0: float, t1: float, rate_hz: float) -> Array:
     """Grid ``k / rate_hz`` inside ``[t0, t1]`` (aligned to the F/T samples)."""
+    k0, k1 = grid_indices(t0, t1, rate_hz)
+    return np.arange(k0, k1 + 1, dtype=np.float64) / rate_hz
+
+
+def grid_indices(t0: float, t1: float, rate_hz: float) -> tuple[int, int]:
+    """First and last ``k`` of the grid ``k / rate_hz`` inside ``[t0, t1]`` (≥ 3 samples)."""
     eps = 1e-6
     k0 = int(np.ceil(t0 * rate_hz - eps))
     k1 = int(np.floor(t1 * rate_hz + eps))
     if k1 - k0 + 1 < 3:
         msg = f"common window [{t0:.4f}, {t1:.4f}] s holds fewer than 3 samples at {rate_hz:g} Hz"
         raise PreprocessError(msg)
-    return np.arange(k0, k1 + 1, dtype=np.float64) / rate_hz
+    return k0, k1
 
 
 #: Tolerance (s) of the float time base when new times are checked against the samples.

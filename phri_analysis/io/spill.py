@@ -1,0 +1,189 @@
+"""A recording's decoded streams on disk, read back by rows or by time.
+
+A long recording (an hour at 1 kHz is ~600 MB of decoded arrays) is decoded
+once, piece by piece, and each stream's stamps and values are appended to two
+flat binary files in a temporary folder.  Later passes read the rows they need
+with ``numpy.fromfile`` (into fresh memory, not a memory map: pages of a map
+stay resident and count towards the process's peak memory, the page cache does
+not).  A coarse index (every ``INDEX_STRIDE``-th stamp) finds the rows of a
+time window.
+
+Only streams whose stamps increase strictly are kept in row order; a stream
+whose stamps step back or repeat is marked :attr:`SpilledStream.sorted` False
+and the caller reads it whole (the whole-array path sorts and reports it).
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from phri_analysis.recording import Recording, Stream
+
+__all__ = ["INDEX_STRIDE", "Spill", "SpilledStream", "spill_recording"]
+
+#: One stamp in this many is kept in memory to find a time window's rows.
+INDEX_STRIDE = 1024
+
+_I8 = np.dtype(np.int64).itemsize
+_F8 = np.dtype(np.float64).itemsize
+
+
+@dataclass(eq=False)
+class SpilledStream:
+    """One stream on disk: ``n`` rows of stamps (int64 ns) and values (float64, k columns).
+
+    template : the stream's metadata (kind, columns, frame, source, clock) with no rows;
+    index : stamps of rows 0, INDEX_STRIDE, 2 INDEX_STRIDE, ...; sorted : stamps
+    strictly increasing over the whole stream.
+    """
+
+    stamps_path: Path
+    values_path: Path
+    template: Stream
+    n: int = 0
+    sorted: bool = True
+    first_ns: int | None = None
+    last_ns: int | None = None
+    _index: list[int] = field(default_factory=list)
+
+    @property
+    def k(self) -> int:
+        return len(self.template.columns)
+
+    @property
+    def index(self) -> NDArray[np.int64]:
+        return np.asarray(self._index, dtype=np.int64)
+
+    def append(self, stamp_ns: NDArray[np.int64], values: NDArray[np.float64]) -> None:
+        """Add rows at the end (in file order)."""
+        s = np.ascontiguousarray(stamp_ns, dtype=np.int64)
+        v = np.ascontiguousarray(values, dtype=np.float64).reshape(len(s), self.k)
+        if not len(s):
+            return
+        if self.last_ns is not None and int(s[0]) <= self.last_ns:
+            self.sorted = False
+        if len(s) > 1 and bool(np.any(np.diff(s) <= 0)):
+            self.sorted = False
+        first = (-self.n) % INDEX_STRIDE  # the next indexed row, relative to this piece
+        self._index.extend(int(x) for x in s[first::INDEX_STRIDE])
+        with self.stamps_path.open("ab") as fh:
+            s.tofile(fh)
+        with self.values_path.open("ab") as fh:
+            v.tofile(fh)
+        if self.first_ns is None:
+            self.first_ns = int(s[0])
+        self.last_ns = int(s[-1])
+        self.n += len(s)
+
+    def rows(self, i0: int, i1: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """Stamps (m,) and values (m, k) of rows ``i0:i1`` (clipped to the stream)."""
+        i0, i1 = max(0, int(i0)), min(self.n, int(i1))
+        m = max(0, i1 - i0)
+        s = np.fromfile(self.stamps_path, dtype=np.int64, count=m, offset=i0 * _I8)
+        v = np.fromfile(
+            self.values_path, dtype=np.float64, count=m * self.k, offset=i0 * self.k * _F8
+        )
+        return s, v.reshape(m, self.k)
+
+    def row_range(self, lo_ns: int, hi_ns: int) -> tuple[int, int]:
+        """Rows ``[i0, i1)`` holding every stamp in ``[lo_ns, hi_ns]`` (sorted streams)."""
+        idx = self.index
+        # the indexed rows bracket the window; read the two border strides to refine
+        a = max(0, int(np.searchsorted(idx, lo_ns, side="right")) - 1) * INDEX_STRIDE
+        b = min(self.n, int(np.searchsorted(idx, hi_ns, side="right")) * INDEX_STRIDE)
+        head, _ = self.rows(a, min(b, a + INDEX_STRIDE))
+        i0 = a + int(np.searchsorted(head, lo_ns, side="left"))
+        tail_start = max(a, b - INDEX_STRIDE)
+        tail, _ = self.rows(tail_start, b)
+        i1 = tail_start + int(np.searchsorted(tail, hi_ns, side="right"))
+        return i0, max(i0, i1)
+
+    def stream(self, i0: int = 0, i1: int | None = None) -> Stream:
+        """Rows ``i0:i1`` as a :class:`Stream` with the template's metadata."""
+        s, v = self.rows(i0, self.n if i1 is None else i1)
+        return self.template.with_values(stamp_ns=s, values=v)
+
+    def blocks(self, rows: int) -> Iterator[tuple[int, NDArray[np.int64], NDArray[np.float64]]]:
+        """(first row, stamps, values) of consecutive blocks of ``rows`` rows."""
+        for i0 in range(0, self.n, rows):
+            s, v = self.rows(i0, i0 + rows)
+            yield i0, s, v
+
+
+@dataclass(eq=False)
+class Spill:
+    """A recording's streams on disk (a temporary folder, removed by :meth:`close`).
+
+    streams : name -> :class:`SpilledStream`; metadata : the recording's.
+    """
+
+    folder: Path
+    streams: dict[str, SpilledStream] = field(default_factory=dict)
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.streams
+
+    def __getitem__(self, name: str) -> SpilledStream:
+        return self.streams[name]
+
+    def add(self, recording: Recording) -> None:
+        """Append every stream of ``recording`` (a piece of the file, in file order)."""
+        if not self.metadata:
+            self.metadata = dict(recording.metadata)
+        for name, st in recording.streams.items():
+            sp = self.streams.get(name)
+            if sp is None:
+                safe = f"{len(self.streams):03d}"
+                sp = SpilledStream(
+                    self.folder / f"{safe}.stamps",
+                    self.folder / f"{safe}.values",
+                    st.with_values(stamp_ns=st.stamp_ns[:0], values=st.values[:0]),
+                )
+                self.streams[name] = sp
+            sp.append(st.stamp_ns, st.values)
+
+    def window(
+        self, lo_ns: dict[str, int], hi_ns: dict[str, int], names: Iterable[str]
+    ) -> Recording:
+        """A Recording of ``names`` with each stream's rows stamped in ``[lo_ns, hi_ns]``."""
+        out: dict[str, Stream] = {}
+        for n in names:
+            sp = self.streams[n]
+            i0, i1 = sp.row_range(lo_ns[n], hi_ns[n])
+            out[n] = sp.stream(i0, i1)
+        return Recording(out, self.metadata)
+
+    def whole(self, names: Iterable[str] | None = None) -> Recording:
+        """Every row of ``names`` (default all streams) in memory."""
+        keys = list(self.streams) if names is None else list(names)
+        return Recording({n: self.streams[n].stream() for n in keys}, self.metadata)
+
+    def close(self) -> None:
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+    def __enter__(self) -> Spill:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def spill_recording(pieces: Iterable[Recording], *, folder: str | None = None) -> Spill:
+    """Decode ``pieces`` (consecutive parts of one recording) to a new temporary spill."""
+    sp = Spill(Path(tempfile.mkdtemp(prefix="phri_spill_", dir=folder)))
+    try:
+        for piece in pieces:
+            sp.add(piece)
+    except BaseException:
+        sp.close()
+        raise
+    return sp
