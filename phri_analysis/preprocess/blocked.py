@@ -32,7 +32,8 @@ from phri_analysis.errors import PreprocessError
 from phri_analysis.frames import continuous_q_xyzw
 from phri_analysis.io.spill import Spill, SpilledStream
 from phri_analysis.preprocess.calibration import apply_calibration
-from phri_analysis.preprocess.filtering import make_signal_filter
+from phri_analysis.preprocess.filtering import SignalFilter, make_signal_filter
+from phri_analysis.preprocess.kalman import steady_state
 from phri_analysis.preprocess.pipeline import (
     ALIGN_WINDOW_S,
     _edge_samples,
@@ -416,6 +417,8 @@ def iter_blocks(
     """The kept samples of the trial, block by block (each as :func:`preprocess` gives them)."""
     ov = int(np.ceil(overlap_s * plan.rate_hz))
     lo_keep, hi_keep = plan.n_edge, plan.n_grid - plan.n_edge
+    filt: SignalFilter | None = None
+    interior: SignalFilter | None = None
     for i0 in range(lo_keep, hi_keep, block_samples):
         i1 = min(hi_keep, i0 + block_samples)
         j0, j1 = max(0, i0 - ov), min(plan.n_grid, i1 + ov)
@@ -432,8 +435,13 @@ def iter_blocks(
         raw = _raw(
             loaded, config, plan.settings, plan.shifts["robot_pose"], grid=grid, dt_s=plan.dt_s
         )
-        filt = make_signal_filter(plan.settings, config.sensors, dt_s=plan.dt_s, n_samples=len(grid))
-        out = filt(raw.channels[:, :24], out=raw.channels[:, :24].copy())
+        if filt is None:
+            filt = make_signal_filter(
+                plan.settings, config.sensors, dt_s=plan.dt_s, n_samples=plan.n_grid
+            )
+            interior = replace(filt, schedule=steady_state(filt.schedule))
+        use = filt if j0 == 0 else interior
+        out = use(raw.channels[:, :24], out=raw.channels[:, :24].copy())
         k = slice(i0 - j0, i1 - j0)
         yield Block(
             i0 - lo_keep,

@@ -169,6 +169,25 @@ class GainSchedule:
         return len(self.K)
 
 
+def steady_state(schedule: GainSchedule) -> GainSchedule:
+    """``schedule`` without its start-up: the steady-state gains from the first step.
+
+    For a block in the middle of a long recording, preceded by enough samples that
+    are dropped: the whole recording's filter is in steady state there, and the
+    block's start-up error decays as fast as any initial state (``forget_steps``).
+    """
+    n = len(schedule.K_ss)
+    empty = np.zeros((0, n))
+    return GainSchedule(
+        K=empty,
+        K_ss=schedule.K_ss,
+        P=np.zeros((0, n, n)),
+        P_ss=schedule.P_ss,
+        G=np.zeros((0, n, n)),
+        G_ss=schedule.G_ss,
+    )
+
+
 def gain_schedule(model: LtiModel, n_samples: int, *, rtol: float = 1e-15) -> GainSchedule:
     """Run the Riccati recursion until the gain stops changing (or ``n_samples``)."""
     F, H, Q, R = model.F, model.H, model.Q, model.R
@@ -366,21 +385,48 @@ def _lti_run(
     four times faster than complex eigen-modes); the free response
     ``c A^{k+1} x_init`` is added until ``A^k`` falls below ``tol``.
     """
-    n = A.shape[0]
     p, C, M = u.shape
     out = np.zeros((C, M))
+    tfs, rows_all = _lti_terms(A, B, c, tol)
     for i in range(p):
+        num, den = tfs[i]
+        out += scipy.signal.lfilter(num, den, u[i], axis=1)
+    L = min(M, len(rows_all))
+    out[:, :L] += (rows_all[:L] @ x_init).T
+    return out
+
+
+_LTI_TERMS: dict[bytes, tuple[list[tuple[Array, Array]], Array]] = {}
+
+
+def _lti_terms(
+    A: Array, B: Array, c: Array, tol: float
+) -> tuple[list[tuple[Array, Array]], Array]:
+    """The transfer functions of :func:`_lti_run` and its free-response rows ``c A^{k+1}``.
+
+    They depend on the model only, and a long recording filtered in blocks asks
+    for the same ones every block: kept (a few per model) instead of recomputed.
+    """
+    key = b"".join(np.ascontiguousarray(x, dtype=np.float64).tobytes() for x in (A, B, c))
+    key += np.float64(tol).tobytes()
+    hit = _LTI_TERMS.get(key)
+    if hit is not None:
+        return hit
+    tfs = []
+    for i in range(B.shape[1]):
         # y_k = c x_k = c A x_{k-1} + c B u_k: a state-space system in ξ_k = x_{k-1}
         num, den = scipy.signal.ss2tf(A, B[:, i : i + 1], (c @ A)[None, :], (c @ B[:, i])[None])
-        out += scipy.signal.lfilter(num[0], den, u[i], axis=1)
-    L = min(M, forget_steps(A, tol=tol) + 1)
-    rows = np.empty((L, n))
+        tfs.append((np.asarray(num[0]), np.asarray(den)))
+    L = forget_steps(A, tol=tol) + 1
+    rows = np.empty((L, A.shape[0]))
     row = c @ A
     for k in range(L):
         rows[k] = row
         row = row @ A
-    out[:, :L] += (rows @ x_init).T
-    return out
+    if len(_LTI_TERMS) > 64:
+        _LTI_TERMS.clear()
+    _LTI_TERMS[key] = (tfs, rows)
+    return tfs, rows
 
 
 def forget_steps(A: Array, *, tol: float = 1e-18) -> int:
@@ -468,11 +514,12 @@ def second_derivative_state(
         back = _lti_run(G, Bu, np.eye(n)[2], np.ascontiguousarray(u), sigma_end)
         out[k_lo : N - 1] = back[:, ::-1].T
         del u
-        # the full σ at k_lo for the transient: by hand from where the start is forgotten
-        k0 = min(N - 1, k_lo + forget_steps(G))
-        sg = epsT[:, :, k0 - n_t]
-        for k in range(k0 - 1, k_lo - 1, -1):
-            sg = G @ sg + Bg @ epsT[:, :, k - n_t] + np.outer(gam, ss[k + 1])
+        sg = sigma_end
+        if n_t:  # the full σ at k_lo for the transient: by hand from where the start is forgotten
+            k0 = min(N - 1, k_lo + forget_steps(G))
+            sg = epsT[:, :, k0 - n_t]
+            for k in range(k0 - 1, k_lo - 1, -1):
+                sg = G @ sg + Bg @ epsT[:, :, k - n_t] + np.outer(gam, ss[k + 1])
     else:
         sg = sigma_end
     del epsT
