@@ -128,7 +128,10 @@ class BlockPlan:
 
 @dataclass(frozen=True, eq=False)
 class Block:
-    """Kept samples ``i0 .. i0 + len(t_s)`` of the trial: t_s (n,), a, g, omega, omega_dot (n, 3), y (n, 6)."""
+    """Kept samples ``i0 .. i0 + n`` of the trial.
+
+    t_s : (n,) s; a, g, omega, omega_dot : (n, 3) in r; y : (n, 6) in r (N, N m).
+    """
 
     i0: int
     t_s: Array

@@ -38,10 +38,10 @@ from phri_analysis.preprocess.resample import (
     TimedStream,
     common_window,
     find_gaps,
+    grid_indices,
     interp_hold,
     interp_linear,
     longest_clean_stretch,
-    grid_indices,
     timed_stream,
 )
 from phri_analysis.preprocess.settings import PreprocessSettings, settings_from_config
