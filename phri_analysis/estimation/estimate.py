@@ -11,7 +11,7 @@ paper's online run and keeps its trajectory.
 
 from __future__ import annotations
 
-from collections.abc import Collection, Mapping
+from collections.abc import Callable, Collection, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -50,7 +50,14 @@ from phri_analysis.estimation.streaming import (
 from phri_analysis.frames import skew
 from phri_analysis.preprocess.signals import TrialSignals
 
-__all__ = ["ALL_METHODS", "PARAMETER_GROUPS", "Estimate", "estimate", "resolve_require"]
+__all__ = [
+    "ALL_METHODS",
+    "PARAMETER_GROUPS",
+    "Estimate",
+    "estimate",
+    "estimate_chunked",
+    "resolve_require",
+]
 
 Array = NDArray[np.float64]
 
@@ -447,16 +454,7 @@ def estimate(
         Phi_exc, below = excitation_regressor(signals, **floors)
         exc = excitation_summary(Phi_exc, dt, offsets=offsets, rtol=tol, below_floor=below)
         info = scaled_information(Phi_exc, offsets=offsets)
-    missing = [p for p in wanted if p in exc.unidentifiable]
-    if missing:
-        msg = (
-            f"{_source(signals)}the recording cannot identify {', '.join(missing)}, which "
-            f"{'was' if len(missing) == 1 else 'were'} required (excitation: {exc.verdict}; "
-            f"smallest eigenvalue {exc.min_eigenvalue:.3g}, condition number "
-            f"{exc.condition_number:.3g}); the object must rotate about non-collinear axes "
-            "to identify c_z and the inertia (docs/MATH.md, persistence of excitation)"
-        )
-        raise ExcitationError(msg)
+    _check_required(exc, wanted, _source(signals))
     traj: RLSTrajectory | None = None
     warnings: list[str] = [jump_note] if jump_note else []
     if meth == "rls":
@@ -471,14 +469,7 @@ def estimate(
             )
         off = off_std = None
     else:
-        weights = None
-        if opts.get("weights", "residual") == "sensors":
-            weights = _sensor_weights(config if config is not None else TrialConfig())
-        elif opts.get("weights", "residual") != "residual":
-            msg = (
-                f"[estimation] weights: expected 'residual' or 'sensors', got {opts['weights']!r}"
-            )
-            raise ConfigError(msg)
+        weights = _batch_weights(opts, config)
         fit: BatchFit = (
             fit_chunked(
                 prob, method=meth, weights=weights, rtol=tol, window=window, ident_info=info
@@ -507,16 +498,64 @@ def estimate(
         warnings.extend(fit.warnings)
         if offsets and any("offsets cannot be separated" in w for w in fit.warnings):
             warnings.extend(_gravity_warning(signals))
+    return _assemble(
+        meth,
+        (theta, cov, std, rms, int(L), off, off_std),
+        exc,
+        warnings,
+        (n, float(signals.duration_s), signals.log.clock_offset_s),
+        _source(signals),
+        traj,
+    )
+
+
+def _check_required(exc: ExcitationSummary, wanted: tuple[str, ...], src: str) -> None:
+    """ExcitationError when a required parameter is not identifiable."""
+    missing = [p for p in wanted if p in exc.unidentifiable]
+    if missing:
+        msg = (
+            f"{src}the recording cannot identify {', '.join(missing)}, which "
+            f"{'was' if len(missing) == 1 else 'were'} required (excitation: {exc.verdict}; "
+            f"smallest eigenvalue {exc.min_eigenvalue:.3g}, condition number "
+            f"{exc.condition_number:.3g}); the object must rotate about non-collinear axes "
+            "to identify c_z and the inertia (docs/MATH.md, persistence of excitation)"
+        )
+        raise ExcitationError(msg)
+
+
+def _batch_weights(opts: Mapping[str, Any], config: TrialConfig | None) -> Array | None:
+    """W of ``[estimation] weights``: None (from the residuals) or the sensors' noise."""
+    if opts.get("weights", "residual") == "sensors":
+        return _sensor_weights(config if config is not None else TrialConfig())
+    if opts.get("weights", "residual") != "residual":
+        msg = f"[estimation] weights: expected 'residual' or 'sensors', got {opts['weights']!r}"
+        raise ConfigError(msg)
+    return None
+
+
+def _assemble(
+    meth: str,
+    fitted: tuple[Array, Array, Array, Array, int, Array | None, Array | None],
+    exc: ExcitationSummary,
+    warnings: list[str],
+    extent: tuple[int, float, float | None],
+    src: str,
+    traj: RLSTrajectory | None = None,
+) -> Estimate:
+    """The :class:`Estimate` of a fit: theta, cov, std, rms, window, offsets and their std;
+    extent : samples, duration (s) and the pose clock offset used (s)."""
+    theta, cov, std, rms, L, off, off_std = fitted
     if not np.all(np.isfinite(theta)):
-        msg = f"{_source(signals)}{meth}: the estimate is not finite (singular problem)"
+        msg = f"{src}{meth}: the estimate is not finite (singular problem)"
         raise EstimationError(msg)
     if theta[0] == 0.0:
-        msg = f"{_source(signals)}{meth}: the mass estimate is exactly zero"
+        msg = f"{src}{meth}: the mass estimate is exactly zero"
         raise EstimationError(msg)
     params = inertial_from_theta(theta)
     cons = check_consistency(theta)
     if theta[0] <= 0:
         warnings.append(f"the mass estimate {theta[0]:.4g} kg is not positive")
+    n, duration_s, clock_offset_s = extent
     return Estimate(
         method=meth,
         theta=np.asarray(theta, dtype=np.float64),
@@ -528,8 +567,8 @@ def estimate(
         offsets_std=off_std,
         residual_rms=np.asarray(rms, dtype=np.float64),
         samples=n,
-        duration_s=float(signals.duration_s),
-        clock_offset_s=signals.log.clock_offset_s,
+        duration_s=duration_s,
+        clock_offset_s=clock_offset_s,
         excitation=exc,
         trajectory=traj,
         warnings=tuple(dict.fromkeys(warnings)),
@@ -537,13 +576,106 @@ def estimate(
     )
 
 
+def estimate_chunked(
+    prob: ChunkedProblem,
+    *,
+    dt_s: float,
+    duration_s: float,
+    clock_offset_s: float | None,
+    method: str | None = None,
+    config: TrialConfig | None = None,
+    require: Collection[str] | str | None = None,
+    rtol: float | None = None,
+    source: str = "",
+) -> Estimate:
+    """:func:`estimate` (``ols``, ``wls``, ``consistent``) of a problem read chunk by chunk.
+
+    For a recording preprocessed in blocks (:mod:`phri_analysis.preprocess.blocked`):
+    prob : its kinematics and wrench (offsets estimated when ``prob.offsets``);
+    dt_s, duration_s : the grid period and its span (s); clock_offset_s : the pose
+    offset used; source : the
+    recording, for messages.  ``[estimation] exclude_pose_jumps`` needs the whole
+    pose and is not available here (ConfigError).
+    """
+    opts = _options(config)
+    meth = method if method is not None else str(opts.get("method", "wls"))
+    if meth not in CHUNKED_METHODS:
+        msg = (
+            f"{source}: method {meth!r} needs the whole recording in memory; a long recording "
+            f"is estimated in chunks by {', '.join(CHUNKED_METHODS)}"
+        )
+        raise EstimationError(msg)
+    if _flag(opts, "exclude_pose_jumps"):
+        msg = (
+            f"{source}: [estimation] exclude_pose_jumps needs the whole pose in memory; "
+            "not available for a recording estimated in blocks"
+        )
+        raise ConfigError(msg)
+    src = f"{source}: " if source else ""
+    tol = float(rtol if rtol is not None else opts.get("rtol", DEFAULT_RTOL))
+    n = prob.n
+    if n < prob.p:
+        msg = (
+            f"{src}estimation needs at least as many samples as parameters ({prob.p}), "
+            f"got {n} samples"
+        )
+        raise EstimationError(msg)
+    floors = {
+        "rotation_floor_rad_s": float(opts.get("rotation_floor_rad_s", ROTATION_FLOOR_RAD_S)),
+        "acceleration_floor_m_s2": float(
+            opts.get("acceleration_floor_m_s2", ACCELERATION_FLOOR_M_S2)
+        ),
+    }
+    info, below = chunked_information(prob, **floors)
+    exc = summary_from_information(info, n, dt_s, rtol=tol, below_floor=below)
+    _check_required(exc, resolve_require(require), src)
+    fit = fit_chunked(
+        prob,
+        method=meth,
+        weights=_batch_weights(opts, config),
+        rtol=tol,
+        window=opts.get("window"),
+        ident_info=info,
+    )
+    k = 10
+    fitted = (
+        fit.theta[:k],
+        fit.cov[:k, :k],
+        fit.theta_std[:k],
+        fit.residual_rms,
+        fit.window,
+        fit.theta[k:] if prob.offsets else None,
+        fit.theta_std[k:] if prob.offsets else None,
+    )
+    warnings = list(fit.warnings)
+    if prob.offsets and any("offsets cannot be separated" in w for w in fit.warnings):
+        warnings.extend(_gravity_spread_warning(lambda: _g_chunks(prob)))
+    return _assemble(meth, fitted, exc, warnings, (n, duration_s, clock_offset_s), src)
+
+
 def _gravity_warning(signals: TrialSignals) -> list[str]:
-    g = np.asarray(signals.g, dtype=np.float64)
-    norms = np.linalg.norm(g, axis=1)
-    if not np.all(norms > 0):
-        return []
-    u = g / norms[:, None]
-    mean = u.mean(axis=0)
+    return _gravity_spread_warning(lambda: iter([np.asarray(signals.g, dtype=np.float64)]))
+
+
+def _g_chunks(prob: ChunkedProblem) -> Iterator[Array]:
+    for i0 in range(0, prob.n, prob.chunk):
+        yield np.asarray(prob.g[i0 : i0 + prob.chunk], dtype=np.float64)
+
+
+def _gravity_spread_warning(chunks: Callable[[], Iterator[Array]]) -> list[str]:
+    """How far the gravity direction in r strays from its mean (two passes over ``chunks``)."""
+    total, n = np.zeros(3), 0
+    for g in chunks():
+        norms = np.linalg.norm(g, axis=1)
+        if not np.all(norms > 0):
+            return []
+        total += (g / norms[:, None]).sum(axis=0)
+        n += len(g)
+    mean = total / max(n, 1)
     mean /= np.linalg.norm(mean)
-    spread = float(np.degrees(np.max(np.arccos(np.clip(u @ mean, -1.0, 1.0)))))
+    worst = 1.0
+    for g in chunks():
+        u = g / np.linalg.norm(g, axis=1)[:, None]
+        worst = min(worst, float(np.min(np.clip(u @ mean, -1.0, 1.0))))
+    spread = float(np.degrees(np.arccos(worst)))
     return [f"the gravity direction in r varies by at most {spread:.1f}° during the recording"]
