@@ -198,7 +198,10 @@ def identify(
         fit, diag = _static_fit(holds, config, None, estimate_rotation, estimate_gravity)
         _check_static_require(fit, require)
         return Identification(str(p), "static", "a table of holds", None, fit, holds, diag)
-    rec = read_trial(p, config, method=method)
+    streamed = _streamed(p, config, method, offsets, causal, require, static)
+    if isinstance(streamed, Identification):
+        return streamed
+    rec = streamed if streamed is not None else read_trial(p, config, method=method)
     st = static_settings(config)
     if static is None:
         chosen = is_static_recording(rec, config, st)
@@ -230,6 +233,55 @@ def identify(
         diag,
         preprocess_mode=signals.log.mode,
         signals=signals,
+    )
+
+
+def _streamed(
+    path: Path,
+    config: TrialConfig,
+    method: str | None,
+    offsets: bool,
+    causal: bool,
+    require: Collection[str] | str | None,
+    static: bool | None,
+) -> Identification | Recording | None:
+    """A long recording estimated in blocks (:mod:`phri_analysis.streamed`), or the
+    recording read back whole from its spill when blocks do not apply, or None (not
+    readable in pieces: the caller reads it)."""
+    from phri_analysis.estimation.estimate import CHUNKED_METHODS
+    from phri_analysis.preprocess.blocked import NotStreamableError
+    from phri_analysis.sources import trial_roles
+    from phri_analysis.streamed import STREAM_MIN_SAMPLES, fit_spill, is_static_spill, open_spill
+
+    meth = method if method is not None else str(config.section("estimation").get("method", "wls"))
+    if meth not in CHUNKED_METHODS or static is True:
+        return None
+    roles, needed_by = trial_roles(config, method=method)
+    sp = open_spill(path, config, require=roles, needed_by=needed_by)
+    if sp is None:
+        return None
+    with sp:
+        ref = next((s.name for s in config.wrench_sensors() if s.name == "ft_robot"), None)
+        ref = ref or config.wrench_sensors()[0].name
+        short = ref not in sp or sp[ref].n < STREAM_MIN_SAMPLES
+        if short or (static is None and is_static_spill(sp, config)):
+            return sp.whole()
+        try:
+            fit = fit_spill(
+                sp, path, config, method=method, offsets=offsets, causal=causal, require=require
+            )
+        except NotStreamableError:
+            return sp.whole()
+    return Identification(
+        str(path),
+        "time series",
+        fit.reason,
+        fit.estimate,
+        None,
+        None,
+        fit.diagnosis,
+        preprocess_mode=fit.mode,
+        signals=fit.signals,
     )
 
 

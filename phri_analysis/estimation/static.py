@@ -242,6 +242,16 @@ def _windowed_rates(t_s: Array, p: Array, rot: Rotation, window_s: float) -> tup
     return np.where(ok, speed, np.inf), np.where(ok, angle, np.inf)
 
 
+def still_mask(
+    t_s: Array, p_w_r: ArrayLike, q_w_r_xyzw: ArrayLike, settings: HoldSettings
+) -> NDArray[np.bool_]:
+    """(N,) True where the pose is still over the centred ``window_s`` (local: a sample
+    depends on the samples within ``window_s / 2`` only)."""
+    rot = Rotation.from_quat(np.asarray(q_w_r_xyzw, dtype=np.float64))
+    speed, rate = _windowed_rates(t_s, np.asarray(p_w_r, dtype=np.float64), rot, settings.window_s)
+    return np.asarray((speed <= settings.max_speed_m_s) & (rate <= settings.max_rate_rad_s))
+
+
 def detect_holds(
     t_s: ArrayLike, p_w_r: ArrayLike, q_w_r_xyzw: ArrayLike, settings: HoldSettings
 ) -> list[tuple[float, float]]:
@@ -252,9 +262,7 @@ def detect_holds(
     t = np.asarray(t_s, dtype=np.float64)
     if len(t) < 3:
         return []
-    rot = Rotation.from_quat(np.asarray(q_w_r_xyzw, dtype=np.float64))
-    speed, rate = _windowed_rates(t, np.asarray(p_w_r, dtype=np.float64), rot, settings.window_s)
-    still = (speed <= settings.max_speed_m_s) & (rate <= settings.max_rate_rad_s)
+    still = still_mask(t, p_w_r, q_w_r_xyzw, settings)
     edges = np.diff(np.concatenate([[0], still.astype(np.int8), [0]]))
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
     out = []

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from phri_analysis.recording import Recording, Stream
 
-__all__ = ["INDEX_STRIDE", "Spill", "SpilledStream", "spill_recording"]
+__all__ = ["INDEX_STRIDE", "RowFile", "Spill", "SpilledStream", "spill_recording"]
 
 #: One stamp in this many is kept in memory to find a time window's rows.
 INDEX_STRIDE = 1024
@@ -139,6 +139,10 @@ class Spill:
         """Append every stream of ``recording`` (a piece of the file, in file order)."""
         if not self.metadata:
             self.metadata = dict(recording.metadata)
+        else:  # every piece's warnings, once
+            seen = list(self.metadata.get("warnings", []))
+            seen += [w for w in recording.warnings if w not in seen]
+            self.metadata["warnings"] = seen
         for name, st in recording.streams.items():
             sp = self.streams.get(name)
             if sp is None:
@@ -187,3 +191,25 @@ def spill_recording(pieces: Iterable[Recording], *, folder: str | None = None) -
         sp.close()
         raise
     return sp
+
+
+@dataclass(eq=False)
+class RowFile:
+    """Rows of ``k`` float64 columns appended to a file and read back by row ranges."""
+
+    path: Path
+    k: int
+    n: int = 0
+
+    def append(self, rows: NDArray[np.float64]) -> None:
+        arr = np.ascontiguousarray(rows, dtype=np.float64).reshape(-1, self.k)
+        with self.path.open("ab") as fh:
+            arr.tofile(fh)
+        self.n += len(arr)
+
+    def rows(self, i0: int, i1: int) -> NDArray[np.float64]:
+        """Rows ``i0:i1`` (clipped), shape (m, k)."""
+        i0, i1 = max(0, int(i0)), min(self.n, int(i1))
+        m = max(0, i1 - i0)
+        v = np.fromfile(self.path, dtype=np.float64, count=m * self.k, offset=i0 * self.k * _F8)
+        return v.reshape(m, self.k)

@@ -443,6 +443,7 @@ def iter_blocks(
                 plan.settings, config.sensors, dt_s=plan.dt_s, n_samples=plan.n_grid
             )
             interior = replace(filt, schedule=steady_state(filt.schedule))
+        assert interior is not None
         use = filt if j0 == 0 else interior
         out = use(raw.channels[:, :24], out=raw.channels[:, :24].copy())
         k = slice(i0 - j0, i1 - j0)

@@ -72,6 +72,16 @@ def _with_pose(rec: Recording, config: TrialConfig) -> Recording:
     return rec
 
 
+def trial_roles(
+    config: TrialConfig, *, method: str | None = None, command: str = "estimate"
+) -> tuple[dict[str, str], str]:
+    """:func:`required_roles` and the ``needed by ...`` phrase of :func:`read_trial`'s errors."""
+    roles = required_roles(config)
+    meth = str(config.section("estimation").get("method", "wls")) if method is None else method
+    how = f" (method {meth})" if meth else ""
+    return roles, f"needed by {command}{how} on the {config.setup_name()}"
+
+
 def read_trial(
     path: str | os.PathLike[str],
     config: TrialConfig,
@@ -94,9 +104,6 @@ def read_trial(
         from phri_analysis.sources.joints import load_chain
 
         load_chain(pose_source_path(config), config.pose.parent_frame, config.pose.child_frame)
-    roles = required_roles(config)
-    meth = str(config.section("estimation").get("method", "wls")) if method is None else method
-    how = f" (method {meth})" if meth else ""
-    needed_by = f"needed by {command}{how} on the {config.setup_name()}"
+    roles, needed_by = trial_roles(config, method=method, command=command)
     rec = read_recording(path, config, require=roles, needed_by=needed_by)
     return _with_pose(rec, config)

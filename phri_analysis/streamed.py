@@ -1,0 +1,244 @@
+"""A long recording from file to a diagnosed fit in bounded memory (``phri estimate``).
+
+An hour at 1 kHz is 3.6 M samples: ~600 MB of decoded streams, ~2 GB of
+preprocessed channels, far more for the regressor.  For a file that can be read
+in pieces (a bare MCAP file, :func:`phri_analysis.io.mcap.iter_mcap`), with a
+topic pose source and a batch method that sums over samples (``ols``, ``wls``,
+``consistent``):
+
+1. the pieces are decoded once into a :class:`~phri_analysis.io.spill.Spill`
+   (the decoded streams in a temporary folder, read back by rows);
+2. recordings of fewer than ``STREAM_MIN_SAMPLES`` F/T samples are read back
+   whole and take the whole-array path (the same result; nothing to gain);
+3. static holds are detected a block of pose rows at a time;
+4. :mod:`phri_analysis.preprocess.blocked` preprocesses block by block, each
+   block's kinematics and wrench appended to a row file on disk;
+5. :func:`~phri_analysis.estimation.estimate.estimate_chunked` reads that file
+   chunk by chunk (the sums of :mod:`phri_analysis.estimation.streaming`);
+6. the diagnosis runs on the stretch where the pose clock offset was searched
+   (the ``ALIGN_WINDOW_S`` of most rotation), preprocessed whole: its checks
+   refit with other signs, mountings and clocks, which a window decides as well
+   as the hour.
+
+Memory is a few blocks' arrays plus one float per sample (the robust weights);
+the temporary files are removed at the end, whatever happens.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Collection
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from phri_analysis.config import TrialConfig
+from phri_analysis.io.spill import RowFile, Spill, spill_recording
+from phri_analysis.recording import Recording
+
+__all__ = ["STREAM_MIN_SAMPLES", "StreamedFit", "fit_spill", "is_static_spill", "open_spill"]
+
+Array = NDArray[np.float64]
+
+#: F/T samples from which a recording is estimated in blocks (~2 min at 1 kHz).
+STREAM_MIN_SAMPLES = 1 << 17
+#: Every this many pose rows enter the millimetre check of a spilled recording.
+_UNIT_STRIDE = 16
+
+
+def open_spill(
+    path: str | os.PathLike[str],
+    config: TrialConfig,
+    *,
+    require: Any,
+    needed_by: str,
+) -> Spill | None:
+    """``path`` decoded to a spill, or None when it cannot be read in pieces."""
+    from phri_analysis.io import detect_format
+    from phri_analysis.io.mcap import iter_mcap
+
+    if detect_format(path) != "mcap" or config.streams.mocap_file is not None:
+        return None
+    if config.pose.source not in ("", "topic"):
+        return None
+    sp = spill_recording(iter_mcap(path, config, require=require, needed_by=needed_by))
+    sp.metadata["warnings"] = list(sp.metadata.get("warnings", [])) + _unit_warnings(sp, path)
+    return sp
+
+
+def _unit_warnings(sp: Spill, path: str | os.PathLike[str]) -> list[str]:
+    """io's millimetre warning, from every ``_UNIT_STRIDE``-th row of each pose stream."""
+    from phri_analysis.io import _MAX_PLAUSIBLE_POSITION_M
+
+    out = []
+    for name, st in sp.streams.items():
+        if st.template.kind != "pose" or st.n == 0:
+            continue
+        norms = [np.linalg.norm(v[::_UNIT_STRIDE, :3], axis=1) for _, _, v in st.blocks(1 << 18)]
+        allv = np.concatenate(norms)
+        median = float(np.nanmedian(allv)) if np.any(np.isfinite(allv)) else 0.0
+        if median > _MAX_PLAUSIBLE_POSITION_M:
+            out.append(
+                f"{Path(path).name}: stream {name}: positions have a median distance of "
+                f"{median:.4g} m from the origin; metres are declared, the values look like "
+                "millimetres (divide by 1000 or fix the publisher)"
+            )
+    return out
+
+
+def is_static_spill(sp: Spill, config: TrialConfig) -> bool:
+    """:func:`~phri_analysis.estimation.static.is_static_recording` of a spill.
+
+    The still mask (local: ``window_s / 2`` either side) is computed a block of pose
+    rows at a time, one byte a row; the holds are its runs, as ``detect_holds``'.
+    """
+    from phri_analysis.estimation.static import static_settings, still_mask
+
+    st = static_settings(config)
+    if "robot_pose" not in sp or sp["robot_pose"].n < 3:
+        return False
+    pose = sp["robot_pose"]
+    t0 = int(pose.first_ns or 0)
+    half_ns = int(np.ceil(st.window_s / 2 * 1e9)) + 1
+    still = np.zeros(pose.n, dtype=bool)
+    for i0 in range(0, pose.n, 1 << 18):
+        i1 = min(pose.n, i0 + (1 << 18))
+        ends, _ = pose.rows(i0, i1)
+        j0, _ = pose.row_range(int(ends[0]) - half_ns, int(ends[0]))
+        _, j1 = pose.row_range(int(ends[-1]), int(ends[-1]) + half_ns)
+        s, v = pose.rows(j0, j1)
+        still[i0:i1] = still_mask(
+            np.asarray((s - t0) * 1e-9, dtype=np.float64), v[:, :3], v[:, 3:7], st
+        )[i0 - j0 : i1 - j0]
+
+    def t_at(i: int) -> float:
+        return float((int(pose.rows(i, i + 1)[0][0]) - t0) * 1e-9)
+
+    edges = np.diff(np.concatenate([[0], still.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    holds, covered = 0, 0.0
+    for a, b in zip(starts.tolist(), stops.tolist(), strict=True):
+        t_a, t_b = t_at(a) + st.trim_s, t_at(b) - st.trim_s
+        if t_b - t_a >= st.min_duration_s:
+            holds += 1
+            covered += t_b - t_a + 2 * st.trim_s
+    t_last = t_at(pose.n - 1)
+    if holds < st.min_holds or t_last <= 0:
+        return False
+    return bool(covered >= st.min_still_fraction * t_last)
+
+
+@dataclass(frozen=True, eq=False)
+class StreamedFit:
+    """What :func:`fit_spill` gives ``identify``: the fit, its diagnosis, the window's signals."""
+
+    estimate: Any
+    diagnosis: Any
+    signals: Any
+    mode: str
+    reason: str
+
+
+class _Rows:
+    """The kinematics row file as the (N, 3)/(N, 6) arrays ChunkedProblem slices.
+
+    Every column view of one chunk reads the file once (the last chunk is kept).
+    """
+
+    def __init__(self, rf: RowFile) -> None:
+        self.rf = rf
+        self._key: tuple[int, int] | None = None
+        self._rows: Array = np.zeros((0, rf.k))
+
+    def get(self, sl: slice) -> Array:
+        i0, i1, _ = sl.indices(self.rf.n)
+        if self._key != (i0, i1):
+            self._rows, self._key = self.rf.rows(i0, i1), (i0, i1)
+        return self._rows
+
+
+class _Column:
+    def __init__(self, rows: _Rows, cols: slice) -> None:
+        self.rows, self.cols = rows, cols
+        self.shape = (rows.rf.n, cols.stop - cols.start)
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, sl: slice) -> Array:
+        return np.asarray(self.rows.get(sl)[:, self.cols])
+
+
+def _kinematics(sp: Spill, config: TrialConfig, plan: Any) -> RowFile:
+    from phri_analysis.preprocess.blocked import iter_blocks
+
+    rf = RowFile(sp.folder / "kinematics.f64", 18)
+    for b in iter_blocks(sp, config, plan):
+        rf.append(np.hstack([b.a, b.g, b.omega, b.omega_dot, b.y]))
+    return rf
+
+
+def _diagnosis_window(sp: Spill, plan: Any) -> tuple[Recording, tuple[float, float]]:
+    """The recording's streams over the offset-search stretch (else the first 120 s)."""
+    from phri_analysis.preprocess.pipeline import ALIGN_WINDOW_S
+
+    win = plan.align_window_s
+    if win is None or not np.all(np.isfinite(win)):
+        t0 = plan.t0_s
+        win = (t0, t0 + ALIGN_WINDOW_S)
+    lo = {n: plan.t_ref_ns + int(win[0] * 1e9) for n in plan.names}
+    hi = {n: plan.t_ref_ns + int(win[1] * 1e9) for n in plan.names}
+    return sp.window(lo, hi, plan.names), (float(win[0]), float(win[1]))
+
+
+def fit_spill(
+    sp: Spill,
+    path: str | os.PathLike[str],
+    config: TrialConfig,
+    *,
+    method: str | None,
+    offsets: bool,
+    causal: bool,
+    require: Collection[str] | str | None,
+) -> StreamedFit:
+    """Preprocess ``sp`` in blocks, fit it in chunks, diagnose it on a window."""
+    from phri_analysis.estimation.diagnosis import diagnose_trial
+    from phri_analysis.estimation.estimate import _flag, _options, estimate_chunked
+    from phri_analysis.estimation.streaming import ChunkedProblem
+    from phri_analysis.preprocess import preprocess
+    from phri_analysis.preprocess.blocked import plan_blocks
+
+    mode = "causal" if causal else "smoothed"
+    plan = plan_blocks(sp, config, mode=mode)
+    rows = _Rows(_kinematics(sp, config, plan))
+    cols = [_Column(rows, slice(3 * i, 3 * i + 3)) for i in range(4)]
+    y = _Column(rows, slice(12, 18))
+    off = offsets or _flag(_options(config), "offsets")
+    a, g, w, wd = cols
+    prob = ChunkedProblem(a, g, w, wd, y, offsets=off)  # type: ignore[arg-type]
+    est = estimate_chunked(
+        prob,
+        dt_s=plan.dt_s,
+        duration_s=_duration(plan),
+        clock_offset_s=plan.log.clock_offset_s,
+        method=method,
+        config=config,
+        require=require,
+        source=str(path),
+    )
+    rec_w, win = _diagnosis_window(sp, plan)
+    sig_w = preprocess(rec_w, config, mode=mode, clock_offset_s=plan.log.clock_offset_s)
+    diag = diagnose_trial(rec_w, sig_w, est, config)
+    reason = (
+        f"time series, {plan.n * plan.dt_s:.0f} s estimated in blocks (bounded memory); "
+        f"diagnosed on {win[0]:.1f}-{win[1]:.1f} s, the stretch of most rotation"
+    )
+    return StreamedFit(est, diag, sig_w, plan.log.mode, reason)
+
+
+def _duration(plan: Any) -> float:
+    k = np.array([plan.k0 + plan.n_edge, plan.k1 - plan.n_edge], dtype=np.float64) / plan.rate_hz
+    return float(k[1] - k[0])
