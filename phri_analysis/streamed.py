@@ -183,12 +183,12 @@ def _kinematics(sp: Spill, config: TrialConfig, plan: Any) -> RowFile:
 
 def _diagnosis_window(sp: Spill, plan: Any) -> tuple[Recording, tuple[float, float]]:
     """The recording's streams over the offset-search stretch (else the first 120 s)."""
-    from phri_analysis.preprocess.pipeline import ALIGN_WINDOW_S
+    from phri_analysis.preprocess import pipeline
 
     win = plan.align_window_s
     if win is None or not np.all(np.isfinite(win)):
         t0 = plan.t0_s
-        win = (t0, t0 + ALIGN_WINDOW_S)
+        win = (t0, t0 + pipeline.ALIGN_WINDOW_S)
     lo = {n: plan.t_ref_ns + int(win[0] * 1e9) for n in plan.names}
     hi = {n: plan.t_ref_ns + int(win[1] * 1e9) for n in plan.names}
     return sp.window(lo, hi, plan.names), (float(win[0]), float(win[1]))

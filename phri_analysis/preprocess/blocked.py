@@ -31,11 +31,11 @@ from phri_analysis.config import TrialConfig
 from phri_analysis.errors import PreprocessError
 from phri_analysis.frames import continuous_q_xyzw
 from phri_analysis.io.spill import Spill, SpilledStream
+from phri_analysis.preprocess import pipeline as _pipeline
 from phri_analysis.preprocess.calibration import apply_calibration
 from phri_analysis.preprocess.filtering import SignalFilter, make_signal_filter
 from phri_analysis.preprocess.kalman import steady_state
 from phri_analysis.preprocess.pipeline import (
-    ALIGN_WINDOW_S,
     _edge_samples,
     _Loaded,
     _raw,
@@ -268,7 +268,7 @@ def _most_rotation(
             carry, prev_q = float(cum[-1]), q[-1:]
     t_last = float(_t(sp.rows(sp.n - 1, sp.n)[0], t_ref_ns)[0])
     best, best_i_t = -np.inf, 0.0
-    w_ns = int(np.ceil(ALIGN_WINDOW_S * 1e9)) + 1_000_000
+    w_ns = int(np.ceil(_pipeline.ALIGN_WINDOW_S * 1e9)) + 1_000_000
     for i0 in range(0, sp.n, _SCAN_ROWS):
         s_head, _ = sp.rows(i0, i0 + _SCAN_ROWS)
         _, j1 = sp.row_range(int(s_head[0]), int(s_head[-1]) + w_ns)
@@ -277,8 +277,8 @@ def _most_rotation(
         t = _t(s, t_ref_ns)
         turned = np.fromfile(path, dtype=np.float64, count=j1 - i0, offset=i0 * 8)
         m = len(s_head)
-        ends = np.searchsorted(t, t[:m] + ALIGN_WINDOW_S, side="right") - 1
-        ok = t[:m] + ALIGN_WINDOW_S <= t_last
+        ends = np.searchsorted(t, t[:m] + _pipeline.ALIGN_WINDOW_S, side="right") - 1
+        ok = t[:m] + _pipeline.ALIGN_WINDOW_S <= t_last
         gain = np.where(ok, turned[ends] - turned[:m], -1.0)
         i = int(np.argmax(gain))
         if gain[i] > best:
@@ -353,8 +353,8 @@ def plan_blocks(
         t_i, t_last, _ = _most_rotation(spill["robot_pose"], t_ref_ns, str(spill.folder))
         pose_first = scans["robot_pose"].t_first
         margin = settings.align_range_s + settings.edge_trim_s + 1.0
-        window = (t_i - margin, t_i + ALIGN_WINDOW_S + margin)
-        if t_last - pose_first <= ALIGN_WINDOW_S:  # as _align_window: all of it
+        window = (t_i - margin, t_i + _pipeline.ALIGN_WINDOW_S + margin)
+        if t_last - pose_first <= _pipeline.ALIGN_WINDOW_S:  # as _align_window: all of it
             window = (-np.inf, np.inf)
         loaded = _window_loaded(
             spill,

@@ -1,0 +1,94 @@
+"""The spill: streams appended in pieces read back exactly, by rows and by time."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from phri_analysis.io.spill import INDEX_STRIDE, RowFile, spill_recording
+from phri_analysis.recording import WRENCH_COLUMNS, Recording, Stream
+
+
+def _stream(rng: np.random.Generator, n: int, step_ns: int = 1_000_000) -> Stream:
+    stamps = 5_000_000_000 + np.cumsum(rng.integers(1, 3, n)) * step_ns
+    return Stream(stamps, rng.normal(size=(n, 6)), "wrench", WRENCH_COLUMNS, source="x:/ft")
+
+
+def _pieces(rec: Recording, cuts: list[int]) -> list[Recording]:
+    out = []
+    for a, b in zip([0, *cuts], [*cuts, None], strict=True):
+        out.append(
+            Recording(
+                {
+                    n: st.with_values(stamp_ns=st.stamp_ns[a:b], values=st.values[a:b])
+                    for n, st in rec.streams.items()
+                },
+                rec.metadata,
+            )
+        )
+    return out
+
+
+def test_pieces_read_back_exactly_by_rows_and_time(rng: np.random.Generator) -> None:
+    n = 5 * INDEX_STRIDE + 37  # pieces that do not line up with the index stride
+    st = _stream(rng, n)
+    rec = Recording({"ft_robot": st}, {"warnings": ["a"]})
+    with spill_recording(_pieces(rec, [1000, 1001, 3333])) as sp:
+        sp_st = sp["ft_robot"]
+        assert sp_st.n == n
+        assert sp_st.sorted
+        assert sp_st.first_ns == st.stamp_ns[0]
+        assert sp_st.last_ns == st.stamp_ns[-1]
+        np.testing.assert_array_equal(sp_st.index, st.stamp_ns[::INDEX_STRIDE])
+        s, v = sp_st.rows(17, 4200)
+        np.testing.assert_array_equal(s, st.stamp_ns[17:4200])
+        np.testing.assert_array_equal(v, st.values[17:4200])
+        for lo_i, hi_i in [(0, n - 1), (5, 6), (1023, 1025), (2047, 4100)]:
+            lo, hi = int(st.stamp_ns[lo_i]), int(st.stamp_ns[hi_i])
+            want = np.flatnonzero((st.stamp_ns >= lo) & (st.stamp_ns <= hi))
+            assert sp_st.row_range(lo, hi) == (want[0], want[-1] + 1)
+            assert sp_st.row_range(lo - 1, hi + 1) == (want[0], want[-1] + 1)
+        whole = sp.whole()["ft_robot"]
+        np.testing.assert_array_equal(whole.values, st.values)
+        assert whole.source == st.source
+        assert whole.columns == st.columns
+        folder = sp.folder
+    assert not folder.exists()
+
+
+def test_a_stream_that_steps_back_is_marked_unsorted(rng: np.random.Generator) -> None:
+    st = _stream(rng, 100)
+    back = st.with_values(stamp_ns=np.concatenate([st.stamp_ns[50:], st.stamp_ns[:50]]))
+    with spill_recording(_pieces(Recording({"f": back}, {}), [50])) as sp:
+        assert not sp["f"].sorted
+    with spill_recording(_pieces(Recording({"f": st}, {}), [50])) as sp:
+        assert sp["f"].sorted
+
+
+def test_piece_warnings_are_kept_once(rng: np.random.Generator) -> None:
+    st = _stream(rng, 10)
+    p1 = Recording({"f": st}, {"warnings": ["w1"]})
+    p2 = Recording(
+        {"f": st.with_values(stamp_ns=st.stamp_ns + 10**10)}, {"warnings": ["w1", "w2"]}
+    )
+    with spill_recording([p1, p2]) as sp:
+        assert sp.metadata["warnings"] == ["w1", "w2"]
+
+
+def test_the_spill_is_removed_when_reading_fails(rng: np.random.Generator, tmp_path) -> None:
+    def pieces():
+        yield Recording({"f": _stream(rng, 10)}, {})
+        raise RuntimeError("truncated")
+
+    with pytest.raises(RuntimeError):
+        spill_recording(pieces(), folder=str(tmp_path))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_row_file_round_trip(rng: np.random.Generator, tmp_path) -> None:
+    rf = RowFile(tmp_path / "rows", 18)
+    a, b = rng.normal(size=(7, 18)), rng.normal(size=(11, 18))
+    rf.append(a)
+    rf.append(b)
+    np.testing.assert_array_equal(rf.rows(5, 9), np.vstack([a, b])[5:9])
+    assert rf.rows(15, 40).shape == (3, 18)
