@@ -1,0 +1,98 @@
+"""A long recording estimated in blocks equals the whole-array estimate (1e-9)."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from phri_analysis import streamed
+from phri_analysis.config import load_config, paper_setup
+from phri_analysis.errors import MissingStreamError
+from phri_analysis.estimation.static import is_static_recording
+from phri_analysis.identify import identify
+from phri_analysis.io.spill import spill_recording
+from phri_analysis.io.writers import write_recording
+from phri_analysis.preprocess import pipeline
+from phri_analysis.simulate.static import simulate_static_set
+from phri_analysis.simulate.trial import simulate_identification
+
+
+@pytest.fixture(scope="module")
+def trial_mcap(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    sim = simulate_identification(
+        rng=np.random.default_rng(11), duration_s=30.0, clock_offset_s=-0.003
+    )
+    path = tmp_path_factory.mktemp("long") / "trial.mcap"
+    write_recording(sim.recording, path, fmt="mcap")
+    return path
+
+
+@pytest.fixture
+def small_blocks(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Path:
+    """Blocks from 4096 F/T samples, a 12 s offset search, temporary files in tmp_path."""
+    monkeypatch.setattr(streamed, "STREAM_MIN_SAMPLES", 1 << 12)
+    monkeypatch.setattr(pipeline, "ALIGN_WINDOW_S", 12.0)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    return tmp_path
+
+
+def _rel(x: np.ndarray, y: np.ndarray) -> float:
+    return float(np.max(np.abs(x - y)) / np.max(np.abs(y)))
+
+
+@pytest.mark.parametrize(
+    ("method", "offsets"), [("wls", False), ("consistent", False), ("ols", True)]
+)
+def test_blocks_give_the_whole_array_estimate(
+    trial_mcap: Path,
+    small_blocks: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    method: str,
+    offsets: bool,
+) -> None:
+    cfg = paper_setup()
+    got = identify(trial_mcap, cfg, method=method, offsets=offsets)
+    assert "estimated in blocks" in got.mode_reason
+    assert list(small_blocks.iterdir()) == []  # the spill is gone
+    monkeypatch.setattr(streamed, "STREAM_MIN_SAMPLES", 1 << 40)
+    want = identify(trial_mcap, cfg, method=method, offsets=offsets)
+    assert "estimated in blocks" not in want.mode_reason
+    a, b = got.estimate, want.estimate
+    assert a is not None
+    assert b is not None
+    assert a.samples == b.samples
+    assert a.duration_s == pytest.approx(b.duration_s, rel=1e-12)
+    assert a.clock_offset_s == b.clock_offset_s
+    assert _rel(a.theta, b.theta) < 1e-9
+    assert _rel(a.theta_std, b.theta_std) < 1e-6
+    assert _rel(a.residual_rms, b.residual_rms) < 1e-9
+    assert a.window == b.window
+    assert a.excitation.verdict == b.excitation.verdict
+    if offsets:
+        assert a.offsets is not None
+        assert b.offsets is not None
+        assert _rel(a.offsets, b.offsets) < 1e-9
+    assert got.trusted == want.trusted
+
+
+def test_a_missing_topic_fails_before_the_spill(trial_mcap: Path, small_blocks: Path) -> None:
+    toml = small_blocks.parent / f"{small_blocks.name}.toml"
+    toml.write_text('[streams]\nft_robot = "/no/such/topic"\n')
+    with pytest.raises(MissingStreamError, match="no/such/topic"):
+        identify(trial_mcap, load_config(toml), method="wls")
+    assert list(small_blocks.iterdir()) == []
+
+
+def test_static_holds_are_found_in_blocks_as_whole() -> None:
+    rng = np.random.default_rng(3)
+    static = simulate_static_set(rng=rng).recording
+    moving = simulate_identification(rng=rng, duration_s=8.0).recording
+    for rec in (static, moving):
+        cfg = paper_setup()
+        with spill_recording([rec]) as sp:
+            assert streamed.is_static_spill(sp, cfg) == is_static_recording(rec, cfg)
+    with spill_recording([static]) as sp:
+        assert streamed.is_static_spill(sp, paper_setup())
