@@ -50,7 +50,7 @@ from phri_analysis.io._streams import (
 )
 from phri_analysis.recording import Recording
 
-__all__ = ["iter_mcap", "mcap_conns", "read_mcap", "trial_metadata"]
+__all__ = ["iter_mcap", "mcap_conns", "mcap_spans_ns", "read_mcap", "trial_metadata"]
 
 _DEFAULT_REQUIRE = ("ft_robot", "ft_human", "robot_pose")
 
@@ -334,6 +334,35 @@ def iter_mcap(
     plan.check_present(p.name, require, _declared(plan, summary), cfg, needed_by=needed_by)
     reader = _PieceReader(p, cfg, plan, summary, salvage=salvage)
     return reader.run(require, needed_by, max_messages, max_bytes)
+
+
+def mcap_spans_ns(
+    path: str | os.PathLike[str],
+    config: TrialConfig | None = None,
+    *,
+    extras: bool = False,
+) -> dict[str, tuple[int, int]] | None:
+    """Per stream, (first, last) log time in ns, from the file's summary alone.
+
+    Read from the message indexes of each channel's first and last chunks (a
+    few small records), so log times, not header stamps.  None when the file
+    has no complete summary; a stream without messages is left out.
+    """
+    cfg = config or paper_setup()
+    summary = read_mcap_summary(path)
+    if summary is None:
+        return None
+    p = Path(path)
+    plan = plan_connections(
+        source=p.name, conns=mcap_conns(summary), config=cfg, require=(), extras=extras
+    )
+    out: dict[str, tuple[int, int]] = {}
+    for r in plan.requests:
+        keys = [c.key for c in plan.wanted if c.topic == r.topic]
+        spans = [summary.channel_spans_ns[k] for k in keys if k in summary.channel_spans_ns]
+        if spans:
+            out[r.name] = (min(a for a, _ in spans), max(b for _, b in spans))
+    return out
 
 
 def _declared(plan: ReadPlan, summary: McapSummary) -> set[str]:

@@ -374,3 +374,27 @@ def test_read_mcap_when_the_statistics_count_is_wrong(
     for name in good:
         np.testing.assert_array_equal(got[name].stamp_ns, good[name].stamp_ns)
         np.testing.assert_array_equal(got[name].values, good[name].values)
+
+
+def test_mcap_spans_from_the_summary_are_the_log_time_spans(
+    tmp_path: Path, rng: np.random.Generator
+) -> None:
+    from phri_analysis.io._mcapfile import read_mcap_raw
+    from phri_analysis.io.mcap import mcap_spans_ns
+
+    path = _ros2_library_file(tmp_path / "lib.mcap", rng)
+    spans = mcap_spans_ns(path)
+    raw = read_mcap_raw(path, want=lambda ch: False)
+    by_topic = {raw.channels[c].topic: np.concatenate(t) for c, t in raw.log_times.items()}
+    assert spans == {
+        "ft_robot": (int(by_topic["/ft/robot"].min()), int(by_topic["/ft/robot"].max())),
+        "ft_human": (int(by_topic["/ft/human"].min()), int(by_topic["/ft/human"].max())),
+        "robot_pose": (
+            int(by_topic["/robot/ee_pose"].min()),
+            int(by_topic["/robot/ee_pose"].max()),
+        ),
+    }
+    assert spans["ft_robot"][1] > spans["ft_robot"][0]
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[:-100])  # no footer: no summary to read
+    assert mcap_spans_ns(cut) is None
