@@ -63,7 +63,7 @@ Array = NDArray[np.float64]
 #: Grid samples per block (~65 s at 1 kHz).
 BLOCK_SAMPLES = 1 << 16
 #: Grid (s) processed on either side of a block and dropped.
-OVERLAP_S = 3.0
+OVERLAP_S = 1.0
 #: Stream samples (s) read beyond a block's grid: interpolation, splines, the payload.
 MARGIN_S = 2.0
 #: Rows per pass of the planning scans.
@@ -445,7 +445,11 @@ def iter_blocks(
             interior = replace(filt, schedule=steady_state(filt.schedule))
         assert interior is not None
         use = filt if j0 == 0 else interior
-        out = use(raw.channels[:, :24], out=raw.channels[:, :24].copy())
+        # the operator is linear: filter y = u_robot + u_human (16) once, not each
+        # partner's wrench (preprocess keeps them apart for the study)
+        ch = raw.channels[:, :18]
+        ch[:, 12:18] += raw.channels[:, 18:24]
+        out = use(ch, out=ch)
         k = slice(i0 - j0, i1 - j0)
         yield Block(
             i0 - lo_keep,
@@ -454,5 +458,5 @@ def iter_blocks(
             out[k, 3:6],
             out[k, 6:9],
             out[k, 9:12],
-            out[k, 12:18] + out[k, 18:24],
+            out[k, 12:18],
         )
