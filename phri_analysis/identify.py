@@ -251,10 +251,16 @@ def _streamed(
     from phri_analysis.estimation.estimate import CHUNKED_METHODS
     from phri_analysis.preprocess.blocked import NotStreamableError
     from phri_analysis.sources import trial_roles
-    from phri_analysis.streamed import STREAM_MIN_SAMPLES, fit_spill, is_static_spill, open_spill
+    from phri_analysis.streamed import (
+        STREAM_MIN_SAMPLES,
+        fit_spill,
+        is_long_recording,
+        is_static_spill,
+        open_spill,
+    )
 
     meth = method if method is not None else str(config.section("estimation").get("method", "wls"))
-    if meth not in CHUNKED_METHODS or static is True:
+    if meth not in CHUNKED_METHODS or static is True or not is_long_recording(path, config):
         return None
     roles, needed_by = trial_roles(config, method=method)
     sp = open_spill(path, config, require=roles, needed_by=needed_by)

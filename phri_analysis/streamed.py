@@ -39,7 +39,15 @@ from phri_analysis.config import TrialConfig
 from phri_analysis.io.spill import RowFile, Spill, spill_recording
 from phri_analysis.recording import Recording
 
-__all__ = ["STREAM_MIN_SAMPLES", "StreamedFit", "fit_spill", "is_static_spill", "open_spill"]
+__all__ = [
+    "STREAM_MIN_SAMPLES",
+    "StreamedFit",
+    "estimate_long",
+    "fit_spill",
+    "is_long_recording",
+    "is_static_spill",
+    "open_spill",
+]
 
 Array = NDArray[np.float64]
 
@@ -47,6 +55,31 @@ Array = NDArray[np.float64]
 STREAM_MIN_SAMPLES = 1 << 17
 #: Every this many pose rows enter the millimetre check of a spilled recording.
 _UNIT_STRIDE = 16
+
+
+def is_long_recording(path: str | os.PathLike[str], config: TrialConfig) -> bool:
+    """True for a bare MCAP file whose summary counts ``STREAM_MIN_SAMPLES`` or more
+    messages on the reference F/T topic, or counts nothing (unknown: it may be long).
+    Read from the summary alone (no message is decoded)."""
+    from phri_analysis.io import detect_format
+    from phri_analysis.io._mcapfile import read_mcap_summary
+
+    if detect_format(path) != "mcap":
+        return False
+    summary = read_mcap_summary(path)
+    if summary is None or summary.counts is None:
+        return summary is not None
+    sensors = config.wrench_sensors()
+    ref = next((s for s in sensors if s.name == "ft_robot"), sensors[0] if sensors else None)
+    if ref is None:
+        return False
+    bare = ref.topic.lstrip("/")
+    counts = [
+        summary.counts.get(cid, 0)
+        for cid, ch in summary.channels.items()
+        if ch.topic.lstrip("/") == bare
+    ]
+    return bool(counts) and max(counts) >= STREAM_MIN_SAMPLES
 
 
 def open_spill(
@@ -203,8 +236,9 @@ def fit_spill(
     offsets: bool,
     causal: bool,
     require: Collection[str] | str | None,
+    diagnose: bool = True,
 ) -> StreamedFit:
-    """Preprocess ``sp`` in blocks, fit it in chunks, diagnose it on a window."""
+    """Preprocess ``sp`` in blocks, fit it in chunks, diagnose it on a window (``diagnose``)."""
     from phri_analysis.estimation.diagnosis import diagnose_trial
     from phri_analysis.estimation.estimate import _flag, _options, estimate_chunked
     from phri_analysis.estimation.streaming import ChunkedProblem
@@ -229,14 +263,54 @@ def fit_spill(
         require=require,
         source=str(path),
     )
+    reason = f"time series, {plan.n * plan.dt_s:.0f} s estimated in blocks (bounded memory)"
+    if not diagnose:
+        return StreamedFit(est, None, None, plan.log.mode, reason)
     rec_w, win = _diagnosis_window(sp, plan)
     sig_w = preprocess(rec_w, config, mode=mode, clock_offset_s=plan.log.clock_offset_s)
     diag = diagnose_trial(rec_w, sig_w, est, config)
-    reason = (
-        f"time series, {plan.n * plan.dt_s:.0f} s estimated in blocks (bounded memory); "
-        f"diagnosed on {win[0]:.1f}-{win[1]:.1f} s, the stretch of most rotation"
-    )
+    reason += f"; diagnosed on {win[0]:.1f}-{win[1]:.1f} s, the stretch of most rotation"
     return StreamedFit(est, diag, sig_w, plan.log.mode, reason)
+
+
+def estimate_long(
+    path: str | os.PathLike[str],
+    config: TrialConfig,
+    *,
+    method: str | None = None,
+    offsets: bool = False,
+    causal: bool = False,
+    needed_by: str = "needed by batch estimate",
+) -> Any:
+    """The :class:`~phri_analysis.estimation.estimate.Estimate` of a long recording in
+    blocks (``phri batch estimate``, no diagnosis), or None when ``path`` is not one
+    (:func:`is_long_recording`), its method needs the whole arrays or its stamps do not
+    increase: the caller then reads it whole."""
+    from phri_analysis.estimation.estimate import CHUNKED_METHODS
+    from phri_analysis.preprocess.blocked import NotStreamableError
+    from phri_analysis.sources import required_roles
+
+    meth = method if method is not None else str(config.section("estimation").get("method", "wls"))
+    if meth not in CHUNKED_METHODS or not is_long_recording(path, config):
+        return None
+    sp = open_spill(path, config, require=required_roles(config), needed_by=needed_by)
+    if sp is None:
+        return None
+    with sp:
+        try:
+            fit = fit_spill(
+                sp,
+                path,
+                config,
+                method=method,
+                offsets=offsets,
+                causal=causal,
+                require=None,
+                diagnose=False,
+            )
+        except NotStreamableError:
+            return None
+    return fit.estimate
 
 
 def _duration(plan: Any) -> float:

@@ -55,13 +55,26 @@ def jsonable(value: Any) -> Any:
 
 
 def estimate_recording(task: EstimateTask) -> dict[str, Any]:
-    """read_trial -> preprocess -> estimate -> ``Estimate.to_dict()`` (JSON types)."""
+    """read_trial -> preprocess -> estimate -> ``Estimate.to_dict()`` (JSON types); a long
+    MCAP recording by :func:`phri_analysis.streamed.estimate_long`."""
     from phri_analysis.estimation import estimate
     from phri_analysis.preprocess import preprocess
     from phri_analysis.sources import read_trial
+    from phri_analysis.streamed import estimate_long
 
-    recording = read_trial(task.path, task.config, method=task.method, command="batch estimate")
-    signals = preprocess(recording, task.config, mode=task.mode)
-    est = estimate(signals, method=task.method, offsets=task.offsets, config=task.config)
+    # a long MCAP recording in blocks (bounded memory), anything else whole
+    est = estimate_long(
+        task.path,
+        task.config,
+        method=task.method,
+        offsets=task.offsets,
+        causal=task.mode == "causal",
+    )
+    if est is None:
+        recording = read_trial(
+            task.path, task.config, method=task.method, command="batch estimate"
+        )
+        signals = preprocess(recording, task.config, mode=task.mode)
+        est = estimate(signals, method=task.method, offsets=task.offsets, config=task.config)
     out: dict[str, Any] = jsonable(est.to_dict())
     return out
