@@ -96,3 +96,20 @@ def test_static_holds_are_found_in_blocks_as_whole() -> None:
             assert streamed.is_static_spill(sp, cfg) == is_static_recording(rec, cfg)
     with spill_recording([static]) as sp:
         assert streamed.is_static_spill(sp, paper_setup())
+
+
+def test_batch_estimate_takes_the_blocks_too(
+    trial_mcap: Path, small_blocks: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from phri_analysis.execution.tasks import EstimateTask, estimate_recording
+
+    cfg = paper_setup()
+    assert streamed.is_long_recording(trial_mcap, cfg)
+    task = EstimateTask(path=trial_mcap, config=cfg, method="wls")
+    got = estimate_recording(task)
+    monkeypatch.setattr(streamed, "STREAM_MIN_SAMPLES", 1 << 40)
+    assert not streamed.is_long_recording(trial_mcap, cfg)
+    want = estimate_recording(task)
+    assert got["samples"] == want["samples"]
+    assert _rel(np.array(got["theta"]), np.array(want["theta"])) < 1e-9
+    assert list(small_blocks.iterdir()) == []
