@@ -18,6 +18,7 @@ strings are ``uint32`` length + bytes without NUL, stamps are ``uint32``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -125,8 +126,16 @@ class Decoded:
     frame_varies: bool
 
 
+def _field(rows: NDArray[np.uint8], off: int, fmt: Any) -> NDArray[Any]:
+    """The field at byte ``off`` of every row, as a strided view (no copy; rows C-contiguous)."""
+    size = rows.shape[1]
+    dt = np.dtype({"names": ["f"], "formats": [fmt], "offsets": [off], "itemsize": size})
+    out: NDArray[Any] = rows.view(dt)[:, 0]["f"]
+    return out
+
+
 def _u32(rows: NDArray[np.uint8], off: int) -> NDArray[np.uint32]:
-    return np.ascontiguousarray(rows[:, off : off + 4]).view("<u4")[:, 0]
+    return _field(rows, off, "<u4")
 
 
 def decode_block(msgtype: str, rows: NDArray[np.uint8], *, ros1: bool) -> Decoded | None:
@@ -139,6 +148,7 @@ def decode_block(msgtype: str, rows: NDArray[np.uint8], *, ros1: bool) -> Decode
     t = normalize_type(msgtype)
     if t not in FIXED_TYPES or rows.ndim != 2 or rows.shape[0] == 0:
         return None
+    rows = np.ascontiguousarray(rows)  # fields are read as strided views of it
     n, size = rows.shape
     if not ros1 and (size < 4 or bytes(rows[0, :4]) != _CDR_HEADER):
         return None
@@ -165,14 +175,10 @@ def decode_block(msgtype: str, rows: NDArray[np.uint8], *, ros1: bool) -> Decode
     lay = layout_for(t, frame_len, child_len, ros1=ros1)
     if lay is None or lay.size != size:
         return None
-    sec_col = np.ascontiguousarray(rows[:, lay.sec : lay.sec + 4]).view("<u4" if ros1 else "<i4")
-    nsec_col = _u32(rows, lay.nsec)
-    stamp_ns = sec_col[:, 0].astype(np.int64) * 1_000_000_000 + nsec_col.astype(np.int64)
-    vals = (
-        np.ascontiguousarray(rows[:, lay.values : lay.values + 8 * lay.n_values])
-        .view("<f8")
-        .astype(np.float64, copy=False)
-    )
+    stamp_ns = _field(rows, lay.sec, "<u4" if ros1 else "<i4").astype(np.int64)
+    stamp_ns *= 1_000_000_000
+    stamp_ns += _u32(rows, lay.nsec)
+    vals = np.array(_field(rows, lay.values, ("<f8", (lay.n_values,))), dtype=np.float64)
     fa, fb = lay.frame
     frame_id = bytes(rows[0, fa:fb]).decode("utf-8", "replace")
     varies = bool(n > 1 and fb > fa and np.any(rows[:, fa:fb] != rows[0, fa:fb]))

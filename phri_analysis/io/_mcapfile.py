@@ -632,8 +632,9 @@ def _chunk(
     all_off = np.concatenate([e[:, 1] for _, e in indexes]).astype(np.int64)
     # starts and ends sorted apart (no argsort): the k-th end is the k-th start's
     # exactly when no two records overlap, which is what the check below asks
-    so = np.sort(all_off)
-    ends = np.sort(all_off + 9 + lens_all)
+    # stable: a merge of the channels' runs, each ascending in the rule (timsort)
+    so = np.sort(all_off, kind="stable")
+    ends = np.sort(all_off + 9 + lens_all, kind="stable")
     gap_starts = np.concatenate([[0], ends])
     gap_ends = np.concatenate([so, [len(arr)]])
     if np.any(gap_ends < gap_starts):  # overlapping index entries: the indexes are corrupt

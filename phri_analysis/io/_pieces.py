@@ -47,7 +47,9 @@ def _joined(a: StreamParts, b: StreamParts) -> StreamParts:
 
 def _take(p: StreamParts, keep: NDArray[np.bool_]) -> StreamParts:
     out = StreamParts(frame_ids=set(p.frame_ids))
-    if p.log and keep.any():
+    if p.log and keep.all():  # the rule (stamps that do not go back): no copy
+        out.log, out.stamp, out.values = list(p.log), list(p.stamp), list(p.values)
+    elif p.log and keep.any():
         log, stamp, values = _one(p)
         out.log, out.stamp, out.values = [log[keep]], [stamp[keep]], [values[keep]]
     return out
