@@ -94,8 +94,8 @@ def register(app: typer.Typer) -> None:
         from phri_analysis.config import load_config
         from phri_analysis.io import import_recording
 
-        rec = import_recording(recording, out, load_config(config), force=force, salvage=salvage)
-        n = sum(len(s) for s in rec.streams.values())
-        typer.echo(f"wrote {out}: {len(rec.streams)} streams, {n} samples")
-        for w in rec.warnings:
+        done = import_recording(recording, out, load_config(config), force=force, salvage=salvage)
+        n = sum(done.samples.values())
+        typer.echo(f"wrote {out}: {len(done.samples)} streams, {n} samples")
+        for w in done.warnings:
             typer.echo(f"warning: {w}", err=True)

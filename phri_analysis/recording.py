@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -37,6 +37,7 @@ __all__ = [
     "StreamKind",
     "read_parquet",
     "write_parquet",
+    "write_parquet_rows",
 ]
 
 StreamKind = Literal["wrench", "pose", "twist", "markers", "joints", "other"]
@@ -264,51 +265,82 @@ def write_parquet(
     """Write ``recording`` to one Parquet file, atomically.
 
     Layout: one row per sample with ``stream`` (dictionary), ``stamp_ns``
-    (int64) and ``values`` (list<float64>); stream metadata and the
-    recording's metadata as JSON in the schema metadata.
+    (int64) and ``values`` (list<float64>), each stream's rows together; stream
+    metadata and the recording's metadata as JSON in the schema metadata.
     """
-    names = list(recording.streams)
-    lengths = [len(recording.streams[n]) for n in names]
-    stream_idx = np.repeat(np.arange(len(names), dtype=np.int32), lengths)
-    stamps = (
-        np.concatenate([recording.streams[n].stamp_ns for n in names])
-        if names
-        else np.zeros(0, np.int64)
-    )
-    flat = [recording.streams[n].values.reshape(-1) for n in names]
-    offsets = np.concatenate(
-        [[0], np.cumsum([recording.streams[n].values.size for n in names])]
-    ).astype(np.int64)
-    row_offsets: list[NDArray[np.int64]] = []
-    for n, start in zip(names, offsets[:-1], strict=True):
-        s = recording.streams[n]
-        k = s.values.shape[1]
-        row_offsets.append(start + np.arange(len(s), dtype=np.int64) * k)
-    all_offsets = np.concatenate([*row_offsets, [offsets[-1]]]).astype(np.int64)
-    values = pa.LargeListArray.from_arrays(
-        _arrow(all_offsets, pa.int64()),
-        _arrow(np.concatenate(flat) if flat else np.zeros(0), pa.float64()),
-    )
-    table = pa.table(
-        {
-            "stream": pa.DictionaryArray.from_arrays(
-                _arrow(stream_idx, pa.int32()), _arrow_strings(names)
-            ),
-            "stamp_ns": _arrow(stamps, pa.int64()),
-            "values": values,
-        }
-    )
+    streams = recording.streams
+
+    def rows(name: str) -> Iterator[tuple[NDArray[np.int64], NDArray[np.float64]]]:
+        yield streams[name].stamp_ns, streams[name].values
+
+    return write_parquet_rows(dict(streams), recording.metadata, rows, path, force=force)
+
+
+def write_parquet_rows(
+    streams: Mapping[str, Stream],
+    metadata: Mapping[str, Any],
+    rows: Callable[[str], Iterator[tuple[NDArray[np.int64], NDArray[np.float64]]]],
+    path: str | os.PathLike[str],
+    *,
+    force: bool = False,
+) -> Path:
+    """:func:`write_parquet` of streams given block by block (bounded memory).
+
+    streams : name -> the stream's metadata (its rows are not read); rows(name) :
+    that stream's (stamp_ns (m,), values (m, k)) blocks in order.  Each block is
+    one row group.
+    """
+    names = list(streams)
     meta = {
         "phri_format": _FORMAT_VERSION,
-        "streams": {n: recording.streams[n].meta() for n in names},
-        "metadata": dict(recording.metadata),
+        "streams": {n: streams[n].meta() for n in names},
+        "metadata": dict(metadata),
     }
-    table = table.replace_schema_metadata(
-        {"phri": json.dumps(meta, default=json_default_with_mappings)}
-    )
+    dictionary = _arrow_strings(names)
+    writer: pq.ParquetWriter | None = None
     with atomic_path(path, force=force) as tmp:
-        pq.write_table(table, tmp)
+        try:
+            for i, name in enumerate(names):
+                for stamps, values in rows(name):
+                    table = _rows_table(i, dictionary, stamps, values)
+                    if writer is None:
+                        schema = table.schema.with_metadata(
+                            {"phri": json.dumps(meta, default=json_default_with_mappings)}
+                        )
+                        writer = pq.ParquetWriter(tmp, schema)
+                    writer.write_table(table.cast(writer.schema))
+            if writer is None:  # no samples at all: an empty table with the metadata
+                empty = _rows_table(0, dictionary, np.zeros(0, np.int64), np.zeros((0, 1)))
+                schema = empty.schema.with_metadata(
+                    {"phri": json.dumps(meta, default=json_default_with_mappings)}
+                )
+                writer = pq.ParquetWriter(tmp, schema)
+                writer.write_table(empty.cast(schema))
+        finally:
+            if writer is not None:
+                writer.close()
     return Path(path)
+
+
+def _rows_table(
+    index: int, dictionary: pa.Array, stamps: NDArray[np.int64], values: NDArray[np.float64]
+) -> pa.Table:
+    """One block of one stream as the Parquet layout's columns."""
+    v = np.ascontiguousarray(values, dtype=np.float64)
+    m = len(stamps)
+    k = v.shape[1] if v.ndim == 2 else 1
+    offsets = np.arange(m + 1, dtype=np.int64) * k
+    return pa.table(
+        {
+            "stream": pa.DictionaryArray.from_arrays(
+                _arrow(np.full(m, index, dtype=np.int32), pa.int32()), dictionary
+            ),
+            "stamp_ns": _arrow(np.asarray(stamps, dtype=np.int64), pa.int64()),
+            "values": pa.LargeListArray.from_arrays(
+                _arrow(offsets, pa.int64()), _arrow(v.reshape(-1), pa.float64())
+            ),
+        }
+    )
 
 
 def read_parquet(path: str | os.PathLike[str]) -> Recording:

@@ -29,14 +29,20 @@ from __future__ import annotations
 import os
 from collections.abc import Collection
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from phri_analysis.config import TrialConfig
-from phri_analysis.io.spill import RowFile, Spill, spill_recording
+from phri_analysis.io.spill import (
+    LONG_SAMPLES,
+    RowFile,
+    Spill,
+    is_long_mcap,
+    spill_recording,
+    unit_warnings,
+)
 from phri_analysis.recording import Recording
 
 __all__ = [
@@ -52,34 +58,12 @@ __all__ = [
 Array = NDArray[np.float64]
 
 #: F/T samples from which a recording is estimated in blocks (~2 min at 1 kHz).
-STREAM_MIN_SAMPLES = 1 << 17
-#: Every this many pose rows enter the millimetre check of a spilled recording.
-_UNIT_STRIDE = 16
+STREAM_MIN_SAMPLES = LONG_SAMPLES
 
 
 def is_long_recording(path: str | os.PathLike[str], config: TrialConfig) -> bool:
-    """True for a bare MCAP file whose summary counts ``STREAM_MIN_SAMPLES`` or more
-    messages on the reference F/T topic, or counts nothing (unknown: it may be long).
-    Read from the summary alone (no message is decoded)."""
-    from phri_analysis.io import detect_format
-    from phri_analysis.io._mcapfile import read_mcap_summary
-
-    if detect_format(path) != "mcap":
-        return False
-    summary = read_mcap_summary(path)
-    if summary is None or summary.counts is None:
-        return summary is not None
-    sensors = config.wrench_sensors()
-    ref = next((s for s in sensors if s.name == "ft_robot"), sensors[0] if sensors else None)
-    if ref is None:
-        return False
-    bare = ref.topic.lstrip("/")
-    counts = [
-        summary.counts.get(cid, 0)
-        for cid, ch in summary.channels.items()
-        if ch.topic.lstrip("/") == bare
-    ]
-    return bool(counts) and max(counts) >= STREAM_MIN_SAMPLES
+    """:func:`~phri_analysis.io.spill.is_long_mcap` with ``STREAM_MIN_SAMPLES``."""
+    return is_long_mcap(path, config, min_samples=STREAM_MIN_SAMPLES)
 
 
 def open_spill(
@@ -98,28 +82,8 @@ def open_spill(
     if config.pose.source not in ("", "topic"):
         return None
     sp = spill_recording(iter_mcap(path, config, require=require, needed_by=needed_by))
-    sp.metadata["warnings"] = list(sp.metadata.get("warnings", [])) + _unit_warnings(sp, path)
+    sp.metadata["warnings"] = [*sp.metadata.get("warnings", []), *unit_warnings(sp, path)]
     return sp
-
-
-def _unit_warnings(sp: Spill, path: str | os.PathLike[str]) -> list[str]:
-    """io's millimetre warning, from every ``_UNIT_STRIDE``-th row of each pose stream."""
-    from phri_analysis.io import _MAX_PLAUSIBLE_POSITION_M
-
-    out = []
-    for name, st in sp.streams.items():
-        if st.template.kind != "pose" or st.n == 0:
-            continue
-        norms = [np.linalg.norm(v[::_UNIT_STRIDE, :3], axis=1) for _, _, v in st.blocks(1 << 18)]
-        allv = np.concatenate(norms)
-        median = float(np.nanmedian(allv)) if np.any(np.isfinite(allv)) else 0.0
-        if median > _MAX_PLAUSIBLE_POSITION_M:
-            out.append(
-                f"{Path(path).name}: stream {name}: positions have a median distance of "
-                f"{median:.4g} m from the origin; metres are declared, the values look like "
-                "millimetres (divide by 1000 or fix the publisher)"
-            )
-    return out
 
 
 def is_static_spill(sp: Spill, config: TrialConfig) -> bool:

@@ -10,8 +10,10 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from phri_analysis.config import TrialConfig
 from phri_analysis.errors import FormatError, RecordingError
@@ -19,9 +21,14 @@ from phri_analysis.io.inspect import RecordingInfo, TopicInfo, inspect_recording
 from phri_analysis.io.writers import FORMATS, write_recording
 from phri_analysis.recording import Recording
 
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
+
 __all__ = [
     "FORMATS",
     "READ_FORMATS",
+    "Imported",
     "RecordingInfo",
     "TopicInfo",
     "detect_format",
@@ -322,6 +329,15 @@ def _check_required(
     raise MissingStreamError(msg)
 
 
+@dataclass(frozen=True)
+class Imported:
+    """What ``phri import`` wrote: the Parquet file, samples per stream, the warnings."""
+
+    path: Path
+    samples: dict[str, int]
+    warnings: tuple[str, ...]
+
+
 def import_recording(
     path: str | os.PathLike[str],
     out: str | os.PathLike[str],
@@ -329,27 +345,66 @@ def import_recording(
     *,
     force: bool = False,
     salvage: bool = False,
-) -> Recording:
+) -> Imported:
     """``phri import``: every stream of ``path`` into the Parquet file ``out``.
 
     Any subset of streams: the configured roles that are present and every
     other topic of a readable type under its own name (``extras`` of
     :func:`read_recording`).  RecordingError when nothing is readable;
     OutputExistsError before any reading when ``out`` exists without ``force``;
-    ``salvage`` as in :func:`read_recording`.
+    ``salvage`` as in :func:`read_recording`.  A long MCAP file
+    (:func:`~phri_analysis.io.spill.is_long_mcap`) is read in pieces into a spill
+    and written from it block by block: the same file in bounded memory.
     """
+    from phri_analysis.config import paper_setup
     from phri_analysis.fsutil import check_output
+    from phri_analysis.io.spill import is_long_mcap
     from phri_analysis.recording import write_parquet
 
     check_output(out, force=force)  # fail before the (possibly long) import
+    cfg = config or paper_setup()
+    if is_long_mcap(path, cfg) and cfg.streams.mocap_file is None:
+        return _import_in_pieces(path, out, cfg, force=force, salvage=salvage)
     rec = read_recording(path, config, require=(), extras=True, salvage=salvage)
     if not rec.streams:
-        topics = rec.metadata.get("topics") or {}
-        listed = ", ".join(f"{t} ({m})" for t, m in sorted(topics.items())) or "(none)"
-        msg = (
-            f"{Path(path).name}: no stream phri can read (wrench, pose, twist, TF child "
-            f"frames, mocap); topics present: {listed}"
-        )
-        raise RecordingError(msg)
+        _nothing_readable(path, rec.metadata)
     write_parquet(rec, out, force=force)
-    return rec
+    return Imported(Path(out), {n: len(s) for n, s in rec.streams.items()}, rec.warnings)
+
+
+def _nothing_readable(path: str | os.PathLike[str], metadata: Mapping[str, Any]) -> None:
+    topics = metadata.get("topics") or {}
+    listed = ", ".join(f"{t} ({m})" for t, m in sorted(topics.items())) or "(none)"
+    msg = (
+        f"{Path(path).name}: no stream phri can read (wrench, pose, twist, TF child "
+        f"frames, mocap); topics present: {listed}"
+    )
+    raise RecordingError(msg)
+
+
+def _import_in_pieces(
+    path: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    config: TrialConfig,
+    *,
+    force: bool,
+    salvage: bool,
+) -> Imported:
+    from phri_analysis.io.mcap import iter_mcap
+    from phri_analysis.io.spill import spill_recording, unit_warnings
+    from phri_analysis.recording import Recording, write_parquet_rows
+
+    pieces = iter_mcap(path, config, require=(), extras=True, salvage=salvage)
+    with spill_recording(pieces) as sp:
+        head = Recording({n: s.template for n, s in sp.streams.items()}, sp.metadata)
+        warnings = (*head.warnings, *unit_warnings(sp, path))
+        if not sp.streams:
+            _nothing_readable(path, sp.metadata)
+
+        def rows(name: str) -> Iterator[tuple[NDArray[np.int64], NDArray[np.float64]]]:
+            for _, s, v in sp[name].blocks(1 << 18):
+                yield s, v
+
+        meta = {**head.metadata, "warnings": list(warnings)}
+        write_parquet_rows(head.streams, meta, rows, out, force=force)
+        return Imported(Path(out), {n: s.n for n, s in sp.streams.items()}, warnings)

@@ -15,6 +15,7 @@ and the caller reads it whole (the whole-array path sorts and reports it).
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 from collections.abc import Iterable, Iterator
@@ -25,10 +26,22 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from phri_analysis.config import TrialConfig
 from phri_analysis.recording import Recording, Stream
 
-__all__ = ["INDEX_STRIDE", "RowFile", "Spill", "SpilledStream", "spill_recording"]
+__all__ = [
+    "INDEX_STRIDE",
+    "LONG_SAMPLES",
+    "RowFile",
+    "Spill",
+    "SpilledStream",
+    "is_long_mcap",
+    "spill_recording",
+    "unit_warnings",
+]
 
+#: F/T samples from which a recording is long (~2 min at 1 kHz): read in pieces.
+LONG_SAMPLES = 1 << 17
 #: One stamp in this many is kept in memory to find a time window's rows.
 INDEX_STRIDE = 1024
 
@@ -213,3 +226,57 @@ class RowFile:
         m = max(0, i1 - i0)
         v = np.fromfile(self.path, dtype=np.float64, count=m * self.k, offset=i0 * self.k * _F8)
         return v.reshape(m, self.k)
+
+
+def is_long_mcap(
+    path: str | os.PathLike[str], config: TrialConfig, *, min_samples: int | None = None
+) -> bool:
+    """True for a bare MCAP file whose summary counts ``min_samples`` or more messages
+    on the reference F/T topic (``ft_robot``, else the first sensor), or declares no
+    counts (it may be long); min_samples : default ``LONG_SAMPLES``.  From the
+    summary alone: no message is decoded."""
+    from phri_analysis.io import detect_format
+    from phri_analysis.io._mcapfile import read_mcap_summary
+
+    if detect_format(path) != "mcap":
+        return False
+    summary = read_mcap_summary(path)
+    if summary is None or summary.counts is None:
+        return summary is not None
+    sensors = config.wrench_sensors()
+    ref = next((s for s in sensors if s.name == "ft_robot"), sensors[0] if sensors else None)
+    if ref is None:
+        return False
+    bare = ref.topic.lstrip("/")
+    counts = [
+        summary.counts.get(cid, 0)
+        for cid, ch in summary.channels.items()
+        if ch.topic.lstrip("/") == bare
+    ]
+    return bool(counts) and max(counts) >= (LONG_SAMPLES if min_samples is None else min_samples)
+
+
+#: Every this many pose rows enter the millimetre check of a spilled recording.
+_UNIT_STRIDE = 16
+
+
+def unit_warnings(sp: Spill, path: str | os.PathLike[str]) -> list[str]:
+    """io's millimetre warning for a spill: the median position norm of every
+    ``_UNIT_STRIDE``-th row of each pose stream (the whole stream's, in memory, is
+    what :func:`phri_analysis.io.read_recording` takes)."""
+    from phri_analysis.io import _MAX_PLAUSIBLE_POSITION_M
+
+    out = []
+    for name, st in sp.streams.items():
+        if st.template.kind != "pose" or st.n == 0:
+            continue
+        rows = [np.linalg.norm(v[::_UNIT_STRIDE, :3], axis=1) for _, _, v in st.blocks(1 << 18)]
+        norms = np.concatenate(rows)
+        median = float(np.nanmedian(norms)) if np.any(np.isfinite(norms)) else 0.0
+        if median > _MAX_PLAUSIBLE_POSITION_M:
+            out.append(
+                f"{Path(path).name}: stream {name}: positions have a median distance of "
+                f"{median:.4g} m from the origin; metres are declared, the values look like "
+                "millimetres (divide by 1000 or fix the publisher)"
+            )
+    return out

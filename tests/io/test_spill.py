@@ -92,3 +92,38 @@ def test_row_file_round_trip(rng: np.random.Generator, tmp_path) -> None:
     rf.append(b)
     np.testing.assert_array_equal(rf.rows(5, 9), np.vstack([a, b])[5:9])
     assert rf.rows(15, 40).shape == (3, 18)
+
+
+def test_a_long_mcap_imports_in_pieces_to_the_same_parquet(
+    tmp_path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from phri_analysis.config import paper_setup
+    from phri_analysis.io import import_recording, spill
+    from phri_analysis.io.writers import write_recording
+    from phri_analysis.recording import read_parquet
+    from phri_analysis.simulate.trial import simulate_identification
+
+    sim = simulate_identification(rng=np.random.default_rng(5), duration_s=6.0)
+    mcap = write_recording(sim.recording, tmp_path / "t.mcap", fmt="mcap")
+    whole = import_recording(mcap, tmp_path / "whole.parquet")
+    monkeypatch.setattr(spill, "LONG_SAMPLES", 1000)
+    assert spill.is_long_mcap(mcap, paper_setup())
+    calls = []
+    real = spill.spill_recording
+
+    def spy(pieces, **kw):  # the import goes through the spill
+        calls.append(1)
+        return real(pieces, **kw)
+
+    monkeypatch.setattr(spill, "spill_recording", spy)
+    pieces = import_recording(mcap, tmp_path / "pieces.parquet")
+    assert calls == [1]
+    assert pieces.samples == whole.samples
+    assert pieces.warnings == whole.warnings
+    a, b = read_parquet(pieces.path), read_parquet(whole.path)
+    assert a.metadata == b.metadata
+    assert list(a.streams) == list(b.streams)
+    for name in a.streams:
+        np.testing.assert_array_equal(a[name].stamp_ns, b[name].stamp_ns)
+        np.testing.assert_array_equal(a[name].values, b[name].values)
+        assert a[name].meta() == b[name].meta()
