@@ -26,6 +26,8 @@ __all__ = ["PieceCutter"]
 def _one(p: StreamParts) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
     if not p.log:
         return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 0))
+    if len(p.log) == 1:
+        return p.log[0], p.stamp[0], p.values[0]
     return (
         np.concatenate(p.log),
         np.concatenate(p.stamp),

@@ -564,15 +564,17 @@ class Accumulator:
         p.stamp.append(np.array([b for _, b, _ in items], dtype=np.int64))
         p.values.append(np.array([c for _, _, c in items], dtype=np.float64))
 
-    def take_parts(self) -> dict[str, StreamParts]:
-        """The samples decoded since the last call, per stream (one array each, in
-        arrival order); forgotten here (the frame ids seen are kept)."""
+    def take_parts(self, *, join: bool = True) -> dict[str, StreamParts]:
+        """The samples decoded since the last call, per stream (in arrival order; one
+        array each when ``join``); forgotten here (the frame ids seen are kept)."""
         for name in list(self._pending):
             self._flush(name)
         out: dict[str, StreamParts] = {}
         for name, p in self.parts.items():
             out[name] = StreamParts(frame_ids=set(p.frame_ids))
-            if p.log:
+            if not join:
+                out[name].log, out[name].stamp, out[name].values = p.log, p.stamp, p.values
+            elif p.log:
                 out[name].log = [np.concatenate(p.log)]
                 out[name].stamp = [np.concatenate(p.stamp)]
                 out[name].values = [np.concatenate(p.values)]

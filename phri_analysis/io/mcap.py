@@ -215,7 +215,7 @@ def _read_indexed(
     gathered = _Gathered({name: b.n for name, b in _budgets(plan, summary).items()})
     for blocks in iter_mcap_raw(p, raw, want=lambda ch: ch.id in ids, salvage=salvage):
         feed(acc, _piece_blocks(plan, blocks), p.name, desers)
-        gathered.add(acc.take_parts())
+        gathered.add(acc.take_parts(join=False))
     meta = plan.metadata(_metadata(p, raw, summary, raw.warnings))
     rec = acc.finish(cfg, meta, parts=gathered.parts())
     plan.check(p.name, require, rec, cfg, needed_by=needed_by)
@@ -233,30 +233,37 @@ class _Gathered:
 
     def add(self, parts: Mapping[str, StreamParts]) -> None:
         for name, p in parts.items():
-            rest = self.rest.setdefault(name, StreamParts())
-            rest.frame_ids |= p.frame_ids
-            if not p.log:
-                continue
-            log, stamp, values = p.log[0], p.stamp[0], p.values[0]
-            size = self.sizes.get(name, 0)
-            if name not in self.filled and size >= len(log) and not rest.log:
-                arrays = StreamParts(
-                    [np.empty(size, np.int64)],
-                    [np.empty(size, np.int64)],
-                    [np.empty((size, values.shape[1]))],
-                )
-                self.filled[name] = (arrays, 0)
-            if name in self.filled and not rest.log:
-                arrays, n = self.filled[name]
-                if n + len(log) <= size and values.shape[1] == arrays.values[0].shape[1]:
-                    arrays.log[0][n : n + len(log)] = log
-                    arrays.stamp[0][n : n + len(log)] = stamp
-                    arrays.values[0][n : n + len(log)] = values
-                    self.filled[name] = (arrays, n + len(log))
-                    continue
-            rest.log.append(log)
-            rest.stamp.append(stamp)
-            rest.values.append(values)
+            self.rest.setdefault(name, StreamParts()).frame_ids |= p.frame_ids
+            for log, stamp, values in zip(p.log, p.stamp, p.values, strict=True):
+                self._put(name, log, stamp, values)
+
+    def _put(
+        self,
+        name: str,
+        log: NDArray[np.int64],
+        stamp: NDArray[np.int64],
+        values: NDArray[np.float64],
+    ) -> None:
+        rest = self.rest[name]
+        size = self.sizes.get(name, 0)
+        if name not in self.filled and size >= len(log) and not rest.log:
+            arrays = StreamParts(
+                [np.empty(size, np.int64)],
+                [np.empty(size, np.int64)],
+                [np.empty((size, values.shape[1]))],
+            )
+            self.filled[name] = (arrays, 0)
+        if name in self.filled and not rest.log:
+            arrays, n = self.filled[name]
+            if n + len(log) <= size and values.shape[1:] == arrays.values[0].shape[1:]:
+                arrays.log[0][n : n + len(log)] = log
+                arrays.stamp[0][n : n + len(log)] = stamp
+                arrays.values[0][n : n + len(log)] = values
+                self.filled[name] = (arrays, n + len(log))
+                return
+        rest.log.append(log)
+        rest.stamp.append(stamp)
+        rest.values.append(values)
 
     def parts(self) -> dict[str, StreamParts]:
         """Every stream's samples: the filled arrays (cut to their samples), then the rest."""
