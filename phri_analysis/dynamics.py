@@ -259,26 +259,27 @@ def check_consistency(theta: ArrayLike, *, tol: float = 0.0) -> ConsistencyRepor
     return ConsistencyReport(not failures, tuple(failures), float(eig_P[0]), moments)
 
 
-def regressor_features(a: Array, g: Array, omega: Array, omega_dot: Array) -> Array:
+def regressor_features(
+    a: Array, g: Array, omega: Array, omega_dot: Array, *, out: Array | None = None
+) -> Array:
     """The twelve features (N, 12) of which Φ (18) is a fixed linear map.
 
     ``f = [a - g, ω̇, ω_x², ω_xω_y, ω_xω_z, ω_y², ω_yω_z, ω_z²]`` and
     ``Φ_k = Σ_m f_km FEATURE_BASIS[m]``: sums of products of Φ over samples
-    reduce to a 12 × 12 Gram of the features.
+    reduce to a 12 × 12 Gram of the features.  a, g, omega, omega_dot : (N, 3)
+    in r; out : an (N, 12) float64 array (a view, e.g. of a Fortran-ordered
+    buffer) to fill instead of a new one.
     """
-    w = omega
-    return np.column_stack(
-        [
-            a - g,
-            omega_dot,
-            w[:, 0] * w[:, 0],
-            w[:, 0] * w[:, 1],
-            w[:, 0] * w[:, 2],
-            w[:, 1] * w[:, 1],
-            w[:, 1] * w[:, 2],
-            w[:, 2] * w[:, 2],
-        ]
-    )
+    n = np.shape(a)[0]
+    F = np.empty((n, 12)) if out is None else out
+    if F.shape != (n, 12) or F.dtype != np.float64:
+        msg = f"regressor_features: out must be float64 of shape ({n}, 12), got {F.shape}"
+        raise FrameError(msg)
+    np.subtract(a, g, out=F[:, 0:3])
+    F[:, 3:6] = omega_dot
+    for k, (i, j) in enumerate(_SYM_INDEX):  # the order of ω ω' in f
+        np.multiply(omega[:, i], omega[:, j], out=F[:, 6 + k])
+    return F
 
 
 def _feature_basis() -> Array:

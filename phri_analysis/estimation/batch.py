@@ -382,9 +382,15 @@ def _channel_weights(e: Array, s: Array, y: Array, *, full: bool = True) -> Arra
     channels are correlated); otherwise only the per-channel variances.
     """
     C = (s[:, None] * e).T @ e / max(float(np.sum(s)), 1e-300)
+    y_ms = float(np.mean(np.asarray(y, dtype=np.float64) ** 2))
+    return _weights_from_covariance(C, y_ms, full=full)
+
+
+def _weights_from_covariance(C: Array, y_ms: float, *, full: bool = True) -> Array:
+    """W (6, 6) from the weighted residual covariance C (6, 6); y_ms : mean square of y."""
     C = 0.5 * (C + C.T)
     var = np.diag(C)
-    scale = float(np.mean(np.asarray(y, dtype=np.float64) ** 2)) + 1e-300
+    scale = y_ms + 1e-300
     if float(np.max(var)) <= 1e-24 * scale:  # an exact fit: nothing to weigh by
         return np.eye(6)
     floor = 1e-6 * float(np.max(var))

@@ -3,13 +3,22 @@
 Every entry of Φ (18) is linear in twelve kinematic features per sample,
 ``f = [a - g, ω̇, ω_x², ω_xω_y, ω_xω_z, ω_y², ω_yω_z, ω_z²]`` (and a constant
 one for the offsets of ``[Φ, I₆]``): ``Φ_k = Σ_m f_km B_m`` with fixed 6 × p
-matrices ``B_m``.  So what OLS, WLS (with its residual weights and Huber
-weights), the consistent fit and their sandwich need — ``H = Σ s Φᵀ W Φ``,
-``Σ s Φᵀ W e``, the residual covariance, the scores' batch means (the HAC
-term), the residual autocorrelation for the batch length, the excitation
-information — are sums over samples of products of ``f`` and ``y``, taken chunk
-by chunk.  Memory: the (N, 6, p) regressor is never formed; what grows with N
-is one float per sample (the robust weights, whose median the Huber step needs).
+matrices ``B_m``.  For fixed per-sample weights ``s`` one pass over the chunks
+accumulates the augmented moments ``M = Σ s z zᵀ`` of ``z = [f, e_r, 1]``, with
+``e_r = y - Φ θ_r`` the residual of a reference solution; from ``M`` alone
+follow ``H = Σ s Φᵀ W Φ``, the right-hand side ``Σ s Φᵀ W e`` and the weighted
+residual covariance ``Σ s e eᵀ`` at any θ (``e = e_r - F (K_θ - K_r)``).
+Taking ``θ_r`` as the previous iterate makes every solve a step of iterative
+refinement on exact per-sample residuals, and keeps the covariance free of the
+cancellation of ``yᵀy - …``.  Only the Huber residual norms (and their median),
+the residual autocorrelation for the batch length and the sandwich scores need
+their own passes: a robust WLS fit reads the recording 9 times (the first pass
+shared with :func:`chunked_information`), the consistent fit too.
+
+The rows come from a :class:`KinematicsSource` (in memory: :class:`ArraySource`;
+a spill file elsewhere), read one chunk at a time.  Memory: the (N, 6, p)
+regressor is never formed; what grows with N is one float per sample (the
+robust weights) and, during a Huber step, one more (the residual norms).
 The results equal :mod:`phri_analysis.estimation.batch` on the whole arrays to
 rounding (tests: 1e-9 with chunk sizes that do not divide N).
 """
@@ -18,9 +27,11 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import cached_property
+from typing import Protocol
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from phri_analysis.dynamics import FEATURE_BASIS, regressor_features
 from phri_analysis.errors import EstimationError
@@ -34,6 +45,7 @@ from phri_analysis.estimation.batch import (
     BatchFit,
     _warnings,
     _weights,
+    _weights_from_covariance,
     _whitener,
     consistent_solution,
     identifiable_subspace,
@@ -42,7 +54,9 @@ from phri_analysis.estimation.batch import (
 __all__ = [
     "DEFAULT_CHUNK_SAMPLES",
     "FEATURE_BASIS",
+    "ArraySource",
     "ChunkedProblem",
+    "KinematicsSource",
     "chunked_information",
     "fit_chunked",
     "regressor_features",
@@ -53,31 +67,135 @@ Array = NDArray[np.float64]
 #: Samples per chunk (a few MB of features).
 DEFAULT_CHUNK_SAMPLES = 1 << 15
 
+# Columns of the moment vector z = [f (12), e_r (6), 1, a (3), g (3)]; a and g
+# only in the first pass (the excitation floors and the gated information).
+_E = slice(12, 18)
+_ONE = 18
+_A = 19
+_G = 22
+_N_Z = 19
+_N_Z_FIRST = 25
+#: Column of ω_k² among the features, k = x, y, z.
+_W2 = (6, 9, 11)
+
+
+class KinematicsSource(Protocol):
+    """Rows of a recording's kinematics and wrench, read a block at a time.
+
+    ``read(i0, i1)`` returns float64 arrays of rows ``i0:i1``: a, g, omega,
+    omega_dot (n, 3) in r (m/s², m/s², rad/s, rad/s²) and y (n, 6) (N, N m).
+    """
+
+    @property
+    def n(self) -> int: ...
+
+    def read(self, i0: int, i1: int) -> tuple[Array, Array, Array, Array, Array]: ...
+
 
 @dataclass(frozen=True, eq=False)
-class ChunkedProblem:
-    """A recording's kinematics and wrench for the chunked estimators.
-
-    a, g, omega, omega_dot : (N, 3); y : (N, 6) — as in :class:`TrialSignals`;
-    chunk : samples per chunk; offsets : the model ``[Φ, I₆]``;
-    floors : axes zeroed for the excitation regressor (``a_x``, ``omega_y``, ...).
-    """
+class ArraySource:
+    """A :class:`KinematicsSource` over arrays: a, g, omega, omega_dot (N, 3); y (N, 6)."""
 
     a: Array
     g: Array
     omega: Array
     omega_dot: Array
     y: Array
-    chunk: int = DEFAULT_CHUNK_SAMPLES
-    offsets: bool = False
+
+    def __post_init__(self) -> None:
+        n = np.shape(self.y)[0] if np.ndim(self.y) else -1
+        for name in ("a", "g", "omega", "omega_dot", "y"):
+            want = (n, 6 if name == "y" else 3)
+            got = np.shape(getattr(self, name))
+            if got != want:
+                msg = f"chunked estimation: {name} must have shape {want}, got {got}"
+                raise EstimationError(msg)
 
     @property
     def n(self) -> int:
-        return int(self.y.shape[0])
+        return int(np.shape(self.y)[0])
+
+    def read(self, i0: int, i1: int) -> tuple[Array, Array, Array, Array, Array]:
+        return (
+            np.asarray(self.a[i0:i1], dtype=np.float64),
+            np.asarray(self.g[i0:i1], dtype=np.float64),
+            np.asarray(self.omega[i0:i1], dtype=np.float64),
+            np.asarray(self.omega_dot[i0:i1], dtype=np.float64),
+            np.asarray(self.y[i0:i1], dtype=np.float64),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class _Moments:
+    """One pass's sums: M (k, k) = Σ s z zᵀ, total (k,) = Σ z (unweighted), about θ_r."""
+
+    M: Array
+    total: Array
+    theta_ref: Array  # (p,) scaled
+    K_ref: Array  # (q, 6): the prediction map of θ_r, y - F K_r = e_r
+
+
+@dataclass(frozen=True, eq=False, init=False)
+class ChunkedProblem:
+    """A recording's kinematics and wrench for the chunked estimators.
+
+    a, g, omega, omega_dot : (N, 3); y : (N, 6) — as in :class:`TrialSignals`
+    (or :meth:`from_source` for rows read from elsewhere); chunk : samples per
+    chunk; offsets : the model ``[Φ, I₆]``.  The first pass's sums (25 × 25) are
+    kept, so :func:`chunked_information` and :func:`fit_chunked` read it once.
+    """
+
+    source: KinematicsSource
+    chunk: int
+    offsets: bool
+
+    def __init__(
+        self,
+        a: ArrayLike,
+        g: ArrayLike,
+        omega: ArrayLike,
+        omega_dot: ArrayLike,
+        y: ArrayLike,
+        *,
+        chunk: int = DEFAULT_CHUNK_SAMPLES,
+        offsets: bool = False,
+    ) -> None:
+        arrays = (np.asarray(x, dtype=np.float64) for x in (a, g, omega, omega_dot, y))
+        self._set(ArraySource(*arrays), chunk, offsets)
+
+    @classmethod
+    def from_source(
+        cls,
+        source: KinematicsSource,
+        *,
+        chunk: int = DEFAULT_CHUNK_SAMPLES,
+        offsets: bool = False,
+    ) -> ChunkedProblem:
+        """The problem over the rows of ``source`` (e.g. a file read chunk by chunk)."""
+        prob = cls.__new__(cls)
+        prob._set(source, chunk, offsets)
+        return prob
+
+    def _set(self, source: KinematicsSource, chunk: int, offsets: bool) -> None:
+        if int(chunk) < 1:
+            msg = f"chunked estimation: chunk must be at least one sample, got {chunk}"
+            raise EstimationError(msg)
+        object.__setattr__(self, "source", source)
+        object.__setattr__(self, "chunk", int(chunk))
+        object.__setattr__(self, "offsets", bool(offsets))
+
+    @property
+    def n(self) -> int:
+        return int(self.source.n)
 
     @property
     def p(self) -> int:
         return 16 if self.offsets else 10
+
+    @property
+    def features(self) -> list[int]:
+        """Columns of z that are the features f (q = 12, 13 with the constant one)."""
+        return [*range(12), _ONE] if self.offsets else list(range(12))
 
     def basis(self) -> Array:
         """B (q, 6, p) scaled by the column scale (θ_s = θ / c)."""
@@ -88,24 +206,46 @@ class ChunkedProblem:
             B[12, :, 10:] = np.eye(6)
         return np.asarray(B * column_scale(self.p))
 
-    def chunks(self, *, zero: tuple[str, ...] = ()) -> Iterator[tuple[slice, Array, Array]]:
-        """(slice, features (n_c, q), y (n_c, 6)) per chunk; ``zero`` axes removed."""
-        for i0 in range(0, self.n, self.chunk):
-            sl = slice(i0, min(self.n, i0 + self.chunk))
-            a, w, wd = self.a[sl], self.omega[sl], self.omega_dot[sl]
-            if zero:
-                a, w, wd = a.copy(), w.copy(), wd.copy()
-                for name in zero:
-                    k = "xyz".index(name[-1])
-                    if name.startswith("omega"):
-                        w[:, k] = 0.0
-                        wd[:, k] = 0.0
-                    else:
-                        a[:, k] = 0.0
-            F = regressor_features(a, self.g[sl], w, wd)
-            if self.offsets:
-                F = np.column_stack([F, np.ones(len(F))])
-            yield sl, F, np.asarray(self.y[sl], dtype=np.float64)
+    def blocks(self, K: Array | None, *, first: bool = False) -> Iterator[tuple[slice, Array]]:
+        """(rows, z (n_c, 19)) per chunk: ``z = [f, y - F K, 1]`` (``y`` when K is None);
+        ``first``: also a and g, 25 columns.  z is Fortran-ordered (columns contiguous)."""
+        n, step = self.n, self.chunk
+        for i0 in range(0, n, step):
+            i1 = min(n, i0 + step)
+            a, g, w, wd, y = self.source.read(i0, i1)
+            m = i1 - i0
+            if y.shape != (m, 6) or any(x.shape != (m, 3) for x in (a, g, w, wd)):
+                shapes = [x.shape for x in (a, g, w, wd, y)]
+                msg = f"chunked estimation: rows {i0}:{i1} read with shapes {shapes}"
+                raise EstimationError(msg)
+            z = np.empty((m, _N_Z_FIRST if first else _N_Z), order="F")
+            regressor_features(a, g, w, wd, out=z[:, :12])
+            z[:, _ONE] = 1.0
+            if K is None:
+                z[:, _E] = y
+            else:
+                np.subtract(y, z[:, :12] @ K[:12], out=z[:, _E])
+                if self.offsets:
+                    z[:, _E] -= K[12]
+            if first:
+                z[:, _A : _A + 3] = a
+                z[:, _G : _G + 3] = g
+            yield slice(i0, i1), z
+
+    @cached_property
+    def unit_moments(self) -> _Moments:
+        """The first pass (unit weights, θ_r = 0, with a and g); shared by
+        :func:`chunked_information` and :func:`fit_chunked`."""
+        M = np.zeros((_N_Z_FIRST, _N_Z_FIRST))
+        total = np.zeros(_N_Z_FIRST)
+        for _, z in self.blocks(None, first=True):
+            M += z.T @ z
+            total += z.sum(axis=0)
+        if not np.all(np.isfinite(M)):
+            msg = f"the kinematics or the wrench contain NaN or inf ({self.n} samples)"
+            raise EstimationError(msg)
+        q = len(self.features)
+        return _Moments(M, total, np.zeros(self.p), np.zeros((q, 6)))
 
 
 def _quad(Gm: Array, B: Array, W: Array) -> Array:
@@ -115,153 +255,186 @@ def _quad(Gm: Array, B: Array, W: Array) -> Array:
 
 
 class _Passes:
-    """The sums of the batch estimators, each one pass over the chunks."""
+    """The algebra on one pass's moments, and the passes that need each sample."""
 
     def __init__(self, prob: ChunkedProblem) -> None:
         self.prob = prob
         self.B = prob.basis()
-        q, _, p = self.B.shape
-        self.Bmat = self.B.reshape(q * 6, p)
+        p = self.B.shape[2]
+        self.fi = prob.features
+        # B is sparse (54 of 720 entries): the scores as sums of a few column products
+        self.terms = [
+            [(self.fi[m], i, float(self.B[m, i, j])) for m, i in np.argwhere(self.B[:, :, j])]
+            for j in range(p)
+        ]
 
-    def pred(self, F: Array, theta_s: Array) -> Array:
-        return np.asarray(F @ np.einsum("mip,p->mi", self.B, theta_s))
+    def K(self, theta_s: Array) -> Array:
+        """(q, 6): the prediction ``Φ θ_s = f K`` of a sample."""
+        return np.asarray(np.einsum("mip,p->mi", self.B, theta_s))
 
-    def gram(self, s: Array | None, zero: tuple[str, ...] = ()) -> Array:
-        q = self.B.shape[0]
-        out = np.zeros((q, q))
-        for sl, F, _ in self.prob.chunks(zero=zero):
-            Fs = F if s is None else F * s[sl, None]
-            out += Fs.T @ F
+    def moments(self, s: Array, theta_ref: Array) -> _Moments:
+        """One pass: Σ s z zᵀ and Σ z with the residuals of ``theta_ref``."""
+        K = self.K(theta_ref)
+        M = np.zeros((_N_Z, _N_Z))
+        total = np.zeros(_N_Z)
+        for sl, z in self.prob.blocks(K):
+            M += (z * s[sl, None]).T @ z
+            total += z.sum(axis=0)
+        return _Moments(M, total, theta_ref, K)
+
+    # ---- from the moments alone
+
+    def gram(self, mo: _Moments) -> Array:
+        return mo.M[np.ix_(self.fi, self.fi)]
+
+    def solve(self, mo: _Moments, W: Array, Hi: Array) -> Array:
+        """θ_s = θ_r + H⁻¹ Σ s Φᵀ W e_r: the weighted LS solution, as a refinement step."""
+        X = mo.M[self.fi, _E]
+        rhs = np.einsum("mip,ij,mj->p", self.B, W, X)
+        return np.asarray(mo.theta_ref + Hi @ rhs)
+
+    def covariance(self, mo: _Moments, theta_s: Array) -> Array:
+        """Σ s e eᵀ (6, 6) at θ_s."""
+        dK = self.K(theta_s) - mo.K_ref
+        MfE = mo.M[self.fi, _E]
+        # e = e_r - f dK:  Σ s e eᵀ = Σ s e_r e_rᵀ - dKᵀ Σ s f e_rᵀ - (…)ᵀ + dKᵀ G dK
+        C = mo.M[_E, _E] - dK.T @ MfE - MfE.T @ dK + dK.T @ (self.gram(mo) @ dK)
+        return np.asarray(0.5 * (C + C.T))
+
+    def mean_residual(self, mo: _Moments, theta_s: Array) -> Array:
+        """(1/N) Σ e (6,) at θ_s, unweighted."""
+        dK = self.K(theta_s) - mo.K_ref
+        return np.asarray((mo.total[_E] - mo.total[self.fi] @ dK) / self.prob.n)
+
+    def scores(self, z: Array, we: Array) -> Array:
+        """Φ_kᵀ we_k (n, p) = Σ_{m,i} f_km we_ki B_mi, from the columns of z and we (n, 6)."""
+        g = np.zeros((z.shape[0], len(self.terms)), order="F")
+        tmp = np.empty(z.shape[0])
+        for j, terms in enumerate(self.terms):
+            col = g[:, j]
+            for m, i, b in terms:
+                np.multiply(z[:, m], we[:, i], out=tmp)
+                if b != 1.0:
+                    tmp *= b
+                col += tmp
+        return g
+
+    # ---- passes over the samples
+
+    def huber(self, theta_s: Array, W: Array, scratch: Array) -> Array:
+        """batch._huber from the residual norms (one pass); ``scratch`` (N,) is overwritten."""
+        Wh = _whitener(W)
+        r = np.empty(self.prob.n)
+        for sl, z in self.prob.blocks(self.K(theta_s)):
+            r[sl] = np.sqrt(np.mean((z[:, _E] @ Wh.T) ** 2, axis=1))
+        np.copyto(scratch, r)  # the median partitions its input; r is needed after
+        med = float(np.median(scratch, overwrite_input=True))
+        if not med > 0:
+            return np.ones(self.prob.n)
+        # min(1, k / max(r / med, 1e-300)) in place, in the order of batch._huber
+        np.divide(r, med, out=r)
+        np.maximum(r, 1e-300, out=r)
+        np.divide(HUBER_K, r, out=r)
+        return np.asarray(np.minimum(r, 1.0, out=r))
+
+    def acf(self, theta_s: Array, Wh: Array, mean: Array, n_lags: int) -> Array:
+        """Σ_k E_k E_{k+l} (l < n_lags) of the centred whitened residuals, chunk by chunk.
+
+        A chunk is added once the ``n_lags - 1`` samples after it are in (they may
+        span several later chunks), so lags cross the chunk borders exactly.
+        """
+        out = np.zeros((n_lags, 6))
+        heads: list[Array] = []
+        for _, z in self.prob.blocks(self.K(theta_s)):
+            heads.append(z[:, _E] @ Wh.T - mean)
+            while len(heads) > 1 and sum(len(h) for h in heads[1:]) >= n_lags - 1:
+                _acf_add(out, heads[0], np.concatenate(heads[1:])[: n_lags - 1])
+                heads.pop(0)
+        while heads:
+            rest = np.concatenate(heads[1:]) if len(heads) > 1 else heads[0][:0]
+            _acf_add(out, heads[0], rest[: n_lags - 1])
+            heads.pop(0)
         return out
 
-    def rhs(self, W: Array, s: Array, theta_s: Array | None) -> Array:
-        """Σ s Φ_sᵀ W e with e = y - Φ_s θ_s (y itself when θ_s is None)."""
-        q = self.B.shape[0]
-        X = np.zeros((q, 6))
-        for sl, F, Y in self.prob.chunks():
-            E = Y if theta_s is None else Y - self.pred(F, theta_s)
-            X += (F * s[sl, None]).T @ E
-        return np.asarray(np.einsum("mip,ij,mj->p", self.B, W, X))
-
-    def each_residual(self, theta_s: Array) -> Iterator[tuple[slice, Array, Array]]:
-        for sl, F, Y in self.prob.chunks():
-            yield sl, F, Y - self.pred(F, theta_s)
-
-
-@dataclass(frozen=True, eq=False)
-class _State:
-    W: Array
-    s: Array
-    H: Array
-    V1: Array
-    ident: Identifiability
-
-
-def _restricted_inverse(H: Array, V1: Array) -> Array:
-    Hr = V1.T @ H @ V1
-    try:
-        Hr_inv = np.linalg.inv(Hr)
-    except np.linalg.LinAlgError as err:
-        msg = "the weighted normal equations are singular"
-        raise EstimationError(msg) from err
-    return np.asarray(V1 @ Hr_inv @ V1.T)
-
-
-def _state(ps: _Passes, W: Array, s: Array, ident_info: Array, rtol: float) -> _State:
-    n, p = ps.prob.n, ps.prob.p
-    H = _quad(ps.gram(s), ps.B, W)
-    G = np.asarray(ident_info, dtype=np.float64) * n
-    if G.shape != (p, p):
-        msg = f"ident_info: expected shape ({p}, {p}), got {G.shape}"
-        raise EstimationError(msg)
-    ident, V1 = identifiable_subspace(G, n, rtol)
-    return _State(W, s, 0.5 * (H + H.T), V1, ident)
-
-
-def _ls_solve(ps: _Passes, st: _State, Hi: Array) -> Array:
-    theta_s = Hi @ ps.rhs(st.W, st.s, None)
-    for _ in range(2):  # iterative refinement, as batch._ls_solve
-        theta_s = theta_s + Hi @ ps.rhs(st.W, st.s, theta_s)
-    return np.asarray(theta_s)
-
-
-def _channel_weights(ps: _Passes, theta_s: Array, s: Array, y_ms: float) -> Array:
-    """batch._channel_weights from the weighted residual covariance (one pass)."""
-    C = np.zeros((6, 6))
-    for sl, _, E in ps.each_residual(theta_s):
-        C += (s[sl, None] * E).T @ E
-    C = C / max(float(np.sum(s)), 1e-300)
-    C = 0.5 * (C + C.T)
-    var = np.diag(C)
-    if float(np.max(var)) <= 1e-24 * (y_ms + 1e-300):
-        return np.eye(6)
-    floor = 1e-6 * float(np.max(var))
-    d = np.sqrt(np.maximum(var, floor))
-    R = C / np.outer(d, d)
-    lam, V = np.linalg.eigh(R)
-    R = (V * np.maximum(lam, 1e-6)) @ V.T
-    return np.asarray(np.linalg.inv(R) / np.outer(d, d))
-
-
-def _huber(ps: _Passes, theta_s: Array, W: Array) -> Array:
-    Wh = _whitener(W)
-    r = np.empty(ps.prob.n)
-    for sl, _, E in ps.each_residual(theta_s):
-        r[sl] = np.sqrt(np.mean((E @ Wh.T) ** 2, axis=1))
-    med = float(np.median(r))
-    if not med > 0:
-        return np.ones(ps.prob.n)
-    return np.asarray(np.minimum(1.0, HUBER_K / np.maximum(r / med, 1e-300)))
-
-
-def _acf(ps: _Passes, theta_s: Array, Wh: Array, mean: Array, n_lags: int) -> Array:
-    """Σ_k E_k E_{k+l} (l < n_lags) of the centred whitened residuals, chunk by chunk.
-
-    A chunk is added once the ``n_lags - 1`` samples after it are in (they may
-    span several later chunks), so lags cross the chunk borders exactly.
-    """
-    out = np.zeros((n_lags, 6))
-    heads: list[Array] = []
-    for _sl, _, E in ps.each_residual(theta_s):
-        heads.append(E @ Wh.T - mean)
-        while len(heads) > 1 and sum(len(h) for h in heads[1:]) >= n_lags - 1:
-            _acf_add(out, heads[0], np.concatenate(heads[1:])[: n_lags - 1])
-            heads.pop(0)
-    while heads:
-        rest = np.concatenate(heads[1:]) if len(heads) > 1 else heads[0][:0]
-        _acf_add(out, heads[0], rest[: n_lags - 1])
-        heads.pop(0)
-    return out
+    def sandwich(
+        self,
+        theta_s: Array,
+        W: Array,
+        s: Array,
+        Hi: Array,
+        L: int,
+        k: int,
+        project: Array | None = None,
+    ) -> tuple[Array, Array]:
+        """batch.sandwich_covariance from chunked scores (``project``: scores @ Js),
+        and Σ e² (6,) per channel at θ_s (for the residual RMS); one pass."""
+        n = self.prob.n
+        L = int(max(1, min(L, n)))
+        p = Hi.shape[0]
+        S = np.zeros((p, p))
+        sq = np.zeros(6)
+        tail = np.zeros((1, p))
+        rows = 0
+        for sl, z in self.prob.blocks(self.K(theta_s)):
+            E = z[:, _E]
+            sq += np.sum(E**2, axis=0)
+            g = self.scores(z, np.asfortranarray((E @ W) * s[sl, None]))
+            if project is not None:
+                g = g @ project
+            if L == 1:
+                S += g.T @ g
+                continue
+            Gc = tail[-1] + np.cumsum(g, axis=0)
+            Gall = np.concatenate([tail, Gc])
+            if len(Gall) > L:
+                Bw = Gall[L:] - Gall[:-L]
+                S += Bw.T @ Bw
+                rows += len(Bw)
+            tail = Gall[-L:]
+        if L > 1:
+            S *= (n / L) / rows
+        dof = max(6 * n - k, 1)
+        S *= 6 * n / dof
+        cov = Hi @ S @ Hi
+        return np.asarray(0.5 * (cov + cov.T)), sq
 
 
 def _acf_add(out: Array, x: Array, after: Array) -> None:
     """Add Σ_k x_k z_{k+l} for k over ``x``, z = [x, after], lags l < len(out)."""
+    from scipy.fft import next_fast_len
+
     n_lags = out.shape[0]
     z = np.concatenate([x, after])
-    nfft = 1 << int(np.ceil(np.log2(len(x) + len(z) + 1)))
+    m = min(n_lags, len(z))
+    # k + l < len(x) + m - 1 never wraps around: the circular correlation is the linear one
+    nfft = next_fast_len(len(x) + m - 1, real=True)
     fx = np.fft.rfft(x, n=nfft, axis=0)
     fz = np.fft.rfft(z, n=nfft, axis=0)
     c = np.fft.irfft(np.conj(fx) * fz, n=nfft, axis=0)
-    m = min(n_lags, len(z))
     out[:m] += c[:m]
 
 
 def _window(
-    ps: _Passes, theta_s: Array, W: Array, *, factor: float = 3.0, max_fraction: float = 0.05
+    ps: _Passes,
+    theta_s: Array,
+    W: Array,
+    mean_e: Array,
+    *,
+    factor: float = 3.0,
+    max_fraction: float = 0.05,
 ) -> int:
-    """batch.correlation_window of the whitened residuals, from chunked autocorrelations."""
+    """batch.correlation_window of the whitened residuals, from chunked autocorrelations
+    (one pass, more only if a channel is still correlated at the last lag summed)."""
     n = ps.prob.n
     if n < 8:
         return 1
     Wh = _whitener(W)
-    tot = np.zeros(6)
-    for _, _, E in ps.each_residual(theta_s):
-        tot += (E @ Wh.T).sum(axis=0)
-    mean = tot / n
+    mean = mean_e @ Wh.T
     max_lag = max(1, int(max_fraction * n))
-    n_lags = min(max_lag + 1, 257, n)
+    # lags cost little below a chunk's length (the FFT's size is the chunk's)
+    n_lags = min(max_lag + 1, n, max(257, ps.prob.chunk // 8))
     while True:
-        acf = _acf(ps, theta_s, Wh, mean, n_lags)
+        acf = ps.acf(theta_s, Wh, mean, n_lags)
         var = acf[0]
         ok = var > 0
         if not np.any(ok):
@@ -281,52 +454,25 @@ def _window(
         n_lags = min(max_lag + 1, 4 * n_lags)
 
 
-def _sandwich(
-    ps: _Passes,
-    theta_s: Array,
-    W: Array,
-    s: Array,
-    Hi: Array,
-    L: int,
-    k: int,
-    project: Array | None = None,
-) -> Array:
-    """batch.sandwich_covariance from chunked scores (``project``: scores @ Js)."""
-    n = ps.prob.n
-    L = int(max(1, min(L, n)))
-    p = Hi.shape[0]
-    S = np.zeros((p, p))
-    tail = np.zeros((1, p))
-    rows = 0
-    for sl, F, E in ps.each_residual(theta_s):
-        we = (E @ W) * s[sl, None]
-        g = (F[:, :, None] * we[:, None, :]).reshape(len(F), -1) @ ps.Bmat
-        if project is not None:
-            g = g @ project
-        if L == 1:
-            S += g.T @ g
-            continue
-        Gc = tail[-1] + np.cumsum(g, axis=0)
-        Gall = np.concatenate([tail, Gc])
-        if len(Gall) > L:
-            Bw = Gall[L:] - Gall[:-L]
-            S += Bw.T @ Bw
-            rows += len(Bw)
-        tail = Gall[-L:]
-    if L > 1:
-        S *= (n / L) / rows
-    dof = max(6 * n - k, 1)
-    S *= 6 * n / dof
-    cov = Hi @ S @ Hi
-    return np.asarray(0.5 * (cov + cov.T))
+def _restricted_inverse(H: Array, V1: Array) -> Array:
+    Hr = V1.T @ H @ V1
+    try:
+        Hr_inv = np.linalg.inv(Hr)
+    except np.linalg.LinAlgError as err:
+        msg = "the weighted normal equations are singular"
+        raise EstimationError(msg) from err
+    return np.asarray(V1 @ Hr_inv @ V1.T)
 
 
 def _finish(
     method: str,
     ps: _Passes,
-    st: _State,
+    ident: Identifiability,
+    W: Array,
+    s: Array,
     theta_s: Array,
     cov_s: Array,
+    sq: Array,
     window: int,
     extra: tuple[str, ...],
 ) -> BatchFit:
@@ -335,16 +481,13 @@ def _finish(
     cov = cov_s * np.outer(c, c)
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     names = parameter_names(theta.shape[0])
-    involved = [nm in st.ident.unidentifiable for nm in names] | (st.ident.null_fraction > 0.01)
+    involved = [nm in ident.unidentifiable for nm in names] | (ident.null_fraction > 0.01)
     std = np.where(involved, np.inf, std)
-    sq = np.zeros(6)
-    for _, _, E in ps.each_residual(theta_s):
-        sq += np.sum(E**2, axis=0)
     rms = np.sqrt(sq / ps.prob.n)
-    warns = _warnings(st.ident, theta.shape[0] == 16) + extra
-    robust = None if np.all(st.s == 1.0) else st.s.copy()
+    warns = _warnings(ident, theta.shape[0] == 16) + extra
+    robust = None if np.all(s == 1.0) else s
     return BatchFit(
-        method, theta, cov, std, st.W.copy(), rms, ps.prob.n, window, st.ident, warns, robust
+        method, theta, cov, std, W.copy(), rms, ps.prob.n, window, ident, warns, robust
     )
 
 
@@ -373,7 +516,10 @@ def fit_chunked(
     """``ols``, ``wls`` or ``consistent`` as :func:`batch.fit_batch`, in chunks.
 
     ident_info : (p, p) the scaled information that decides identifiability
-    (as ``fit_batch``'s ``ident_info``; required here).
+    (as ``fit_batch``'s ``ident_info``; required here).  Passes over the
+    recording: the first (shared with :func:`chunked_information`), two per
+    reweighting iteration (residual norms, moments), the batch length and the
+    sandwich; ``ols`` and fixed weights one refinement pass instead of the iterations.
     """
     if method not in ("ols", "wls", "consistent"):
         msg = f"chunked estimation: method {method!r} is not available (ols, wls, consistent)"
@@ -382,34 +528,49 @@ def fit_chunked(
     if n < p:
         msg = f"estimation needs at least as many samples as parameters ({p}), got {n} samples"
         raise EstimationError(msg)
+    G = np.asarray(ident_info, dtype=np.float64) * n
+    if G.shape != (p, p):
+        msg = f"ident_info: expected shape ({p}, {p}), got {G.shape}"
+        raise EstimationError(msg)
+    ident, V1 = identifiable_subspace(G, n, rtol)
     ps = _Passes(prob)
-    ones = np.ones(n)
+    mo = prob.unit_moments
+    y_ms = float(np.trace(mo.M[_E, _E])) / (6 * n)
+    s = np.ones(n)
     W = _weights(None if method == "ols" else weights)
-    st = _state(ps, W, ones, ident_info, rtol)
+
+    def information(mo: _Moments, W: Array) -> tuple[Array, Array]:
+        H = _quad(ps.gram(mo), ps.B, W)
+        H = 0.5 * (H + H.T)
+        return H, _restricted_inverse(H, V1)
+
+    H, Hi = information(mo, W)
+    theta_s = ps.solve(mo, W, Hi)
     if method != "ols" and (weights is None or robust):
-        y_ms = float(sum(np.sum(Y**2) for _, _, Y in prob.chunks())) / (6 * n)
         for _ in range(max(1, iterations)):
-            theta_s = _ls_solve(ps, st, _restricted_inverse(st.H, st.V1))
-            w = st.W if weights is not None else _channel_weights(ps, theta_s, st.s, y_ms)
-            s = _huber(ps, theta_s, w) if robust else ones
-            st = _state(ps, w, s, ident_info, rtol)
-    Hi = _restricted_inverse(st.H, st.V1)
-    theta_s = _ls_solve(ps, st, Hi)
-    L = window if window is not None else _window(ps, theta_s, st.W)
-    cov_s = _sandwich(ps, theta_s, st.W, st.s, Hi, L, st.V1.shape[1])
-    notes = () if method == "ols" else _robust_note(st.s)
-    lin = _finish("ols" if method == "ols" else "wls", ps, st, theta_s, cov_s, L, notes)
+            if weights is None:
+                C = ps.covariance(mo, theta_s) / max(float(mo.M[_ONE, _ONE]), 1e-300)
+                W = _weights_from_covariance(C, y_ms)
+            if robust:
+                s = ps.huber(theta_s, W, scratch=s)
+            mo = ps.moments(s, theta_s)
+            H, Hi = information(mo, W)
+            theta_s = ps.solve(mo, W, Hi)
+    else:  # one step of iterative refinement on the residuals of the first solution
+        mo = ps.moments(s, theta_s)
+        theta_s = ps.solve(mo, W, Hi)
+    L = window if window is not None else _window(ps, theta_s, W, ps.mean_residual(mo, theta_s))
+    notes = () if method == "ols" else _robust_note(s)
     if method != "consistent":
-        return lin
-    cs = consistent_solution(
-        st.H, st.ident, column_scale(p), lin.theta, prob.offsets, regularization
-    )
-    cov_x = _sandwich(ps, cs.theta_s, st.W, st.s, cs.Hx_inv, L, p, project=cs.Js)
+        cov_s, sq = ps.sandwich(theta_s, W, s, Hi, L, V1.shape[1])
+        return _finish(method, ps, ident, W, s, theta_s, cov_s, sq, L, notes)
+    c = column_scale(p)
+    cs = consistent_solution(H, ident, c, theta_s * c, prob.offsets, regularization)
+    cov_x, sq = ps.sandwich(cs.theta_s, W, s, cs.Hx_inv, L, p, project=cs.Js)
     cov_s = cs.Js @ cov_x @ cs.Js.T
-    notes = _robust_note(st.s)
     if not cs.success:
         notes += (f"physically consistent fit: the optimiser stopped early ({cs.message})",)
-    return _finish("consistent", ps, st, cs.theta_s, cov_s, L, notes)
+    return _finish("consistent", ps, ident, W, s, cs.theta_s, cov_s, sq, L, notes)
 
 
 def chunked_information(
@@ -421,23 +582,31 @@ def chunked_information(
     """:func:`excitation.scaled_information` of :func:`excitation.excitation_regressor`.
 
     Returns the mean scaled information (p, p) of the regressor with the
-    sub-floor axes removed, and those axes (``omega_x``, ``a_z``, ...).
+    sub-floor axes removed, and those axes (``omega_x``, ``a_z``, ...).  One
+    pass, which :func:`fit_chunked` of the same problem reuses: the removed
+    axes' features are linear in the first pass's ``[f, 1, a, g]``.
     """
     n = prob.n
-    w2 = np.zeros(3)
-    a2 = np.zeros(3)
-    for i0 in range(0, n, prob.chunk):
-        sl = slice(i0, min(n, i0 + prob.chunk))
-        w2 += np.sum(np.asarray(prob.omega[sl]) ** 2, axis=0)
-        a2 += np.sum(np.asarray(prob.a[sl]) ** 2, axis=0)
-    w_rms = np.sqrt(w2 / n) if n else np.zeros(3)
-    a_rms = np.sqrt(a2 / n) if n else np.zeros(3)
+    mo = prob.unit_moments
+    w_rms = np.sqrt(mo.M[list(_W2), _ONE] / n) if n else np.zeros(3)
+    a_rms = np.sqrt(np.diag(mo.M)[_A : _A + 3] / n) if n else np.zeros(3)
     below: list[str] = []
+    # T maps z to the gated features: a zeroed a_k leaves -g_k, a zeroed ω_k removes
+    # ω̇_k and every product with ω_k
+    T = np.zeros((len(prob.features), _N_Z_FIRST))
+    T[np.arange(T.shape[0]), prob.features] = 1.0
+    pairs = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
     for k, ax in enumerate("xyz"):
         if w_rms[k] < rotation_floor_rad_s:
             below.append(f"omega_{ax}")
+            T[3 + k] = 0.0
+            for j, pair in enumerate(pairs):
+                if k in pair:
+                    T[6 + j] = 0.0
         if a_rms[k] < acceleration_floor_m_s2:
             below.append(f"a_{ax}")
+            T[k] = 0.0
+            T[k, _G + k] = -1.0
     ps = _Passes(prob)
-    info = _quad(ps.gram(None, zero=tuple(below)), ps.B, np.eye(6)) / max(n, 1)
+    info = _quad(T @ mo.M @ T.T, ps.B, np.eye(6)) / max(n, 1)
     return np.asarray(info), tuple(below)
