@@ -658,8 +658,8 @@ def _gravity_warning(signals: TrialSignals) -> list[str]:
 
 
 def _g_chunks(prob: ChunkedProblem) -> Iterator[Array]:
-    for i0 in range(0, prob.n, prob.chunk):
-        yield np.asarray(prob.g[i0 : i0 + prob.chunk], dtype=np.float64)
+    for _, rows in prob.rows():
+        yield rows[1]
 
 
 def _gravity_spread_warning(chunks: Callable[[], Iterator[Array]]) -> list[str]:

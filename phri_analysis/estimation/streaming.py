@@ -28,7 +28,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -92,9 +92,17 @@ class KinematicsSource(Protocol):
     def read(self, i0: int, i1: int) -> tuple[Array, Array, Array, Array, Array]: ...
 
 
+def _shape(x: Any) -> tuple[int, ...]:
+    return tuple(x.shape) if hasattr(x, "shape") else np.shape(x)
+
+
 @dataclass(frozen=True, eq=False)
 class ArraySource:
-    """A :class:`KinematicsSource` over arrays: a, g, omega, omega_dot (N, 3); y (N, 6)."""
+    """A :class:`KinematicsSource` over arrays: a, g, omega, omega_dot (N, 3); y (N, 6).
+
+    Anything with ``shape`` whose slices convert to arrays will do (a memmap, a
+    view of a file's columns): rows are sliced only when read.
+    """
 
     a: Array
     g: Array
@@ -103,17 +111,18 @@ class ArraySource:
     y: Array
 
     def __post_init__(self) -> None:
-        n = np.shape(self.y)[0] if np.ndim(self.y) else -1
+        shape_y = _shape(self.y)
+        n = shape_y[0] if shape_y else -1
         for name in ("a", "g", "omega", "omega_dot", "y"):
             want = (n, 6 if name == "y" else 3)
-            got = np.shape(getattr(self, name))
+            got = _shape(getattr(self, name))
             if got != want:
                 msg = f"chunked estimation: {name} must have shape {want}, got {got}"
                 raise EstimationError(msg)
 
     @property
     def n(self) -> int:
-        return int(np.shape(self.y)[0])
+        return int(_shape(self.y)[0])
 
     def read(self, i0: int, i1: int) -> tuple[Array, Array, Array, Array, Array]:
         return (
@@ -160,8 +169,12 @@ class ChunkedProblem:
         chunk: int = DEFAULT_CHUNK_SAMPLES,
         offsets: bool = False,
     ) -> None:
-        arrays = (np.asarray(x, dtype=np.float64) for x in (a, g, omega, omega_dot, y))
-        self._set(ArraySource(*arrays), chunk, offsets)
+        # sliceable rows stay as given (sliced chunk by chunk), the rest become arrays
+        rows: list[Any] = [
+            x if hasattr(x, "shape") else np.asarray(x, dtype=np.float64)
+            for x in (a, g, omega, omega_dot, y)
+        ]
+        self._set(ArraySource(*rows), chunk, offsets)
 
     @classmethod
     def from_source(
@@ -209,10 +222,8 @@ class ChunkedProblem:
     def blocks(self, K: Array | None, *, first: bool = False) -> Iterator[tuple[slice, Array]]:
         """(rows, z (n_c, 19)) per chunk: ``z = [f, y - F K, 1]`` (``y`` when K is None);
         ``first``: also a and g, 25 columns.  z is Fortran-ordered (columns contiguous)."""
-        n, step = self.n, self.chunk
-        for i0 in range(0, n, step):
-            i1 = min(n, i0 + step)
-            a, g, w, wd, y = self.source.read(i0, i1)
+        for sl, (a, g, w, wd, y) in self.rows():
+            i0, i1 = sl.start, sl.stop
             m = i1 - i0
             if y.shape != (m, 6) or any(x.shape != (m, 3) for x in (a, g, w, wd)):
                 shapes = [x.shape for x in (a, g, w, wd, y)]
@@ -231,6 +242,12 @@ class ChunkedProblem:
                 z[:, _A : _A + 3] = a
                 z[:, _G : _G + 3] = g
             yield slice(i0, i1), z
+
+    def rows(self) -> Iterator[tuple[slice, tuple[Array, Array, Array, Array, Array]]]:
+        """(rows, (a, g, omega, omega_dot, y)) chunk by chunk, as read from the source."""
+        for i0 in range(0, self.n, self.chunk):
+            i1 = min(self.n, i0 + self.chunk)
+            yield slice(i0, i1), self.source.read(i0, i1)
 
     @cached_property
     def unit_moments(self) -> _Moments:

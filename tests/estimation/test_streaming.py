@@ -300,3 +300,27 @@ def test_non_finite_rows_are_an_error(signals: TrialSignals) -> None:
     prob = ChunkedProblem(signals.a, signals.g, signals.omega, signals.omega_dot, y, chunk=1001)
     with pytest.raises(EstimationError, match="NaN or inf"):
         chunked_information(prob, **FLOORS)
+
+
+class _Sliced:
+    """An (N, k) array seen only through slices (as a view of a file's columns)."""
+
+    def __init__(self, x: np.ndarray, asked: list[tuple[int, int]]) -> None:
+        self.x, self.asked, self.shape = x, asked, x.shape
+
+    def __getitem__(self, sl: slice) -> np.ndarray:
+        self.asked.append((sl.start, sl.stop))
+        return self.x[sl]
+
+
+def test_array_constructor_slices_lazily(signals: TrialSignals) -> None:
+    asked: list[tuple[int, int]] = []
+    cols = [
+        _Sliced(x, asked)
+        for x in (signals.a, signals.g, signals.omega, signals.omega_dot, signals.y)
+    ]
+    prob = ChunkedProblem(*cols, chunk=1001)  # type: ignore[arg-type]
+    info, _ = chunked_information(prob, **FLOORS)
+    assert max(i1 - i0 for i0, i1 in asked) == 1001  # never the whole column
+    whole = ChunkedProblem.from_source(_arrays(signals), chunk=1001)
+    np.testing.assert_array_equal(info, chunked_information(whole, **FLOORS)[0])
