@@ -2,7 +2,10 @@
 
 Issue 16's figures (``phri simulate trial --duration D``, identification, this
 2-core machine, whole process) are printed beside today's, measured on the same
-kind of recording.  Each command runs as a child process; its peak RSS is the
+kind of recording, and up to ``--whole-up-to`` seconds the whole-array path
+(``[estimation] blocks = false``) is timed beside the blocks in the same run.
+The last lines say where the time of the longest recording goes, phase by phase.
+Each command runs as a child process; its peak RSS is the
 child's own ``ru_maxrss`` (``os.wait4``).  Recordings are generated once into
 ``--dir`` (not the repository) and reused.
 
@@ -74,13 +77,75 @@ def _fmt(v: float | None, unit: str) -> str:
     return f"{v:7.2f} {unit}" if v is not None else f"{'-':>7} {unit}"
 
 
+def _whole_config(root: Path) -> Path:
+    """A config that keeps the whole arrays (``[estimation] blocks = false``): the baseline."""
+    path = root / "whole.toml"
+    path.write_text("[estimation]\nblocks = false\n")
+    return path
+
+
+def _phases(rec: Path) -> None:
+    """Where the time of one streamed ``phri estimate`` goes (in process, wls)."""
+    sys.path.insert(0, str(ROOT))
+    from phri_analysis.config import load_config
+    from phri_analysis.estimation.diagnosis import diagnose_trial
+    from phri_analysis.preprocess import preprocess
+    from phri_analysis.preprocess.blocked import plan_blocks
+    from phri_analysis.sources import required_roles
+    from phri_analysis.streamed import _diagnosis_window, _kinematics, fit_spill, open_spill
+
+    cfg = load_config(None)
+    times: dict[str, float] = {}
+    t = time.perf_counter()
+    sp = open_spill(rec, cfg, require=required_roles(cfg), needed_by="bench")
+    assert sp is not None
+    with sp:
+        times["decode to the spill"] = time.perf_counter() - t
+        t = time.perf_counter()
+        plan = plan_blocks(sp, cfg)
+        times["plan (scans + offset search on 120 s)"] = time.perf_counter() - t
+        t = time.perf_counter()
+        _kinematics(sp, cfg, plan)
+        times["preprocess in blocks (interp, SO(3), smoother)"] = time.perf_counter() - t
+        t = time.perf_counter()
+        fit = fit_spill(
+            sp, rec, cfg, method="wls", offsets=False, causal=False, require=None, diagnose=False
+        )
+        times["plan + blocks + chunked wls (again)"] = time.perf_counter() - t
+        t = time.perf_counter()
+        rec_w, _ = _diagnosis_window(sp, plan)
+        sig_w = preprocess(rec_w, cfg, clock_offset_s=plan.log.clock_offset_s)
+        diagnose_trial(rec_w, sig_w, fit.estimate, cfg)
+        times["diagnosis on the 120 s window"] = time.perf_counter() - t
+    minutes = plan.n * plan.dt_s / 60.0
+    print(f"\nwhere the time goes ({rec.parent.name}, in process, {minutes:.0f} recorded min):")
+    fit_only = (
+        times["plan + blocks + chunked wls (again)"]
+        - times["plan (scans + offset search on 120 s)"]
+        - times["preprocess in blocks (interp, SO(3), smoother)"]
+    )
+    times["chunked wls fit"] = fit_only
+    for name, v in times.items():
+        if "again" in name:
+            continue
+        print(f"  {name:48s} {v:7.2f} s  ({v / minutes:.3f} s per recorded minute)")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--durations", type=int, nargs="+", default=[60, 300])
     ap.add_argument("--dir", type=Path, default=None)
+    ap.add_argument(
+        "--whole-up-to",
+        type=int,
+        default=900,
+        help="also time the whole-array path (blocks = false) up to this duration",
+    )
+    ap.add_argument("--no-phases", action="store_true")
     ns = ap.parse_args()
     root = ns.dir or Path(tempfile.mkdtemp(prefix="phri_long_"))
-    print(f"recordings in {root}; the machine is shared: wall times are under its load")
+    print(f"recordings in {root}; every figure one child process (wall, peak RSS)")
+    whole_cfg = _whole_config(root)
     rss: dict[tuple[int, str], float] = {}
     wall: dict[tuple[int, str], float] = {}
     failed = False
@@ -93,14 +158,31 @@ def main() -> int:
             "estimate wls": [*PHRI, "estimate", str(rec), "--method", "wls"],
             "estimate consistent": [*PHRI, "estimate", str(rec), "--method", "consistent"],
         }
+        if d <= ns.whole_up_to:
+            for meth in ("wls", "consistent"):
+                runs[f"whole-array {meth}"] = [
+                    *PHRI,
+                    "estimate",
+                    str(rec),
+                    "--method",
+                    meth,
+                    "--config",
+                    str(whole_cfg),
+                ]
         for name, args in runs.items():
             w, m, rc = _run(args)
             failed |= rc != 0
             wall[(d, name)], rss[(d, name)] = w, m
             b_w, b_m = (base[0], base[1]) if name == "import" else (base[2], base[3])
+            issue = (
+                ""
+                if name.startswith("whole")
+                else (f"   | issue: {_fmt(b_w, 's')}  {_fmt(b_m, 'GB')}")
+            )
             print(
-                f"  {name:20s} {_fmt(w, 's')}  peak RSS {_fmt(m, 'GB')}"
-                f"   | issue: {_fmt(b_w, 's')}  {_fmt(b_m, 'GB')}" + ("  FAILED" if rc else "")
+                f"  {name:22s} {_fmt(w, 's')}  peak RSS {_fmt(m, 'GB')}"
+                + issue
+                + ("  FAILED" if rc else "")
             )
     if 3600 in ns.durations:
         for meth in ("wls", "consistent"):
@@ -120,6 +202,8 @@ def main() -> int:
                 f"target flat estimate RSS ({meth}): 3600 s / 300 s = {r:.2f} (<= 1.20): "
                 + ("met" if ok else "MISSED")
             )
+    if not ns.no_phases:
+        _phases(_recording(root, max(ns.durations)))
     return 1 if failed else 0
 
 

@@ -62,8 +62,12 @@ STREAM_MIN_SAMPLES = LONG_SAMPLES
 
 
 def is_long_recording(path: str | os.PathLike[str], config: TrialConfig) -> bool:
-    """:func:`~phri_analysis.io.spill.is_long_mcap` with ``STREAM_MIN_SAMPLES``."""
-    return is_long_mcap(path, config, min_samples=STREAM_MIN_SAMPLES)
+    """:func:`~phri_analysis.io.spill.is_long_mcap` with ``STREAM_MIN_SAMPLES``, unless
+    ``[estimation] blocks = false`` (the whole arrays, whatever the memory)."""
+    from phri_analysis.estimation.estimate import _options
+
+    blocks = _options(config).get("blocks", True)
+    return bool(blocks) and is_long_mcap(path, config, min_samples=STREAM_MIN_SAMPLES)
 
 
 def open_spill(

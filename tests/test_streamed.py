@@ -10,7 +10,7 @@ import pytest
 
 from phri_analysis import streamed
 from phri_analysis.config import load_config, paper_setup
-from phri_analysis.errors import MissingStreamError
+from phri_analysis.errors import ConfigError, MissingStreamError
 from phri_analysis.estimation.static import is_static_recording
 from phri_analysis.identify import identify
 from phri_analysis.io.spill import spill_recording
@@ -113,3 +113,13 @@ def test_batch_estimate_takes_the_blocks_too(
     assert got["samples"] == want["samples"]
     assert _rel(np.array(got["theta"]), np.array(want["theta"])) < 1e-9
     assert list(small_blocks.iterdir()) == []
+
+
+def test_blocks_false_keeps_the_whole_arrays(trial_mcap: Path, small_blocks: Path) -> None:
+    toml = small_blocks.parent / f"{small_blocks.name}-whole.toml"
+    toml.write_text("[estimation]\nblocks = false\n")
+    assert not streamed.is_long_recording(trial_mcap, load_config(toml))
+    assert streamed.is_long_recording(trial_mcap, paper_setup())
+    toml.write_text('[estimation]\nblocks = "no"\n')
+    with pytest.raises(ConfigError, match="blocks"):
+        streamed.is_long_recording(trial_mcap, load_config(toml))

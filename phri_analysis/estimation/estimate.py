@@ -88,6 +88,7 @@ _ESTIMATION_KEYS = frozenset(
         "acceleration_floor_m_s2",
         "offsets",
         "exclude_pose_jumps",
+        "blocks",
     }
 )
 
@@ -315,7 +316,7 @@ def _check_option(key: str, value: Any, where: str) -> None:
         bad = "" if ok else "a list of numbers" + (" in (0, 1]" if key == "forgetting" else "")
     elif key == "p_max":
         bad = "" if value is None or (is_number(value) and value > 0) else "a positive number"
-    elif key in ("offsets", "exclude_pose_jumps"):
+    elif key in ("offsets", "exclude_pose_jumps", "blocks"):
         bad = "" if isinstance(value, bool) else "true or false"
     else:  # rtol, p0, rotation_floor_rad_s, acceleration_floor_m_s2
         bad = "" if is_number(value) and value >= 0 else "a non-negative number"
