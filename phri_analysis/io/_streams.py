@@ -635,6 +635,29 @@ class Accumulator:
         parent = sorted(p.frame_ids)[0] if p.frame_ids else ""
         return stream.with_values(frame=parent), warnings + w
 
+    def _stream(
+        self,
+        r: StreamRequest,
+        src: str,
+        p: StreamParts,
+        piece: bool,
+        budget: RepairBudget | None,
+    ) -> tuple[Stream, list[str]]:
+        """One requested stream (not TF edges or events) assembled from ``p``."""
+        return assemble(
+            name=r.name,
+            kind=self.kinds[r.name],
+            log=p.log,
+            stamp=p.stamp,
+            values=p.values,
+            source=src,
+            frame=sorted(p.frame_ids)[0] if r.extra and p.frame_ids else None,
+            columns=self.joint_names.get(r.name),
+            headerless="geometry_msgs/Pose" if self.types.get(r.name) == _POSE else "",
+            all_nan_error=not piece,
+            budget=budget,
+        )
+
     def finish(
         self,
         config: TrialConfig,
@@ -662,27 +685,13 @@ class Accumulator:
             p = parts.get(r.name, StreamParts())
             if r.child_frame is not None and not any(len(x) for x in p.stamp):
                 continue  # no transform with this child frame: the stream is absent
-            kind = self.kinds[r.name]
             src = f"{self.source}:{r.topic}" + (f"[{r.child_frame}]" if r.child_frame else "")
             if r.event:
                 streams[r.name], w = self._event_stream(r.name, src, p)
                 warnings.extend(w)
                 continue
-            stream, w = assemble(
-                name=r.name,
-                kind=kind,
-                log=p.log,
-                stamp=p.stamp,
-                values=p.values,
-                source=src,
-                frame=sorted(p.frame_ids)[0] if r.extra and p.frame_ids else None,
-                columns=self.joint_names.get(r.name),
-                headerless="geometry_msgs/Pose" if self.types.get(r.name) == _POSE else "",
-                all_nan_error=not piece,
-                budget=(budgets or {}).get(r.name),
-            )
+            streams[r.name], w = self._stream(r, src, p, piece, (budgets or {}).get(r.name))
             warnings.extend(w)
-            streams[r.name] = stream
             if p.frame_ids:
                 frame_ids[r.name] = sorted(p.frame_ids)[0]
                 if len(p.frame_ids) > 1:
@@ -817,61 +826,13 @@ def assemble(
     logs = _joined(list(log), np.zeros(0, np.int64))
     st = _joined(list(stamp), np.zeros(0, np.int64))
     vals = _joined(list(values), np.zeros((0, k)))
-    warnings: list[str] = []
     if len(logs) > 1 and np.any(np.diff(logs) < 0):
         # parts come per connection and per payload length: restore arrival order
         by_log = np.argsort(logs, kind="stable")
         logs, st, vals = logs[by_log], st[by_log], vals[by_log]
-    stamp_source = "header"
-    zero = st == 0
-    nz = int(zero.sum())
-    if headerless:
-        st = logs
-        stamp_source = "log"
-        warnings.append(f"{source}: {headerless} has no header; stamps are the log time")
-    elif nz:
-        st = np.where(zero, logs, st)
-        if nz == len(st):
-            stamp_source = "log"
-            warnings.append(f"{source}: header.stamp is zero in every message; using log time")
-        else:
-            warnings.append(
-                f"{source}: header.stamp is zero in {nz} of {len(st)} messages; "
-                "using log time for those"
-            )
-    n = len(st)
-    budget = RepairBudget(n) if budget is None else budget
-    if n > 1:
-        back = int(np.count_nonzero(np.diff(st) < 0))
-        if back:
-            budget.back += back
-            if budget.back > MAX_REPAIR_FRACTION * budget.n:
-                msg = (
-                    f"{source}: stamps not monotonic: {budget.back} of {budget.n} samples go "
-                    f"back in time (more than {MAX_REPAIR_FRACTION:.0%}; refusing to reorder)"
-                )
-                raise RecordingError(msg)
-            order = np.argsort(st, kind="stable")
-            st, vals = st[order], vals[order]
-            warnings.append(f"{source}: {back} samples out of order; sorted by stamp")
-        dup = np.flatnonzero(np.diff(st) == 0) + 1
-        if len(dup):
-            same = np.all(
-                (vals[dup] == vals[dup - 1]) | (np.isnan(vals[dup]) & np.isnan(vals[dup - 1])),
-                axis=1,
-            )
-            n_diff = int(np.count_nonzero(~same))
-            budget.dup += len(dup)
-            if budget.dup > MAX_REPAIR_FRACTION * budget.n or n_diff:
-                msg = (
-                    f"{source}: {budget.dup} duplicated stamps of {budget.n} "
-                    f"({n_diff} with different values), e.g. {int(st[dup[0]])} ns"
-                )
-                raise RecordingError(msg)
-            keep = np.ones(n, bool)
-            keep[dup] = False
-            st, vals = st[keep], vals[keep]
-            warnings.append(f"{source}: {len(dup)} duplicated messages dropped")
+    st, stamp_source, warnings = _zero_stamps(st, logs, headerless, source)
+    budget = RepairBudget(len(st)) if budget is None else budget
+    st, vals = _sort_and_dedup(st, vals, source, budget, warnings)
     nan_rows = int(np.count_nonzero(np.isnan(vals).any(axis=1))) if len(vals) else 0
     if nan_rows:
         if nan_rows == len(vals) and all_nan_error:
@@ -892,6 +853,69 @@ def assemble(
         stamp_source=stamp_source,  # type: ignore[arg-type]
     )
     return stream, warnings
+
+
+def _zero_stamps(
+    st: NDArray[np.int64], logs: NDArray[np.int64], headerless: str, source: str
+) -> tuple[NDArray[np.int64], str, list[str]]:
+    """Stamps with the log time where the header's is zero (or there is no header):
+    (stamps, stamp_source, warnings)."""
+    if headerless:
+        return logs, "log", [f"{source}: {headerless} has no header; stamps are the log time"]
+    zero = st == 0
+    nz = int(zero.sum())
+    if not nz:
+        return st, "header", []
+    if nz == len(st):
+        return logs, "log", [f"{source}: header.stamp is zero in every message; using log time"]
+    text = (
+        f"{source}: header.stamp is zero in {nz} of {len(st)} messages; using log time for those"
+    )
+    return np.where(zero, logs, st), "header", [text]
+
+
+def _sort_and_dedup(
+    st: NDArray[np.int64],
+    vals: NDArray[np.float64],
+    source: str,
+    budget: RepairBudget,
+    warnings: list[str],
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Sorted by stamp (stable), exact duplicates dropped, within ``budget``."""
+    n = len(st)
+    if n < 2:
+        return st, vals
+    back = int(np.count_nonzero(np.diff(st) < 0))
+    if back:
+        budget.back += back
+        if budget.back > MAX_REPAIR_FRACTION * budget.n:
+            msg = (
+                f"{source}: stamps not monotonic: {budget.back} of {budget.n} samples go "
+                f"back in time (more than {MAX_REPAIR_FRACTION:.0%}; refusing to reorder)"
+            )
+            raise RecordingError(msg)
+        order = np.argsort(st, kind="stable")
+        st, vals = st[order], vals[order]
+        warnings.append(f"{source}: {back} samples out of order; sorted by stamp")
+    dup = np.flatnonzero(np.diff(st) == 0) + 1
+    if not len(dup):
+        return st, vals
+    same = np.all(
+        (vals[dup] == vals[dup - 1]) | (np.isnan(vals[dup]) & np.isnan(vals[dup - 1])),
+        axis=1,
+    )
+    n_diff = int(np.count_nonzero(~same))
+    budget.dup += len(dup)
+    if budget.dup > MAX_REPAIR_FRACTION * budget.n or n_diff:
+        msg = (
+            f"{source}: {budget.dup} duplicated stamps of {budget.n} "
+            f"({n_diff} with different values), e.g. {int(st[dup[0]])} ns"
+        )
+        raise RecordingError(msg)
+    keep = np.ones(n, bool)
+    keep[dup] = False
+    warnings.append(f"{source}: {len(dup)} duplicated messages dropped")
+    return st[keep], vals[keep]
 
 
 def named_streams(config: TrialConfig) -> list[str]:
