@@ -143,34 +143,21 @@ class StreamedFit:
     reason: str
 
 
-class _Rows:
-    """The kinematics row file as the (N, 3)/(N, 6) arrays ChunkedProblem slices.
+@dataclass(frozen=True, eq=False)
+class _KinematicsFile:
+    """The blocks' kinematics and wrench on disk as a
+    :class:`~phri_analysis.estimation.streaming.KinematicsSource` (18 columns a row:
+    a, g, omega, omega_dot, y)."""
 
-    Every column view of one chunk reads the file once (the last chunk is kept).
-    """
+    rows: RowFile
 
-    def __init__(self, rf: RowFile) -> None:
-        self.rf = rf
-        self._key: tuple[int, int] | None = None
-        self._rows: Array = np.zeros((0, rf.k))
+    @property
+    def n(self) -> int:
+        return self.rows.n
 
-    def get(self, sl: slice) -> Array:
-        i0, i1, _ = sl.indices(self.rf.n)
-        if self._key != (i0, i1):
-            self._rows, self._key = self.rf.rows(i0, i1), (i0, i1)
-        return self._rows
-
-
-class _Column:
-    def __init__(self, rows: _Rows, cols: slice) -> None:
-        self.rows, self.cols = rows, cols
-        self.shape = (rows.rf.n, cols.stop - cols.start)
-
-    def __len__(self) -> int:
-        return self.shape[0]
-
-    def __getitem__(self, sl: slice) -> Array:
-        return np.asarray(self.rows.get(sl)[:, self.cols])
+    def read(self, i0: int, i1: int) -> tuple[Array, Array, Array, Array, Array]:
+        r = self.rows.rows(i0, i1)
+        return r[:, 0:3], r[:, 3:6], r[:, 6:9], r[:, 9:12], r[:, 12:18]
 
 
 def _kinematics(sp: Spill, config: TrialConfig, plan: Any) -> RowFile:
@@ -215,12 +202,8 @@ def fit_spill(
 
     mode = "causal" if causal else "smoothed"
     plan = plan_blocks(sp, config, mode=mode)
-    rows = _Rows(_kinematics(sp, config, plan))
-    cols = [_Column(rows, slice(3 * i, 3 * i + 3)) for i in range(4)]
-    y = _Column(rows, slice(12, 18))
     off = offsets or _flag(_options(config), "offsets")
-    a, g, w, wd = cols
-    prob = ChunkedProblem(a, g, w, wd, y, offsets=off)  # type: ignore[arg-type]
+    prob = ChunkedProblem.from_source(_KinematicsFile(_kinematics(sp, config, plan)), offsets=off)
     est = estimate_chunked(
         prob,
         dt_s=plan.dt_s,
