@@ -534,9 +534,10 @@ def fit_chunked(
 
     ident_info : (p, p) the scaled information that decides identifiability
     (as ``fit_batch``'s ``ident_info``; required here).  Passes over the
-    recording: the first (shared with :func:`chunked_information`), two per
-    reweighting iteration (residual norms, moments), the batch length and the
-    sandwich; ``ols`` and fixed weights one refinement pass instead of the iterations.
+    recording: the first (shared with :func:`chunked_information`), per
+    reweighting iteration the Huber residual norms (when robust) and the
+    moments, the batch length (unless ``window``) and the sandwich; ``ols`` and
+    fixed weights without Huber one refinement pass instead of the iterations.
     """
     if method not in ("ols", "wls", "consistent"):
         msg = f"chunked estimation: method {method!r} is not available (ols, wls, consistent)"
