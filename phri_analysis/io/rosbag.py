@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from phri_analysis.config import TrialConfig, paper_setup
 from phri_analysis.errors import FormatError, RecordingError
-from phri_analysis.io._mcapfile import read_mcap_raw
+from phri_analysis.io._mcapfile import ChannelInfo, McapRaw, iter_mcap_raw, read_mcap_raw
 from phri_analysis.io._streams import Conn, Required, group_by_length, read_connections
 from phri_analysis.recording import Recording
 
@@ -411,12 +411,18 @@ class _Ros2:
     def _mcap(self, conns: Sequence[Conn]) -> Iterator[Block]:
         by_topic = {c.topic: c for c in conns}
         for f in self.files:
-            raw = read_mcap_raw(f, want=lambda ch: ch.topic in by_topic, salvage=self.salvage)
+            # a group of chunks at a time: the raw payloads of a long bag never add up
+            raw = McapRaw()
+
+            def want(ch: ChannelInfo) -> bool:
+                return ch.topic in by_topic
+
+            for piece in iter_mcap_raw(f, raw, want=want, salvage=self.salvage):
+                for cid, blocks in piece.items():
+                    c = by_topic[raw.channels[cid].topic]
+                    for b in blocks:
+                        yield c, b.log_time_ns, b.rows
             self.warnings.extend(raw.warnings)
-            for cid, blocks in raw.blocks.items():
-                c = by_topic[raw.channels[cid].topic]
-                for b in blocks:
-                    yield c, b.log_time_ns, b.rows
 
     def _slow(self, conns: Sequence[Conn]) -> Iterator[Block]:
         keys = {c.key: c for c in conns}
