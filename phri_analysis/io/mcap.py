@@ -7,6 +7,13 @@ with numpy (:mod:`phri_analysis.io._cdr`); blocks that are not fixed-layout
 (and JSON channels) are deserialized message by message with a typestore
 built from the schemas in the file.  Only configured topics are decoded:
 unknown or unparsable schemas elsewhere are listed, never fatal.
+
+When the file has a summary (channels, statistics, chunk indexes) the
+streams are planned from it before any chunk is read, and the chunks are
+decoded a group at a time: :func:`read_mcap` gathers the decoded samples
+into arrays of the declared counts, :func:`iter_mcap` hands each group out
+as a Recording of its own (memory flat in the file's length), and
+:func:`mcap_spans_ns` gives the streams' time spans from the summary alone.
 """
 
 from __future__ import annotations
