@@ -337,3 +337,28 @@ def test_a_metadata_yaml_that_declares_no_messages_is_a_warning(
     got = read_recording(bag)
     assert len(got["ft_robot"]) == len(rec["ft_robot"])
     assert any("/ft/robot: metadata.yaml declares no messages" in w for w in got.warnings)
+
+
+def test_iter_mcap_damaged_chunk_like_read_mcap(
+    rec: Recording, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """In pieces: the CRC mismatch is the same error (the file named); with salvage the
+    chunk is skipped and the pieces concatenate to read_mcap's salvaged streams."""
+    from phri_analysis.io.mcap import iter_mcap, read_mcap
+
+    p = _uncompressed_mcap(rec, tmp_path / "t.mcap", monkeypatch)
+    _flip_torque_bit(p)
+    with pytest.raises(RecordingError, match="CRC mismatch") as err:
+        list(iter_mcap(p, max_messages=100))
+    assert str(p) in str(err.value)
+    whole = read_mcap(p, salvage=True)
+    pieces = list(iter_mcap(p, salvage=True, max_messages=100))
+    assert len(pieces) > 2
+    for name, s in whole.streams.items():
+        np.testing.assert_array_equal(
+            np.concatenate([x[name].stamp_ns for x in pieces]), s.stamp_ns
+        )
+        np.testing.assert_array_equal(np.concatenate([x[name].values for x in pieces]), s.values)
+    found = [w for x in pieces for w in x.warnings]
+    assert any("CRC mismatch" in w and "skipped" in w for w in found)
+    assert any("statistics declare" in w for w in found)

@@ -398,3 +398,50 @@ def test_mcap_spans_from_the_summary_are_the_log_time_spans(
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(path.read_bytes()[:-100])  # no footer: no summary to read
     assert mcap_spans_ns(cut) is None
+
+
+def test_iter_mcap_pose_types_tf_and_joints(tmp_path: Path) -> None:
+    """The lab pose types (test_pose_types) in a bare MCAP of many small chunks: the
+    pieces concatenate to read_mcap's streams; a static TF edge is in every piece
+    from its first sight on, the last piece's equal to read_mcap's."""
+    from mcap.writer import CompressionType, Writer
+
+    from phri_analysis.config import TrialConfig
+    from phri_analysis.io.mcap import iter_mcap, read_mcap
+    from phri_analysis.io.writers import ros_typestore
+    from tests.io.test_pose_types import _messages
+
+    ts = ros_typestore(ros1=False)
+    path = tmp_path / "lab.mcap"
+    with path.open("wb") as fh:
+        w = Writer(fh, chunk_size=600, compression=CompressionType.NONE)
+        w.start("ros2", "test")
+        chans: dict[str, int] = {}
+        for topic, msgtype, log, msg in _messages(False):
+            if topic not in chans:
+                msgdef, _ = ts.generate_msgdef(msgtype)
+                sid = w.register_schema(msgtype, "ros2msg", msgdef.encode())
+                chans[topic] = w.register_channel(topic, "cdr", sid)
+            w.add_message(chans[topic], log, bytes(ts.serialize_cdr(msg, msgtype)), log)
+        w.finish()
+    for mapping in (
+        {"streams": {"robot_pose": "/pose_raw"}},
+        {"streams": {"robot_pose": "/odom"}},
+        {"pose": {"source": "tf", "parent_frame": "world", "child_frame": "tool0"}},
+        {"pose": {"source": "joints", "parent_frame": "a", "child_frame": "b", "urdf": "x.urdf"}},
+    ):
+        cfg = TrialConfig.from_mapping(mapping)
+        whole = read_mcap(path, cfg, require=())
+        pieces = list(iter_mcap(path, cfg, require=(), max_messages=4))
+        assert len(pieces) > 3
+        for name, s in whole.streams.items():
+            got = [p[name] for p in pieces if name in p]
+            if name.startswith("tf_static:"):
+                assert got[-1].equals(s)
+                assert len(got) == len(pieces)  # published first, then in every piece
+                continue
+            np.testing.assert_array_equal(np.concatenate([g.stamp_ns for g in got]), s.stamp_ns)
+            np.testing.assert_array_equal(np.concatenate([g.values for g in got]), s.values)
+            assert {(g.columns, g.stamp_source, g.frame) for g in got} == {
+                (s.columns, s.stamp_source, s.frame)
+            }
