@@ -194,6 +194,24 @@ def fit_spill(
     diagnose: bool = True,
 ) -> StreamedFit:
     """Preprocess ``sp`` in blocks, fit it in chunks, diagnose it on a window (``diagnose``)."""
+    from phri_analysis._blas import single_threaded_blas
+
+    # one BLAS thread: the chunks' products are small, and a second thread costs more
+    # than it gives (3.6 M samples, load 6: 54 s with two threads, 9 s with one)
+    with single_threaded_blas():
+        return _fit_spill(sp, path, config, method, offsets, causal, require, diagnose)
+
+
+def _fit_spill(
+    sp: Spill,
+    path: str | os.PathLike[str],
+    config: TrialConfig,
+    method: str | None,
+    offsets: bool,
+    causal: bool,
+    require: Collection[str] | str | None,
+    diagnose: bool,
+) -> StreamedFit:
     from phri_analysis.estimation.diagnosis import diagnose_trial
     from phri_analysis.estimation.estimate import _flag, _options, estimate_chunked
     from phri_analysis.estimation.streaming import ChunkedProblem

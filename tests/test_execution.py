@@ -447,13 +447,13 @@ def test_unreachable_scheduler_is_a_config_error(
 
 
 def blas_threads(_: int) -> list[int]:
-    from phri_analysis.execution._blas import _controls
+    from phri_analysis._blas import _controls
 
     return [get() for _, get in _controls()]
 
 
 def test_tasks_run_with_one_blas_thread_and_the_caller_keeps_its_own(tmp_path: Path) -> None:
-    from phri_analysis.execution._blas import _controls
+    from phri_analysis._blas import _controls
 
     controls = _controls()
     if not controls:

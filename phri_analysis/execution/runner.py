@@ -34,8 +34,8 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
+from phri_analysis._blas import single_threaded_blas
 from phri_analysis.errors import ConfigError
-from phri_analysis.execution._blas import single_threaded_blas
 from phri_analysis.execution.cache import ResultCache
 from phri_analysis.execution.cluster import ClusterSpec, require_dask
 
