@@ -1025,7 +1025,8 @@ def read_mcap_summary(path: str | os.PathLike[str]) -> McapSummary | None:
     """The summary section of an MCAP file: channels, counts, metadata, time spans.
 
     None when the file has no complete summary (no footer, no channel records,
-    fewer channels than its statistics count, or a summary that does not parse):
+    fewer channels than its statistics count, a channel without its schema, or
+    a summary that does not parse):
     the file must then be walked (:func:`read_mcap_raw`).  A file that cannot be
     opened is a RecordingError.
     """
@@ -1070,6 +1071,8 @@ def _summary(mm: Any, size: int) -> McapSummary | None:
                 name, q = _str(mm, mbody)
                 out.metadata[name], _ = _map(mm, q)
         pos = body + length
+    if any(sid and sid not in col.schemas for _, _, sid, _ in col.pending.values()):
+        return None  # a channel whose schema is elsewhere: the summary is not complete
     for cid in list(col.pending):
         col.info(cid)
     out.channels = col.raw.channels

@@ -445,3 +445,40 @@ def test_iter_mcap_pose_types_tf_and_joints(tmp_path: Path) -> None:
             assert {(g.columns, g.stamp_source, g.frame) for g in got} == {
                 (s.columns, s.stamp_source, s.frame)
             }
+
+
+@pytest.mark.parametrize("leave_out", ["repeat_schemas", "repeat_channels", "use_chunking"])
+def test_iter_mcap_without_a_complete_summary_is_one_piece(
+    tmp_path: Path, rng: np.random.Generator, leave_out: str
+) -> None:
+    """Summary without schemas or channels, or no chunks: nothing to plan from, so
+    the whole file is one piece, read_mcap's."""
+    from mcap.writer import Writer
+
+    from phri_analysis.io._cdr import encode_block
+    from phri_analysis.io._mcapfile import read_mcap_summary
+    from phri_analysis.io.mcap import iter_mcap, read_mcap
+
+    n = 200
+    stamps = 10**9 + np.arange(n, dtype=np.int64) * 1_000_000
+    rows = encode_block(
+        "geometry_msgs/msg/WrenchStamped", stamps, rng.normal(size=(n, 6)), "s_r", ros1=False
+    )
+    path = tmp_path / "x.mcap"
+    with path.open("wb") as fh:
+        w = Writer(fh, chunk_size=1024, **{leave_out: False})
+        w.start("ros2", "test")
+        sid = w.register_schema(
+            "geometry_msgs/msg/WrenchStamped", "ros2msg", WRENCH_MSGDEF.encode()
+        )
+        cid = w.register_channel("/ft/robot", "cdr", sid)
+        for i in range(n):
+            w.add_message(cid, int(stamps[i]), rows[i].tobytes(), int(stamps[i]))
+        w.finish()
+    if leave_out != "use_chunking":
+        assert read_mcap_summary(path) is None
+    whole = read_mcap(path, require=("ft_robot",))
+    pieces = list(iter_mcap(path, require=("ft_robot",), max_messages=10))
+    assert len(pieces) == 1
+    assert pieces[0].equals(whole)
+    np.testing.assert_array_equal(whole["ft_robot"].stamp_ns, stamps)
