@@ -65,7 +65,8 @@ def test_blocks_give_the_whole_array_estimate(
     assert b is not None
     assert a.samples == b.samples
     assert a.duration_s == pytest.approx(b.duration_s, rel=1e-12)
-    assert a.clock_offset_s == b.clock_offset_s
+    # the blocks run with one BLAS thread: sums in another order, the same to rounding
+    assert a.clock_offset_s == pytest.approx(b.clock_offset_s, abs=1e-12)
     assert _rel(a.theta, b.theta) < 1e-9
     assert _rel(a.theta_std, b.theta_std) < 1e-6
     assert _rel(a.residual_rms, b.residual_rms) < 1e-9
