@@ -198,10 +198,20 @@ def identify(
         fit, diag = _static_fit(holds, config, None, estimate_rotation, estimate_gravity)
         _check_static_require(fit, require)
         return Identification(str(p), "static", "a table of holds", None, fit, holds, diag)
-    streamed = _streamed(p, config, method, offsets, causal, require, static)
-    if isinstance(streamed, Identification):
-        return streamed
-    rec = streamed if streamed is not None else read_trial(p, config, method=method)
+    # a long recording runs in blocks: an MCAP file decoded in pieces, anything else
+    # read whole and moved to disk before preprocessing
+    sp = _long_spill(p, config, method, static)
+    rec: Recording | None = None
+    if sp is None:
+        rec = read_trial(p, config, method=method)
+        sp = _in_memory_spill(rec, config, method, static)
+    if sp is not None:
+        rec = None  # the spill holds it now
+        done = _identify_spill(sp, p, config, method, offsets, causal, require, static)
+        if isinstance(done, Identification):
+            return done
+        rec = done
+    assert rec is not None
     st = static_settings(config)
     if static is None:
         chosen = is_static_recording(rec, config, st)
@@ -236,7 +246,47 @@ def identify(
     )
 
 
-def _streamed(
+def _blocks_apply(method: str | None, static: bool | None, config: TrialConfig) -> bool:
+    from phri_analysis.estimation.estimate import CHUNKED_METHODS, _options
+
+    meth = method if method is not None else str(config.section("estimation").get("method", "wls"))
+    return meth in CHUNKED_METHODS and static is not True and _options(config).get("blocks", True)
+
+
+def _long_spill(path: Path, config: TrialConfig, method: str | None, static: bool | None) -> Any:
+    """A long MCAP recording decoded in pieces to a spill, or None."""
+    from phri_analysis.sources import trial_roles
+    from phri_analysis.streamed import is_long_recording, open_spill
+
+    if not _blocks_apply(method, static, config) or not is_long_recording(path, config):
+        return None
+    roles, needed_by = trial_roles(config, method=method)
+    return open_spill(path, config, require=roles, needed_by=needed_by)
+
+
+def _in_memory_spill(
+    rec: Recording, config: TrialConfig, method: str | None, static: bool | None
+) -> Any:
+    """A long recording read whole (a bag, a TF or joints pose, ...) moved to a spill, so
+    that preprocessing and the fit run in blocks; None for a short one."""
+    from phri_analysis.io.spill import spill_recording
+    from phri_analysis.streamed import STREAM_MIN_SAMPLES
+
+    ref = _ref_sensor(config)
+    if not _blocks_apply(method, static, config) or ref not in rec:
+        return None
+    if len(rec[ref]) < STREAM_MIN_SAMPLES:
+        return None
+    return spill_recording([rec])
+
+
+def _ref_sensor(config: TrialConfig) -> str:
+    names = [s.name for s in config.wrench_sensors()]
+    return "ft_robot" if "ft_robot" in names else names[0]
+
+
+def _identify_spill(
+    sp: Any,
     path: Path,
     config: TrialConfig,
     method: str | None,
@@ -244,40 +294,24 @@ def _streamed(
     causal: bool,
     require: Collection[str] | str | None,
     static: bool | None,
-) -> Identification | Recording | None:
-    """A long recording estimated in blocks (:mod:`phri_analysis.streamed`), or the
-    recording read back whole from its spill when blocks do not apply, or None (not
-    readable in pieces: the caller reads it)."""
-    from phri_analysis.estimation.estimate import CHUNKED_METHODS
+) -> Identification | Recording:
+    """A long recording estimated in blocks (:mod:`phri_analysis.streamed`), or read back
+    whole from its spill when blocks do not apply (short, static holds, unsorted stamps).
+    Closes the spill."""
     from phri_analysis.preprocess.blocked import NotStreamableError
-    from phri_analysis.sources import trial_roles
-    from phri_analysis.streamed import (
-        STREAM_MIN_SAMPLES,
-        fit_spill,
-        is_long_recording,
-        is_static_spill,
-        open_spill,
-    )
+    from phri_analysis.streamed import STREAM_MIN_SAMPLES, fit_spill, is_static_spill
 
-    meth = method if method is not None else str(config.section("estimation").get("method", "wls"))
-    if meth not in CHUNKED_METHODS or static is True or not is_long_recording(path, config):
-        return None
-    roles, needed_by = trial_roles(config, method=method)
-    sp = open_spill(path, config, require=roles, needed_by=needed_by)
-    if sp is None:
-        return None
     with sp:
-        ref = next((s.name for s in config.wrench_sensors() if s.name == "ft_robot"), None)
-        ref = ref or config.wrench_sensors()[0].name
+        ref = _ref_sensor(config)
         short = ref not in sp or sp[ref].n < STREAM_MIN_SAMPLES
         if short or (static is None and is_static_spill(sp, config)):
-            return sp.whole()
+            return sp.whole()  # type: ignore[no-any-return]
         try:
             fit = fit_spill(
                 sp, path, config, method=method, offsets=offsets, causal=causal, require=require
             )
         except NotStreamableError:
-            return sp.whole()
+            return sp.whole()  # type: ignore[no-any-return]
     return Identification(
         str(path),
         "time series",

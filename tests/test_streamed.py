@@ -124,3 +124,20 @@ def test_blocks_false_keeps_the_whole_arrays(trial_mcap: Path, small_blocks: Pat
     toml.write_text('[estimation]\nblocks = "no"\n')
     with pytest.raises(ConfigError, match="blocks"):
         streamed.is_long_recording(trial_mcap, load_config(toml))
+
+
+def test_a_long_bag_read_whole_runs_in_blocks(
+    tmp_path_factory: pytest.TempPathFactory, small_blocks: Path
+) -> None:
+    sim = simulate_identification(rng=np.random.default_rng(2), duration_s=20.0)
+    bag = write_recording(sim.recording, tmp_path_factory.mktemp("bag") / "t.bag", fmt="bag")
+    got = identify(bag, paper_setup(), method="wls")
+    assert "estimated in blocks" in got.mode_reason
+    assert list(small_blocks.iterdir()) == []
+    toml = small_blocks.parent / f"{small_blocks.name}-whole.toml"
+    toml.write_text("[estimation]\nblocks = false\n")
+    want = identify(bag, load_config(toml), method="wls")
+    assert "estimated in blocks" not in want.mode_reason
+    assert got.estimate is not None
+    assert want.estimate is not None
+    assert _rel(got.estimate.theta, want.estimate.theta) < 1e-9
