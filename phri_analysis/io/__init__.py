@@ -145,17 +145,26 @@ def _with_unit_warnings(rec: Recording, path: str | os.PathLike[str]) -> Recordi
     for name, stream in rec.streams.items():
         if stream.kind != "pose" or len(stream) == 0:
             continue
-        norms = np.linalg.norm(stream.values[:, :3], axis=1)
-        median = float(np.nanmedian(norms)) if np.any(np.isfinite(norms)) else 0.0
-        if median > _MAX_PLAUSIBLE_POSITION_M:
-            warnings.append(
-                f"{Path(path).name}: stream {name}: positions have a median distance of "
-                f"{median:.4g} m from the origin; metres are declared, the values look like "
-                "millimetres (divide by 1000 or fix the publisher)"
-            )
+        w = millimetre_warning(path, name, np.linalg.norm(stream.values[:, :3], axis=1))
+        if w:
+            warnings.append(w)
     if len(warnings) == len(rec.warnings):
         return rec
     return rec.with_metadata(warnings=warnings)
+
+
+def millimetre_warning(path: str | os.PathLike[str], name: str, norms: Any) -> str | None:
+    """The warning for pose positions of median norm (m) beyond a lab's size, or None."""
+    import numpy as np
+
+    median = float(np.nanmedian(norms)) if np.any(np.isfinite(norms)) else 0.0
+    if median <= _MAX_PLAUSIBLE_POSITION_M:
+        return None
+    return (
+        f"{Path(path).name}: stream {name}: positions have a median distance of "
+        f"{median:.4g} m from the origin; metres are declared, the values look like "
+        "millimetres (divide by 1000 or fix the publisher)"
+    )
 
 
 def read_recording(

@@ -264,19 +264,14 @@ def unit_warnings(sp: Spill, path: str | os.PathLike[str]) -> list[str]:
     """io's millimetre warning for a spill: the median position norm of every
     ``_UNIT_STRIDE``-th row of each pose stream (the whole stream's, in memory, is
     what :func:`phri_analysis.io.read_recording` takes)."""
-    from phri_analysis.io import _MAX_PLAUSIBLE_POSITION_M
+    from phri_analysis.io import millimetre_warning
 
     out = []
     for name, st in sp.streams.items():
         if st.template.kind != "pose" or st.n == 0:
             continue
         rows = [np.linalg.norm(v[::_UNIT_STRIDE, :3], axis=1) for _, _, v in st.blocks(1 << 18)]
-        norms = np.concatenate(rows)
-        median = float(np.nanmedian(norms)) if np.any(np.isfinite(norms)) else 0.0
-        if median > _MAX_PLAUSIBLE_POSITION_M:
-            out.append(
-                f"{Path(path).name}: stream {name}: positions have a median distance of "
-                f"{median:.4g} m from the origin; metres are declared, the values look like "
-                "millimetres (divide by 1000 or fix the publisher)"
-            )
+        w = millimetre_warning(path, name, np.concatenate(rows))
+        if w:
+            out.append(w)
     return out

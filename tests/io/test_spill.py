@@ -127,3 +127,21 @@ def test_a_long_mcap_imports_in_pieces_to_the_same_parquet(
         np.testing.assert_array_equal(a[name].stamp_ns, b[name].stamp_ns)
         np.testing.assert_array_equal(a[name].values, b[name].values)
         assert a[name].meta() == b[name].meta()
+
+
+def test_millimetre_poses_in_a_spill_are_warned_about(rng: np.random.Generator) -> None:
+    from phri_analysis.io.spill import unit_warnings
+    from phri_analysis.recording import POSE_COLUMNS
+
+    n = 3000
+    q = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+    p_m = rng.normal(0.5, 0.1, size=(n, 3))
+    stamps = np.arange(n, dtype=np.int64) * 1_000_000
+    for scale, warned in ((1.0, False), (1000.0, True)):
+        pose = Stream(stamps, np.hstack([p_m * scale, q]), "pose", POSE_COLUMNS)
+        with spill_recording([Recording({"robot_pose": pose}, {})]) as sp:
+            w = unit_warnings(sp, "t.mcap")
+        assert bool(w) == warned
+        if warned:
+            assert "t.mcap: stream robot_pose" in w[0]
+            assert "millimetres" in w[0]
