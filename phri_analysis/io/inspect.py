@@ -182,6 +182,69 @@ def _stream_infos(rec: Recording) -> tuple[StreamInfo, ...]:
     return tuple(out)
 
 
+def _decoded(
+    p: Path, cfg: TrialConfig, *, salvage: bool
+) -> tuple[Recording, tuple[StreamInfo, ...]]:
+    """The decoded streams' metadata and their :class:`StreamInfo`; a long MCAP file is
+    read in pieces to a spill and summarised a block at a time (bounded memory), and
+    the Recording returned then holds the streams' first rows only."""
+    from phri_analysis.io import read_recording
+    from phri_analysis.io.spill import is_long_mcap, spill_recording, unit_warnings
+
+    if not is_long_mcap(p, cfg):
+        rec = read_recording(p, cfg, require=(), extras=True, salvage=salvage)
+        return rec, _stream_infos(rec)
+    from phri_analysis.io.mcap import iter_mcap
+
+    with spill_recording(iter_mcap(p, cfg, require=(), extras=True, salvage=salvage)) as sp:
+        infos = tuple(_spilled_info(name, sp[name]) for name in sorted(sp.streams))
+        meta = {
+            **sp.metadata,
+            "warnings": [*sp.metadata.get("warnings", []), *unit_warnings(sp, p)],
+        }
+        head = Recording({n: st.stream(0, 1) for n, st in sp.streams.items()}, meta)
+    return head, infos
+
+
+def _spilled_info(name: str, st: Any) -> StreamInfo:
+    """:func:`_stream_infos`' figures of one spilled stream, from passes over its blocks."""
+    if not st.sorted or st.n < 2:
+        return _stream_infos(Recording({name: st.stream()}, {}))[0]
+    steps: dict[int, int] = {}
+    longest, nan_rows = 0, 0
+    prev = np.zeros(0, np.int64)
+    for _, s, v in st.blocks(1 << 18):
+        d = np.diff(np.concatenate([prev, s]))
+        u, c = np.unique(d, return_counts=True)
+        for a, k in zip(u.tolist(), c.tolist(), strict=True):
+            steps[a] = steps.get(a, 0) + k
+        longest = max(longest, int(d.max()) if len(d) else 0)
+        nan_rows += int(np.count_nonzero(np.isnan(v).any(axis=1)))
+        prev = s[-1:]
+    keys = np.array(sorted(steps), dtype=np.int64)
+    cum = np.cumsum([steps[k] for k in keys.tolist()])
+    total = int(cum[-1])
+    lo = keys[int(np.searchsorted(cum, (total - 1) // 2, side="right"))]
+    hi = keys[int(np.searchsorted(cum, total // 2, side="right"))]
+    med = float(np.median(np.array([lo, hi])))  # np.median of the steps, as _timing
+    gaps = int(sum(steps[k] for k in keys.tolist() if k > GAP_FACTOR * med)) if med > 0 else 0
+    t = st.template
+    return StreamInfo(
+        name=name,
+        kind=t.kind,
+        source=t.source,
+        count=st.n,
+        rate_hz=1e9 / med if med > 0 else float("nan"),
+        start_ns=st.first_ns,
+        end_ns=st.last_ns,
+        gaps=gaps,
+        max_gap_s=float(longest) * 1e-9,
+        stamp_source=t.stamp_source,
+        nan_rows=nan_rows,
+        clock=t.clock,
+    )
+
+
 def _readability(conns: list[Any]) -> dict[str, tuple[bool, str]]:
     from phri_analysis.io._streams import kind_of_type
     from phri_analysis.io.events import is_event_type
@@ -270,7 +333,7 @@ def inspect_recording(
     corrupt, CRC or count mismatch without ``salvage``); a configured stream that is
     absent is a warning.
     """
-    from phri_analysis.io import detect_format, read_recording
+    from phri_analysis.io import detect_format
     from phri_analysis.io._streams import plan_requests
 
     cfg = config or paper_setup()
@@ -293,11 +356,11 @@ def inspect_recording(
         if fmt == "rosbag2":
             fmt = "rosbag2" if extra.get("storage") == "mcap" else "db3"
     rec: Recording | None = None
+    streams: tuple[StreamInfo, ...] = ()
     try:
-        rec = read_recording(p, cfg, require=(), extras=True, salvage=salvage)
+        rec, streams = _decoded(p, cfg, salvage=salvage)
     except MissingStreamError as err:  # the file is readable; a configured stream is not
         warnings.append(f"streams not decoded: {err}")
-    streams = _stream_infos(rec) if rec is not None else ()
     if rec is not None:
         warnings.extend(rec.warnings)
         extra = {

@@ -145,3 +145,27 @@ def test_millimetre_poses_in_a_spill_are_warned_about(rng: np.random.Generator) 
         if warned:
             assert "t.mcap: stream robot_pose" in w[0]
             assert "millimetres" in w[0]
+
+
+def test_info_of_a_long_mcap_summarises_the_spill_as_the_whole(
+    tmp_path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from phri_analysis.io import spill
+    from phri_analysis.io.inspect import inspect_recording
+    from phri_analysis.io.writers import write_recording
+    from phri_analysis.simulate.trial import simulate_identification
+
+    sim = simulate_identification(rng=np.random.default_rng(8), duration_s=5.0)
+    mcap = write_recording(sim.recording, tmp_path / "t.mcap", fmt="mcap")
+    whole = inspect_recording(mcap)
+    monkeypatch.setattr(spill, "LONG_SAMPLES", 1000)
+    calls = []
+    real = spill.spill_recording
+    monkeypatch.setattr(spill, "spill_recording", lambda p, **kw: calls.append(1) or real(p, **kw))
+    pieces = inspect_recording(mcap)
+    assert calls == [1]
+    assert pieces.streams == whole.streams
+    assert pieces.topics == whole.topics
+    assert pieces.warnings == whole.warnings
+    assert pieces.metadata == whole.metadata
+    assert any(s.gaps for s in whole.streams)  # the mocap's dropouts are counted alike
