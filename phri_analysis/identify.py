@@ -189,6 +189,36 @@ def identify(
     """Fit and diagnose ``path``: a table of holds, or a recording — static holds when
     ``static`` is True or (None) when the pose is still in enough holds, else a time series.
     """
+    from phri_analysis._blas import single_threaded_blas
+
+    # one BLAS thread: the products are small (chunks of 2^15 rows, 10-19 columns) and
+    # a second thread waits more than it works (60 s trial, load 2.5: 5.1-6.1 s -> 3.5-3.9 s)
+    with single_threaded_blas():
+        return _identify(
+            path,
+            config,
+            method=method,
+            offsets=offsets,
+            causal=causal,
+            require=require,
+            static=static,
+            estimate_rotation=estimate_rotation,
+            estimate_gravity=estimate_gravity,
+        )
+
+
+def _identify(
+    path: str | os.PathLike[str],
+    config: TrialConfig,
+    *,
+    method: str | None,
+    offsets: bool,
+    causal: bool,
+    require: Collection[str] | str | None,
+    static: bool | None,
+    estimate_rotation: bool | None,
+    estimate_gravity: bool | None,
+) -> Identification:
     from phri_analysis.preprocess import preprocess
     from phri_analysis.sources import read_trial
 
