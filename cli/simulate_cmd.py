@@ -214,8 +214,15 @@ def register(app: typer.Typer) -> None:
         import numpy as np
 
         from phri_analysis.config import load_config
-        from phri_analysis.simulate.session import simulate_session, write_session
+        from phri_analysis.fsutil import check_output
+        from phri_analysis.simulate.session import (
+            session_outputs,
+            simulate_session,
+            write_session,
+        )
 
+        for p in session_outputs(out):  # fail before the (possibly long) simulation
+            check_output(p, force=force)
         cfg = load_config(config)
         ses = simulate_session(
             rng=np.random.default_rng(seed),

@@ -26,6 +26,7 @@ from phri_analysis.simulate.truth import Truth
 __all__ = [
     "MARKER_STREAM",
     "SimulatedSession",
+    "session_outputs",
     "session_spans",
     "simulate_session",
     "write_session",
@@ -100,6 +101,12 @@ def simulate_session(
     )
 
 
+def session_outputs(out: str | os.PathLike[str]) -> tuple[Path, Path, Path]:
+    """What :func:`write_session` writes: the recording, ``truth.json``, ``times.csv``."""
+    path = Path(out)
+    return path, path.parent / "truth.json", path.parent / "times.csv"
+
+
 def write_session(
     session: SimulatedSession,
     out: str | os.PathLike[str],
@@ -122,9 +129,7 @@ def write_session(
     from phri_analysis.recording import write_parquet
     from phri_analysis.simulate.truth import write_truth
 
-    path = Path(out)
-    truth_path = path.parent / "truth.json"
-    times_path = path.parent / "times.csv"
+    path, truth_path, times_path = session_outputs(out)
     for p in (path, truth_path, times_path):
         check_output(p, force=force)
     if fmt == "parquet":

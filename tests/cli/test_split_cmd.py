@@ -56,3 +56,22 @@ def test_markers_and_another_method_contradict(bag: Path, tmp_path: Path) -> Non
     assert res.exit_code == 2
     assert "--markers goes with --at markers" in res.output
     assert list(tmp_path.iterdir()) == []
+
+
+def test_simulate_session_refuses_existing_outputs_before_simulating(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from phri_analysis.simulate import session
+
+    (tmp_path / "truth.json").write_text("{}")
+
+    def no_simulation(**_: object) -> None:
+        raise AssertionError("simulated before checking the outputs")
+
+    monkeypatch.setattr(session, "simulate_session", no_simulation)
+    res = runner.invoke(app, ["simulate", "session", str(tmp_path / "s.mcap")])
+    assert res.exit_code == 2
+    assert "truth.json" in res.output
+    assert "--force" in res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["truth.json"]
+    assert (tmp_path / "truth.json").read_text() == "{}"
