@@ -37,11 +37,11 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from phri_analysis.config import TrialConfig
 from phri_analysis.errors import RecordingError, StudyError
 from phri_analysis.fsutil import atomic_dir
+from phri_analysis.preprocess.so3 import q_conj_xyzw, q_mul_xyzw, rotvec_from_q_xyzw
 from phri_analysis.recording import Recording, Stream, write_parquet
 
 __all__ = [
@@ -102,16 +102,23 @@ def _window_speed(t_s: Array, x: Array, half_s: float) -> Array:
     return np.asarray(np.linalg.norm(d, axis=0) / span)
 
 
+def _rotate(q_xyzw: Array, v: Array) -> Array:
+    """``R(q) v`` row by row for unit quaternions (N, 4) and vectors (N, 3)."""
+    u, w = q_xyzw[:, :3], q_xyzw[:, 3:4]
+    t = 2.0 * np.cross(u, v)
+    return np.asarray(v + w * t + np.cross(u, t))
+
+
 def _motion_score(pose: Stream, t0_ns: int, window_s: float, floors: tuple[float, float]) -> Array:
     """Speed relative to its moving level, the larger of angular and linear (dimensionless)."""
     order = np.argsort(pose.stamp_ns, kind="stable")
     t = np.asarray((pose.stamp_ns[order] - t0_ns) * 1e-9, dtype=np.float64)
     v = pose.values[order]
     # the rotation angle accumulated along the path: a continuous rotation vector
-    rel = Rotation.from_quat(v[:-1, 3:7]).inv() * Rotation.from_quat(v[1:, 3:7])
-    steps = rel.as_rotvec()
-    R = Rotation.from_quat(v[:-1, 3:7]).as_matrix()
-    path = np.vstack([np.zeros(3), np.cumsum(np.einsum("nij,nj->ni", R, steps), axis=0)])
+    # (numpy quaternions: scipy's Rotation objects of an hour's pose cost ~1 GB)
+    q = v[:, 3:7] / np.linalg.norm(v[:, 3:7], axis=1)[:, None]
+    steps = rotvec_from_q_xyzw(q_mul_xyzw(q_conj_xyzw(q[:-1]), q[1:]))
+    path = np.vstack([np.zeros(3), np.cumsum(_rotate(q[:-1], steps), axis=0)])
     speeds = (_window_speed(t, path, window_s / 2), _window_speed(t, v[:, :3], window_s / 2))
     score = np.zeros(len(t))
     for s, floor in zip(speeds, floors, strict=True):

@@ -261,3 +261,14 @@ def test_a_string_marker_topic_gives_the_ten_trials(
     path = _string_marker_session(session, tmp_path / "strings.mcap")
     out = split_recording_file(path, tmp_path / "t", method="markers", markers="session/marker")
     _assert_truth(out.spans, session.spans_s)
+
+
+def test_the_path_rotation_is_scipys() -> None:
+    from scipy.spatial.transform import Rotation
+
+    from phri_analysis.study.split import _rotate
+
+    rng = np.random.default_rng(4)
+    q = Rotation.random(200, random_state=5)
+    v = rng.normal(size=(200, 3))
+    np.testing.assert_allclose(_rotate(q.as_quat(), v), q.apply(v), atol=1e-14)
