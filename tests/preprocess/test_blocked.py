@@ -6,6 +6,8 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as hst
 
 from phri_analysis.config import paper_setup
 from phri_analysis.errors import PreprocessError
@@ -105,3 +107,19 @@ def test_stamps_that_step_back_go_to_the_whole_array_path(trial: Recording) -> N
     )
     with spill_recording(_pieces(swapped)) as sp, pytest.raises(NotStreamableError):
         plan_blocks(sp, paper_setup())
+
+
+@given(
+    hst.lists(hst.integers(-5, 40), min_size=1, max_size=60),
+    hst.integers(1, 4),
+)
+def test_the_median_of_a_histogram_is_numpys(values: list[int], split: int) -> None:
+    from phri_analysis.preprocess.blocked import _median_of_counts, _merge
+
+    x = np.array(values, dtype=np.float64) * 1e-3
+    hist: dict[float, int] = {}
+    for part in np.array_split(x, split):  # merged block by block, as the scans do
+        _merge(hist, part)
+    keys = np.array(sorted(hist), dtype=np.float64)
+    counts = np.array([hist[k] for k in keys.tolist()], dtype=np.int64)
+    assert _median_of_counts(keys, counts) == float(np.median(x))
