@@ -1,184 +1,15 @@
-"""``phri demo``: the whole mission on the simulated experiment, into one report.
-
-Simulates the paper's identification run (V-B) and a user study (V-C), writes
-them as MCAP recordings into a data folder *outside* the report (``--data DIR``,
-default the cache ``~/.cache/phri/demo/<size>-seed<seed>``: hundreds of MB that
-do not belong in a report), reads them back through the same importers,
-preprocessing and estimators a lab's files go through, analyses the study and
-writes ``<out>/index.html`` (+ ``metrics.json``, the CSV tables, ``figures/``).
-"""
+"""``phri demo``: parse, run :func:`phri_analysis.demo.run_demo`, print what it made."""
 
 from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Any
 
 import typer
 
 from cli._common import handle_errors
 
-__all__ = ["identification_run", "register", "run_demo"]
-
-#: Study sizes (subjects, trials per condition) and the identification run's length.
-QUICK = {"subjects": 5, "trials": 8}
-FULL = {"subjects": 5, "trials": 20}
-ID_DURATION_S = 30.0
-_PLOT_POINTS = 3000
-
-
-def identification_run(data: Path, *, seed: int, duration_s: float = 30.0) -> Any:
-    """Simulate, write, read back and identify the V-B run; an IdentificationRun."""
-    import numpy as np
-
-    from phri_analysis.config import paper_setup
-    from phri_analysis.errors import EstimationError
-    from phri_analysis.estimation import estimate, excitation_analysis
-    from phri_analysis.io import read_recording, write_recording
-    from phri_analysis.preprocess import preprocess
-    from phri_analysis.report.html import IdentificationRun
-    from phri_analysis.simulate import simulate_identification, write_truth
-    from phri_analysis.study.pipeline import identification_summary
-
-    cfg = paper_setup()
-    sim = simulate_identification(
-        rng=np.random.default_rng(seed), duration_s=duration_s, seed=seed
-    )
-    folder = data / "identification"
-    path = write_recording(sim.recording, folder / "recording.mcap", fmt="mcap", config=cfg)
-    write_truth(folder / "truth.json", sim.truth)
-    signals = preprocess(read_recording(path, cfg), cfg)
-    rls = estimate(signals, method="rls", config=cfg)
-    estimates = {"rls (final)": identification_summary(rls)}
-    for method in ("wls", "consistent"):
-        estimates[method] = identification_summary(estimate(signals, method=method, config=cfg))
-    traj = rls.trajectory
-    if traj is None:  # estimate(method="rls") always returns its trajectory
-        raise EstimationError(f"{path}: the RLS run returned no trajectory")
-    step = max(1, len(traj.t_s) // _PLOT_POINTS)
-    from phri_analysis.estimation.rls import PAPER_RLS
-
-    # the schedule's breaks count from the trial start (estimation/rls.py)
-    switch = tuple(float(traj.t_s[0]) + b for b in PAPER_RLS.schedule.breaks_s)
-    exc = excitation_analysis(signals, window_s=2.0)
-    notes = (
-        f"{len(signals)} samples over {signals.duration_s:.1f} s; clock offset used "
-        f"{(signals.log.clock_offset_s or 0.0) * 1e3:.2f} ms ({signals.log.clock_offset_source}); "
-        f"whole-run excitation: {exc.summary.verdict}.",
-    )
-    return IdentificationRun(
-        t_s=np.asarray(traj.t_s[::step]),
-        theta=np.asarray(traj.theta[::step]),
-        truth=np.asarray(sim.truth.theta),
-        estimates=estimates,
-        excitation_t_s=np.asarray(exc.t_s),
-        min_eig=np.asarray(exc.min_eigenvalue),
-        condition_number=np.asarray(exc.condition_number),
-        switch_s=switch,
-        source=str(path),
-        notes=notes,
-    )
-
-
-#: The file that marks a folder as demo data phri may replace.
-DATA_STAMP = ".phri-demo-data"
-
-
-def default_data_dir(*, full: bool, seed: int) -> Path:
-    """Where the demo's recordings go without ``--data``: the phri cache."""
-    from cli.batch_cmd import default_cache_dir
-
-    return default_cache_dir() / "demo" / f"{'full' if full else 'quick'}-seed{seed}"
-
-
-def run_demo(
-    out: Path,
-    *,
-    full: bool,
-    force: bool,
-    seed: int,
-    jobs: int = 2,
-    data: Path | None = None,
-) -> tuple[Path, Any, dict[str, float]]:
-    """Everything of ``phri demo``; returns (index.html, analysis, timings in s).
-
-    data : folder for the simulated recordings (default :func:`default_data_dir`);
-        replaced when it holds an earlier demo's data, refused (unless ``force``)
-        when it holds anything else.
-    """
-    from cli._common import progress_bar
-    from phri_analysis.config import paper_setup
-    from phri_analysis.errors import OutputExistsError
-    from phri_analysis.fsutil import atomic_dir, check_output
-    from phri_analysis.report.html import build_report, write_report_files
-    from phri_analysis.report.provenance import collect_provenance
-    from phri_analysis.simulate.study import simulate_study
-    from phri_analysis.study.pipeline import analyse_study
-
-    check_output(out, force=force)
-    data = (data or default_data_dir(full=full, seed=seed)).resolve()
-    out_r = out.resolve()
-    if data == out_r or out_r in data.parents:
-        msg = f"--data {data} is inside the report folder {out}; keep the recordings outside"
-        raise OutputExistsError(msg)
-    ours = (data / DATA_STAMP).is_file()
-    if data.exists() and any(data.iterdir()) and not ours and not force:
-        msg = f"{data} exists and is not demo data; pass --force to replace it or choose --data"
-        raise OutputExistsError(msg)
-    size = FULL if full else QUICK
-    timings: dict[str, float] = {}
-    cfg = paper_setup()
-    with atomic_dir(data, force=True) as dtmp:
-        (dtmp / DATA_STAMP).write_text(f"phri demo data, seed {seed}\n", encoding="utf-8")
-        t0 = time.perf_counter()
-        ident = identification_run(dtmp, seed=seed, duration_s=ID_DURATION_S)
-        timings["identification"] = time.perf_counter() - t0
-        n_trials = size["subjects"] * 3 * size["trials"]
-        t0 = time.perf_counter()
-        with progress_bar(n_trials, "simulate study") as progress:
-            simulate_study(
-                dtmp / "study",
-                seed=seed + 1,
-                subjects=size["subjects"],
-                trials=size["trials"],
-                jobs=jobs,
-                progress=progress,
-            )
-        timings["simulate_study"] = time.perf_counter() - t0
-    # the identification run's paths as they are after the atomic rename
-    from dataclasses import replace
-
-    ident = replace(ident, source=ident.source.replace(str(dtmp), str(data)))
-    manifest = data / "study" / "study.csv"
-    with atomic_dir(out, force=force) as tmp:
-        t0 = time.perf_counter()
-        with progress_bar(n_trials, "analyse study") as progress:
-            analysis = analyse_study(manifest, config=cfg, jobs=jobs, progress=progress)
-        timings["analyse_study"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        rows = analysis.manifest.rows if analysis.manifest is not None else ()
-        inputs = [manifest, *(r.path for r in rows), data / "identification"]
-        import sys
-
-        prov = collect_provenance(
-            inputs=inputs,
-            config=cfg.to_dict(),
-            command=["phri", *sys.argv[1:]],
-            seed=seed,
-            root=data,
-        )
-        kind = (
-            "paper's 5 × 3 × 20" if full else "quick 5 × 3 × 8; --full for the paper's 5 × 3 × 20"
-        )
-        report = build_report(
-            analysis=analysis,
-            provenance=prov,
-            identification=ident,
-            title=f"phri demo: the simulated experiment ({kind})",
-        )
-        write_report_files(tmp, report)
-        timings["report"] = time.perf_counter() - t0
-    return out / "index.html", analysis, timings
+__all__ = ["register"]
 
 
 def register(app: typer.Typer) -> None:
@@ -200,6 +31,8 @@ def register(app: typer.Typer) -> None:
         ),
     ) -> None:
         """Simulate the paper's experiment, identify, analyse the study, write the report."""
+        from phri_analysis.demo import run_demo
+
         t0 = time.perf_counter()
         index, analysis, timings = run_demo(
             out, full=full, force=force, seed=seed, jobs=jobs, data=data

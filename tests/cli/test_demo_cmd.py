@@ -8,15 +8,15 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-import cli.demo_cmd as demo_cmd
+import phri_analysis.demo as demo
 from cli.main import app
 
 runner = CliRunner()
 
 
 def test_demo_writes_the_report_and_its_data(tmp_path: Path, monkeypatch) -> None:
-    monkeypatch.setattr(demo_cmd, "QUICK", {"subjects": 2, "trials": 2})
-    monkeypatch.setattr(demo_cmd, "ID_DURATION_S", 4.0)
+    monkeypatch.setattr(demo, "QUICK", {"subjects": 2, "trials": 2})
+    monkeypatch.setattr(demo, "ID_DURATION_S", 4.0)
     out = tmp_path / "demo"
     data = tmp_path / "cache" / "demo-data"
     res = runner.invoke(
