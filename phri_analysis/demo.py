@@ -82,7 +82,7 @@ DATA_STAMP = ".phri-demo-data"
 
 def default_data_dir(*, full: bool, seed: int) -> Path:
     """Where the demo's recordings go without ``--data``: the phri cache."""
-    from cli.batch_cmd import default_cache_dir
+    from phri_analysis.execution.batch import default_cache_dir
 
     return default_cache_dir() / "demo" / f"{'full' if full else 'quick'}-seed{seed}"
 

@@ -13,10 +13,10 @@ import pytest
 from typer.testing import CliRunner
 
 import phri_analysis.execution as execution
-from cli.batch_cmd import collect_inputs
 from cli.main import app
 from phri_analysis.errors import RecordingError
 from phri_analysis.execution import EstimateTask
+from phri_analysis.execution.batch import collect_inputs
 
 runner = CliRunner()
 
