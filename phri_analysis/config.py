@@ -397,6 +397,13 @@ class TrialConfig:
         paper = "paper's " if not self.ft_sensors else ""
         return f"{paper}{count}-sensor setup ({' + '.join(names)})"
 
+    def sensor_topics(self) -> dict[str, str]:
+        """Each F/T sensor's stream name -> topic, as :meth:`wrench_sensors` (without their
+        mountings, which need scipy: ``phri info`` stays light)."""
+        if self.ft_sensors:
+            return {s.name: s.topic for s in self.ft_sensors}
+        return {"ft_robot": self.streams.ft_robot, "ft_human": self.streams.ft_human}
+
     def wrench_sensors(self) -> tuple[FtSensorConfig, ...]:
         """Every F/T sensor of the setup, the paper's two when ``[ft_sensors]`` is absent.
 

@@ -243,11 +243,10 @@ def is_long_mcap(
     summary = read_mcap_summary(path)
     if summary is None or summary.counts is None:
         return summary is not None
-    sensors = config.wrench_sensors()
-    ref = next((s for s in sensors if s.name == "ft_robot"), sensors[0] if sensors else None)
-    if ref is None:
+    topics = config.sensor_topics()  # not wrench_sensors(): no scipy for phri info
+    if not topics:
         return False
-    bare = ref.topic.lstrip("/")
+    bare = topics.get("ft_robot", next(iter(topics.values()))).lstrip("/")
     counts = [
         summary.counts.get(cid, 0)
         for cid, ch in summary.channels.items()
