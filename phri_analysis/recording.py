@@ -15,16 +15,34 @@ from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 from numpy.typing import ArrayLike, NDArray
 
 from phri_analysis._jsonutil import json_default_with_mappings
 from phri_analysis.errors import MissingStreamError, RecordingError
 from phri_analysis.fsutil import atomic_path
+
+
+class _LazyModule:
+    """A module imported on its first attribute access."""
+
+    def __init__(self, name: str) -> None:
+        self._name = name
+
+    def __getattr__(self, attr: str) -> Any:
+        import importlib
+
+        return getattr(importlib.import_module(self._name), attr)
+
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+else:  # pyarrow on first use: 50 ms of every phri command that never touches Parquet
+    pa = _LazyModule("pyarrow")
+    pq = _LazyModule("pyarrow.parquet")
 
 __all__ = [
     "KIND_COLUMNS",
