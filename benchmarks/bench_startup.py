@@ -13,12 +13,18 @@ exit), best of N, measured side by side in one run:
 
     .venv/bin/python benchmarks/bench_startup.py [--repeat 7] [--duration 200]
 
+The children run without ``PYTHONDONTWRITEBYTECODE`` (this sandbox sets it): with it,
+every phri process compiles phri's own sources anew (~0.1 s), which no installed copy
+does after its first run; best of N assumes warm caches, so bytecode is cached too.
+Both sides of every comparison run in that same environment.
+
 Exit status 1 when a target is missed.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -34,18 +40,24 @@ TARGET_INFO_S = 0.5
 TARGET_IMPORT_SPEEDUP = 8.0
 
 
+#: The children's environment: bytecode may be cached (see the module docstring).
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def _best(cmd: Sequence[str], repeat: int) -> float:
     best = float("inf")
     for _ in range(repeat):
         t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        subprocess.run(
+            cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV
+        )
         best = min(best, time.perf_counter() - t0)
     return best
 
 
 def _simulate(out: Path, duration: float) -> None:
     cmd = [PHRI, "simulate", "trial", str(out), "--duration", str(duration), "--format", "mcap"]
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=ENV)
 
 
 def main() -> int:
