@@ -234,7 +234,9 @@ def _identify(
     rec: Recording | None = None
     if sp is None:
         rec = read_trial(p, config, method=method)
-        sp = _in_memory_spill(rec, config, method, static)
+        from phri_analysis.streamed import spill_if_long
+
+        sp = spill_if_long(rec, config, method, static)
     if sp is not None:
         rec = None  # the spill holds it now
         done = _identify_spill(sp, p, config, method, offsets, causal, require, static)
@@ -276,38 +278,15 @@ def _identify(
     )
 
 
-def _blocks_apply(method: str | None, static: bool | None, config: TrialConfig) -> bool:
-    from phri_analysis.estimation.estimate import CHUNKED_METHODS, _options
-
-    meth = method if method is not None else str(config.section("estimation").get("method", "wls"))
-    return meth in CHUNKED_METHODS and static is not True and _options(config).get("blocks", True)
-
-
 def _long_spill(path: Path, config: TrialConfig, method: str | None, static: bool | None) -> Any:
     """A long MCAP recording decoded in pieces to a spill, or None."""
     from phri_analysis.sources import trial_roles
-    from phri_analysis.streamed import is_long_recording, open_spill
+    from phri_analysis.streamed import blocks_apply, is_long_recording, open_spill
 
-    if not _blocks_apply(method, static, config) or not is_long_recording(path, config):
+    if not blocks_apply(config, method, static) or not is_long_recording(path, config):
         return None
     roles, needed_by = trial_roles(config, method=method)
     return open_spill(path, config, require=roles, needed_by=needed_by)
-
-
-def _in_memory_spill(
-    rec: Recording, config: TrialConfig, method: str | None, static: bool | None
-) -> Any:
-    """A long recording read whole (a bag, a TF or joints pose, ...) moved to a spill, so
-    that preprocessing and the fit run in blocks; None for a short one."""
-    from phri_analysis.io.spill import spill_recording
-    from phri_analysis.streamed import STREAM_MIN_SAMPLES
-
-    ref = _ref_sensor(config)
-    if not _blocks_apply(method, static, config) or ref not in rec:
-        return None
-    if len(rec[ref]) < STREAM_MIN_SAMPLES:
-        return None
-    return spill_recording([rec])
 
 
 def _ref_sensor(config: TrialConfig) -> str:

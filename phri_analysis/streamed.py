@@ -48,11 +48,14 @@ from phri_analysis.recording import Recording
 __all__ = [
     "STREAM_MIN_SAMPLES",
     "StreamedFit",
+    "blocks_apply",
     "estimate_long",
+    "estimate_spill",
     "fit_spill",
     "is_long_recording",
     "is_static_spill",
     "open_spill",
+    "spill_if_long",
 ]
 
 Array = NDArray[np.float64]
@@ -242,29 +245,47 @@ def _fit_spill(
     return StreamedFit(est, diag, sig_w, plan.log.mode, reason)
 
 
-def estimate_long(
+def blocks_apply(config: TrialConfig, method: str | None, static: bool | None = None) -> bool:
+    """Whether a long recording may run in blocks: a chunked method, not ``--static``,
+    not ``[estimation] blocks = false``."""
+    from phri_analysis.estimation.estimate import CHUNKED_METHODS, _options
+
+    meth = method if method is not None else str(config.section("estimation").get("method", "wls"))
+    return (
+        meth in CHUNKED_METHODS
+        and static is not True
+        and bool(_options(config).get("blocks", True))
+    )
+
+
+def spill_if_long(
+    rec: Recording, config: TrialConfig, method: str | None, static: bool | None = None
+) -> Spill | None:
+    """A long recording read whole (a bag, a TF or joints pose, ...) moved to a spill, so
+    that preprocessing and the fit run in blocks; None for a short one.  The caller drops
+    its own reference to ``rec`` so that the decoded arrays are freed."""
+    names = [s.name for s in config.wrench_sensors()]
+    ref = "ft_robot" if "ft_robot" in names else names[0]
+    if not blocks_apply(config, method, static) or ref not in rec:
+        return None
+    if len(rec[ref]) < STREAM_MIN_SAMPLES:
+        return None
+    return spill_recording([rec])
+
+
+def estimate_spill(
+    sp: Spill,
     path: str | os.PathLike[str],
     config: TrialConfig,
     *,
-    method: str | None = None,
-    offsets: bool = False,
-    causal: bool = False,
-    needed_by: str = "needed by batch estimate",
+    method: str | None,
+    offsets: bool,
+    causal: bool,
 ) -> Any:
-    """The :class:`~phri_analysis.estimation.estimate.Estimate` of a long recording in
-    blocks (``phri batch estimate``, no diagnosis), or None when ``path`` is not one
-    (:func:`is_long_recording`), its method needs the whole arrays or its stamps do not
-    increase: the caller then reads it whole."""
-    from phri_analysis.estimation.estimate import CHUNKED_METHODS
+    """The Estimate of a spilled recording in blocks (no diagnosis), or None when its
+    stamps do not increase (the caller reads it whole).  Closes the spill."""
     from phri_analysis.preprocess.blocked import NotStreamableError
-    from phri_analysis.sources import required_roles
 
-    meth = method if method is not None else str(config.section("estimation").get("method", "wls"))
-    if meth not in CHUNKED_METHODS or not is_long_recording(path, config):
-        return None
-    sp = open_spill(path, config, require=required_roles(config), needed_by=needed_by)
-    if sp is None:
-        return None
     with sp:
         try:
             fit = fit_spill(
@@ -280,6 +301,29 @@ def estimate_long(
         except NotStreamableError:
             return None
     return fit.estimate
+
+
+def estimate_long(
+    path: str | os.PathLike[str],
+    config: TrialConfig,
+    *,
+    method: str | None = None,
+    offsets: bool = False,
+    causal: bool = False,
+    needed_by: str = "needed by batch estimate",
+) -> Any:
+    """The :class:`~phri_analysis.estimation.estimate.Estimate` of a long recording in
+    blocks (``phri batch estimate``, no diagnosis), or None when ``path`` is not one
+    (:func:`is_long_recording`), its method needs the whole arrays or its stamps do not
+    increase: the caller then reads it whole."""
+    from phri_analysis.sources import required_roles
+
+    if not blocks_apply(config, method) or not is_long_recording(path, config):
+        return None
+    sp = open_spill(path, config, require=required_roles(config), needed_by=needed_by)
+    if sp is None:
+        return None
+    return estimate_spill(sp, path, config, method=method, offsets=offsets, causal=causal)
 
 
 def _duration(plan: Any) -> float:

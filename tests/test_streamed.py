@@ -141,3 +141,28 @@ def test_a_long_bag_read_whole_runs_in_blocks(
     assert got.estimate is not None
     assert want.estimate is not None
     assert _rel(got.estimate.theta, want.estimate.theta) < 1e-9
+
+
+def test_batch_estimate_of_a_long_bag_runs_in_blocks(
+    tmp_path_factory: pytest.TempPathFactory, small_blocks: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from phri_analysis.execution.tasks import EstimateTask, estimate_recording
+
+    sim = simulate_identification(rng=np.random.default_rng(6), duration_s=20.0)
+    bag = write_recording(sim.recording, tmp_path_factory.mktemp("bb") / "t.bag", fmt="bag")
+    calls: list[int] = []
+    real = streamed.estimate_spill
+
+    def spy(*args: object, **kw: object) -> object:
+        calls.append(1)
+        return real(*args, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(streamed, "estimate_spill", spy)
+    got = estimate_recording(EstimateTask(path=bag, config=paper_setup(), method="wls"))
+    assert calls == [1]
+    assert list(small_blocks.iterdir()) == []
+    monkeypatch.setattr(streamed, "STREAM_MIN_SAMPLES", 1 << 40)
+    want = estimate_recording(EstimateTask(path=bag, config=paper_setup(), method="wls"))
+    assert calls == [1]
+    assert got["samples"] == want["samples"]
+    assert _rel(np.array(got["theta"]), np.array(want["theta"])) < 1e-9

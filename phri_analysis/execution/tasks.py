@@ -56,11 +56,12 @@ def jsonable(value: Any) -> Any:
 
 def estimate_recording(task: EstimateTask) -> dict[str, Any]:
     """read_trial -> preprocess -> estimate -> ``Estimate.to_dict()`` (JSON types); a long
-    MCAP recording by :func:`phri_analysis.streamed.estimate_long`."""
+    recording in blocks (:mod:`phri_analysis.streamed`: an MCAP file decoded in pieces,
+    anything else read whole and moved to disk first)."""
     from phri_analysis.estimation import estimate
     from phri_analysis.preprocess import preprocess
     from phri_analysis.sources import read_trial
-    from phri_analysis.streamed import estimate_long
+    from phri_analysis.streamed import estimate_long, estimate_spill, spill_if_long
 
     # a long MCAP recording in blocks (bounded memory), anything else whole
     est = estimate_long(
@@ -74,7 +75,23 @@ def estimate_recording(task: EstimateTask) -> dict[str, Any]:
         recording = read_trial(
             task.path, task.config, method=task.method, command="batch estimate"
         )
-        signals = preprocess(recording, task.config, mode=task.mode)
-        est = estimate(signals, method=task.method, offsets=task.offsets, config=task.config)
+        sp = spill_if_long(recording, task.config, task.method)
+        if sp is not None:  # read whole (a bag, ...) but long: the rest in blocks
+            del recording
+            est = estimate_spill(
+                sp,
+                task.path,
+                task.config,
+                method=task.method,
+                offsets=task.offsets,
+                causal=task.mode == "causal",
+            )
+            if est is None:  # stamps that step back: the whole arrays after all
+                recording = read_trial(
+                    task.path, task.config, method=task.method, command="batch estimate"
+                )
+        if est is None:
+            signals = preprocess(recording, task.config, mode=task.mode)
+            est = estimate(signals, method=task.method, offsets=task.offsets, config=task.config)
     out: dict[str, Any] = jsonable(est.to_dict())
     return out
