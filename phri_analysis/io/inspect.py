@@ -210,24 +210,16 @@ def _spilled_info(name: str, st: Any) -> StreamInfo:
     """:func:`_stream_infos`' figures of one spilled stream, from passes over its blocks."""
     if not st.sorted or st.n < 2:
         return _stream_infos(Recording({name: st.stream()}, {}))[0]
-    steps: dict[int, int] = {}
-    longest, nan_rows = 0, 0
-    prev = np.zeros(0, np.int64)
+    from phri_analysis.io.spill import StepCounts
+
+    steps = StepCounts()
+    nan_rows = 0
     for _, s, v in st.blocks(1 << 18):
-        d = np.diff(np.concatenate([prev, s]))
-        u, c = np.unique(d, return_counts=True)
-        for a, k in zip(u.tolist(), c.tolist(), strict=True):
-            steps[a] = steps.get(a, 0) + k
-        longest = max(longest, int(d.max()) if len(d) else 0)
+        steps.add(s)
         nan_rows += int(np.count_nonzero(np.isnan(v).any(axis=1)))
-        prev = s[-1:]
-    keys = np.array(sorted(steps), dtype=np.int64)
-    cum = np.cumsum([steps[k] for k in keys.tolist()])
-    total = int(cum[-1])
-    lo = keys[int(np.searchsorted(cum, (total - 1) // 2, side="right"))]
-    hi = keys[int(np.searchsorted(cum, total // 2, side="right"))]
-    med = float(np.median(np.array([lo, hi])))  # np.median of the steps, as _timing
-    gaps = int(sum(steps[k] for k in keys.tolist() if k > GAP_FACTOR * med)) if med > 0 else 0
+    med = steps.median()  # np.median of the steps, as _timing
+    gaps = sum(k for d, k in steps.counts.items() if d > GAP_FACTOR * med) if med > 0 else 0
+    longest = max(steps.counts)
     t = st.template
     return StreamInfo(
         name=name,

@@ -35,6 +35,7 @@ __all__ = [
     "RowFile",
     "Spill",
     "SpilledStream",
+    "StepCounts",
     "is_long_mcap",
     "spill_recording",
     "unit_warnings",
@@ -204,6 +205,43 @@ def spill_recording(pieces: Iterable[Recording], *, folder: str | None = None) -
         sp.close()
         raise
     return sp
+
+
+class StepCounts:
+    """Exact histogram of a sequence's consecutive differences, fed block by block.
+
+    ``add(x)`` takes the next block of the sequence (the step across the border from
+    the previous block counts); ``add_values(d)`` counts values directly.  ``median()``
+    equals ``np.median`` of every difference: an hour's stamps have a handful of
+    distinct steps, so the counts stay small where the steps themselves would not.
+    """
+
+    def __init__(self) -> None:
+        self.counts: dict[float, int] = {}
+        self._last: NDArray[Any] | None = None
+
+    def add(self, x: NDArray[Any]) -> NDArray[Any]:
+        """Count the steps of ``x`` (after the previous block's last value); returns them."""
+        if not len(x):
+            return np.zeros(0, dtype=x.dtype)
+        d = np.diff(x if self._last is None else np.concatenate([self._last, x]))
+        self._last = x[-1:]
+        self.add_values(d)
+        return d
+
+    def add_values(self, d: NDArray[Any]) -> None:
+        u, c = np.unique(d, return_counts=True)
+        for v, k in zip(u.tolist(), c.tolist(), strict=True):
+            self.counts[v] = self.counts.get(v, 0) + k
+
+    def median(self) -> float:
+        """np.median of the counted values (the mean of the two middle ones)."""
+        keys = sorted(self.counts)
+        cum = np.cumsum([self.counts[k] for k in keys])
+        total = int(cum[-1])
+        lo = keys[int(np.searchsorted(cum, (total - 1) // 2, side="right"))]
+        hi = keys[int(np.searchsorted(cum, total // 2, side="right"))]
+        return float(np.mean(np.array([lo, hi], dtype=np.float64)))
 
 
 @dataclass(eq=False)

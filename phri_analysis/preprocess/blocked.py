@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from phri_analysis.config import TrialConfig
 from phri_analysis.errors import PreprocessError
 from phri_analysis.frames import continuous_q_xyzw
-from phri_analysis.io.spill import Spill, SpilledStream
+from phri_analysis.io.spill import Spill, SpilledStream, StepCounts
 from phri_analysis.preprocess import pipeline as _pipeline
 from phri_analysis.preprocess.calibration import apply_calibration
 from phri_analysis.preprocess.filtering import SignalFilter, make_signal_filter
@@ -146,21 +146,6 @@ def _t(stamps: NDArray[np.int64], t_ref_ns: int) -> Array:
     return np.asarray((stamps - t_ref_ns).astype(np.float64) * 1e-9)
 
 
-def _median_of_counts(values: Array, counts: NDArray[np.int64]) -> float:
-    """np.median of the multiset ``values`` (sorted, unique) with ``counts``."""
-    total = int(counts.sum())
-    cum = np.cumsum(counts)
-    lo = values[int(np.searchsorted(cum, (total - 1) // 2, side="right"))]
-    hi = values[int(np.searchsorted(cum, total // 2, side="right"))]
-    return float(np.mean(np.array([lo, hi], dtype=values.dtype)))
-
-
-def _merge(acc: dict[float, int], values: Array) -> None:
-    u, c = np.unique(values, return_counts=True)
-    for v, k in zip(u.tolist(), c.tolist(), strict=True):
-        acc[v] = acc.get(v, 0) + k
-
-
 def _check_rows(sp: SpilledStream, name: str, kind: str) -> None:
     where = f"{sp.template.source or 'recording'}: stream {name!r}"
     if sp.n == 0:
@@ -184,17 +169,14 @@ def _check_rows(sp: SpilledStream, name: str, kind: str) -> None:
 def _scan(sp: SpilledStream, name: str, t_ref_ns: int, settings: PreprocessSettings) -> _Scan:
     """find_gaps of the whole stream, and the NaN check of timed_stream, in row blocks."""
     where = f"{sp.template.source or 'recording'}: stream {name!r}"
-    hist: dict[float, int] = {}
+    steps = StepCounts()
     bad_n, bad_first = 0, -1
-    prev: Array = np.zeros(0)
     for i0, s, v in sp.blocks(_SCAN_ROWS):
         bad = ~np.all(np.isfinite(v), axis=1)
         if np.any(bad):
             bad_first = i0 + int(np.flatnonzero(bad)[0]) if bad_first < 0 else bad_first
             bad_n += int(bad.sum())
-        t = _t(s, t_ref_ns)
-        _merge(hist, np.diff(np.concatenate([prev, t])))
-        prev = t[-1:]
+        steps.add(_t(s, t_ref_ns))
     if bad_n:
         s_bad, _ = sp.rows(bad_first, bad_first + 1)
         t_bad = (int(s_bad[0]) - t_ref_ns) * 1e-9
@@ -203,10 +185,7 @@ def _scan(sp: SpilledStream, name: str, t_ref_ns: int, settings: PreprocessSetti
             f"(first at {t_bad:.4f} s, row {bad_first})"
         )
         raise PreprocessError(msg)
-    keys = np.array(sorted(hist), dtype=np.float64)
-    limit = settings.gap_factor * _median_of_counts(
-        keys, np.array([hist[k] for k in keys.tolist()], dtype=np.int64)
-    )
+    limit = settings.gap_factor * steps.median()
     gaps: list[tuple[float, float, float]] = []
     prev = np.zeros(0)
     for _, s, _v in sp.blocks(_SCAN_ROWS):
@@ -224,14 +203,10 @@ def _rate(sp: SpilledStream, settings: PreprocessSettings) -> float:
     """settings.rate_hz or 1e9 / median stamp step, as :func:`preprocess` (sorted stamps)."""
     if settings.rate_hz:
         return float(settings.rate_hz)
-    hist: dict[float, int] = {}
-    prev = np.zeros(0, dtype=np.int64)
+    steps = StepCounts()
     for _, s, _v in sp.blocks(_SCAN_ROWS):
-        _merge(hist, np.diff(np.concatenate([prev, s])).astype(np.float64))
-        prev = s[-1:]
-    keys = np.array(sorted(hist), dtype=np.float64)
-    med = _median_of_counts(keys, np.array([hist[k] for k in keys.tolist()], dtype=np.int64))
-    return float(1e9 / med)
+        steps.add(s)
+    return float(1e9 / steps.median())
 
 
 def _unit_q(v: Array, t: Array) -> Array:

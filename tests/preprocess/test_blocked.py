@@ -114,12 +114,17 @@ def test_stamps_that_step_back_go_to_the_whole_array_path(trial: Recording) -> N
     hst.integers(1, 4),
 )
 def test_the_median_of_a_histogram_is_numpys(values: list[int], split: int) -> None:
-    from phri_analysis.preprocess.blocked import _median_of_counts, _merge
+    from phri_analysis.io.spill import StepCounts
 
     x = np.array(values, dtype=np.float64) * 1e-3
-    hist: dict[float, int] = {}
+    steps = StepCounts()
     for part in np.array_split(x, split):  # merged block by block, as the scans do
-        _merge(hist, part)
-    keys = np.array(sorted(hist), dtype=np.float64)
-    counts = np.array([hist[k] for k in keys.tolist()], dtype=np.int64)
-    assert _median_of_counts(keys, counts) == float(np.median(x))
+        steps.add_values(part)
+    assert steps.median() == float(np.median(x))
+    # and as steps of a sequence fed block by block: the steps across borders count
+    seq = np.cumsum(x)
+    across = StepCounts()
+    for part in np.array_split(seq, split):
+        across.add(part)
+    if len(seq) > 1:
+        assert across.median() == float(np.median(np.diff(seq)))
