@@ -23,14 +23,14 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from phri_analysis.config import TrialConfig
 from phri_analysis.errors import PreprocessError
-from phri_analysis.frames import continuous_q_xyzw
-from phri_analysis.io.spill import Spill, SpilledStream, StepCounts
+from phri_analysis.io.spill import RowFile, Spill, SpilledStream, StepCounts
 from phri_analysis.preprocess import pipeline as _pipeline
 from phri_analysis.preprocess.calibration import apply_calibration
 from phri_analysis.preprocess.filtering import SignalFilter, make_signal_filter
@@ -42,6 +42,7 @@ from phri_analysis.preprocess.pipeline import (
     _resolve_offset,
     _search_offset,
     grid_window,
+    unit_pose_q,
 )
 from phri_analysis.preprocess.resample import TimedStream, timed_stream
 from phri_analysis.preprocess.settings import PreprocessSettings, settings_from_config
@@ -209,38 +210,23 @@ def _rate(sp: SpilledStream, settings: PreprocessSettings) -> float:
     return float(1e9 / steps.median())
 
 
-def _unit_q(v: Array, t: Array) -> Array:
-    """The pose's quaternions made continuous and unit, with preprocess's norm check."""
-    q = continuous_q_xyzw(v[:, 3:7])
-    norms = np.linalg.norm(q, axis=1)
-    if np.any(np.abs(norms - 1.0) > 1e-3):
-        i = int(np.argmax(np.abs(norms - 1.0)))
-        msg = f"stream 'robot_pose': quaternion of norm {norms[i]:.6g} at {t[i]:.4f} s"
-        raise PreprocessError(msg)
-    return np.asarray(q / norms[:, None])
-
-
-def _most_rotation(
-    sp: SpilledStream, t_ref_ns: int, folder_turned: str
-) -> tuple[float, float, float]:
-    """(t_i, t_last, turned) of :func:`pipeline._align_window`'s choice, in row blocks.
+def _most_rotation(sp: SpilledStream, t_ref_ns: int, folder: Path) -> tuple[float, float]:
+    """(t_i, t_last) of :func:`pipeline._align_window`'s choice, in row blocks.
 
     The cumulative rotation angle is written next to the spill (one float a row)
     and read back a window at a time.
     """
-    path = f"{folder_turned}/turned.f64"
+    turned_rows = RowFile(folder / "turned.f64", 1)
     carry, prev_q = 0.0, np.zeros((0, 4))
-    with open(path, "wb") as fh:
-        for _, s, v in sp.blocks(_SCAN_ROWS):
-            q = np.concatenate([prev_q, _unit_q(v, _t(s, t_ref_ns))])
-            step = 2.0 * np.arccos(np.clip(np.abs(np.sum(q[1:] * q[:-1], axis=1)), 0.0, 1.0))
-            if not len(prev_q):
-                step = np.concatenate([[0.0], step])  # turned[0] = 0
-                cum = np.cumsum(step)
-            else:
-                cum = np.cumsum(np.concatenate([[carry], step]))[1:]
-            cum.tofile(fh)
-            carry, prev_q = float(cum[-1]), q[-1:]
+    for _, s, v in sp.blocks(_SCAN_ROWS):
+        q = np.concatenate([prev_q, unit_pose_q(v[:, 3:7], _t(s, t_ref_ns))])
+        step = 2.0 * np.arccos(np.clip(np.abs(np.sum(q[1:] * q[:-1], axis=1)), 0.0, 1.0))
+        if not len(prev_q):
+            cum = np.cumsum(np.concatenate([[0.0], step]))  # turned[0] = 0
+        else:
+            cum = np.cumsum(np.concatenate([[carry], step]))[1:]
+        turned_rows.append(cum[:, None])
+        carry, prev_q = float(cum[-1]), q[-1:]
     t_last = float(_t(sp.rows(sp.n - 1, sp.n)[0], t_ref_ns)[0])
     best, best_i_t = -np.inf, 0.0
     w_ns = int(np.ceil(_pipeline.ALIGN_WINDOW_S * 1e9)) + 1_000_000
@@ -250,7 +236,7 @@ def _most_rotation(
         j1 = min(sp.n, j1 + 1)
         s, _v = sp.rows(i0, j1)
         t = _t(s, t_ref_ns)
-        turned = np.fromfile(path, dtype=np.float64, count=j1 - i0, offset=i0 * 8)
+        turned = turned_rows.rows(i0, j1)[:, 0]
         m = len(s_head)
         ends = np.searchsorted(t, t[:m] + _pipeline.ALIGN_WINDOW_S, side="right") - 1
         ok = t[:m] + _pipeline.ALIGN_WINDOW_S <= t_last
@@ -258,7 +244,7 @@ def _most_rotation(
         i = int(np.argmax(gain))
         if gain[i] > best:
             best, best_i_t = float(gain[i]), float(t[i])
-    return best_i_t, t_last, best
+    return best_i_t, t_last
 
 
 def _window_loaded(
@@ -286,7 +272,7 @@ def _window_loaded(
         ts = timed_stream(n, rec[n], kind=kind, t_ref_ns=t_ref_ns)
         vals = ts.values
         if n == "robot_pose":
-            vals = np.hstack([vals[:, :3], _unit_q(vals, ts.t_s)])
+            vals = np.hstack([vals[:, :3], unit_pose_q(vals[:, 3:7], ts.t_s)])
         keep = (ts.t_s >= lo_s[n]) & (ts.t_s <= hi_s[n])
         streams[n] = TimedStream(n, ts.t_s[keep], vals[keep], ts.notes)
     return _Loaded(t_ref_ns, streams, None, rate, ())
@@ -325,7 +311,7 @@ def plan_blocks(
     )
     window: tuple[float, float] | None = None
     if offset is None and align and settings.align:
-        t_i, t_last, _ = _most_rotation(spill["robot_pose"], t_ref_ns, str(spill.folder))
+        t_i, t_last = _most_rotation(spill["robot_pose"], t_ref_ns, spill.folder)
         pose_first = scans["robot_pose"].t_first
         margin = settings.align_range_s + settings.edge_trim_s + 1.0
         window = (t_i - margin, t_i + _pipeline.ALIGN_WINDOW_S + margin)

@@ -103,6 +103,18 @@ def _check_present(recording: Recording, config: TrialConfig, names: tuple[str, 
     raise MissingStreamError(msg)
 
 
+def unit_pose_q(q_xyzw: Array, t_s: Array) -> Array:
+    """``robot_pose``'s quaternions (N, 4) made sign-continuous and unit; a norm off by
+    more than 1e-3 is an error naming the time (s) of the worst."""
+    q = continuous_q_xyzw(q_xyzw)
+    norms = np.linalg.norm(q, axis=1)
+    if np.any(np.abs(norms - 1.0) > 1e-3):
+        i = int(np.argmax(np.abs(norms - 1.0)))
+        msg = f"stream 'robot_pose': quaternion of norm {norms[i]:.6g} at {t_s[i]:.4f} s"
+        raise PreprocessError(msg)
+    return np.asarray(q / norms[:, None])
+
+
 def _load(recording: Recording, settings: PreprocessSettings, names: tuple[str, ...]) -> _Loaded:
     # the trial time base is the robot F/T clock (zero at its first sample) when present
     ref_name = "ft_robot" if "ft_robot" in names else names[0]
@@ -123,17 +135,8 @@ def _load(recording: Recording, settings: PreprocessSettings, names: tuple[str, 
             name, st, kind="pose" if name == "robot_pose" else "wrench", t_ref_ns=t_ref_ns
         )
         if name == "robot_pose":
-            q = continuous_q_xyzw(ts.values[:, 3:7])
-            norms = np.linalg.norm(q, axis=1)
-            if np.any(np.abs(norms - 1.0) > 1e-3):
-                i = int(np.argmax(np.abs(norms - 1.0)))
-                msg = (
-                    f"stream 'robot_pose': quaternion of norm {norms[i]:.6g} at {ts.t_s[i]:.4f} s"
-                )
-                raise PreprocessError(msg)
-            ts = TimedStream(
-                name, ts.t_s, np.hstack([ts.values[:, :3], q / norms[:, None]]), ts.notes
-            )
+            q = unit_pose_q(ts.values[:, 3:7], ts.t_s)
+            ts = TimedStream(name, ts.t_s, np.hstack([ts.values[:, :3], q]), ts.notes)
         if st.clock != clock:
             notes.append(f"{name} is on clock {st.clock!r}, the F/T on {clock!r}")
         streams[name] = ts
