@@ -228,7 +228,7 @@ def _fit_spill(
     est = estimate_chunked(
         prob,
         dt_s=plan.dt_s,
-        duration_s=_duration(plan),
+        duration_s=plan.duration_s,
         clock_offset_s=plan.log.clock_offset_s,
         method=method,
         config=config,
@@ -324,8 +324,3 @@ def estimate_long(
     if sp is None:
         return None
     return estimate_spill(sp, path, config, method=method, offsets=offsets, causal=causal)
-
-
-def _duration(plan: Any) -> float:
-    k = np.array([plan.k0 + plan.n_edge, plan.k1 - plan.n_edge], dtype=np.float64) / plan.rate_hz
-    return float(k[1] - k[0])

@@ -93,7 +93,9 @@ class BlockPlan:
 
     k0, k1 : grid indices (times ``k / rate_hz``) of the common window; n_edge : samples
     dropped at each end; shifts : clock offset per stream (s); align_window_s : the
-    stretch where the pose offset was searched (or None); log : as :class:`TrialSignals`'.
+    stretch where the pose offset was searched (or None); filter : the operator of the
+    whole grid (built once: its gain schedule is a Riccati run); log : as
+    :class:`TrialSignals`'.
     """
 
     t_ref_ns: int
@@ -105,6 +107,7 @@ class BlockPlan:
     names: tuple[str, ...]
     align_window_s: tuple[float, float] | None
     settings: PreprocessSettings
+    filter: SignalFilter
     log: ProcessingLog
 
     @property
@@ -118,13 +121,25 @@ class BlockPlan:
 
     @property
     def dt_s(self) -> float:
-        g = np.array([self.k0, self.k0 + 1], dtype=np.float64) / self.rate_hz
-        return float(g[1] - g[0])
+        return _grid_period(self.k0, self.rate_hz)
 
     @property
     def t0_s(self) -> float:
         """Time of the first kept sample (trial base, s)."""
         return float(np.float64(self.k0 + self.n_edge) / self.rate_hz)
+
+    @property
+    def duration_s(self) -> float:
+        """From the first to the last kept sample (s), as ``TrialSignals.duration_s``."""
+        k = np.array([self.k0 + self.n_edge, self.k1 - self.n_edge], dtype=np.float64)
+        t = k / self.rate_hz
+        return float(t[1] - t[0])
+
+
+def _grid_period(k0: int, rate_hz: float) -> float:
+    """``grid[1] - grid[0]`` of the grid ``k / rate_hz`` from ``k0`` (the whole grid's)."""
+    g = np.array([k0, k0 + 1], dtype=np.float64) / rate_hz
+    return float(g[1] - g[0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -344,20 +359,9 @@ def plan_blocks(
     ]
     k0, k1, grid_notes = grid_window(spans, gaps, settings, rate)
     notes += grid_notes
-    plan = BlockPlan(
-        t_ref_ns,
-        rate,
-        k0,
-        k1,
-        0,
-        shifts,
-        names,
-        window,
-        settings,
-        ProcessingLog(mode=settings.mode),
-    )
-    n_edge = _edge_samples(settings, plan.dt_s, plan.n_grid, notes)
-    filt = make_signal_filter(settings, config.sensors, dt_s=plan.dt_s, n_samples=plan.n_grid)
+    dt = _grid_period(k0, rate)
+    n_edge = _edge_samples(settings, dt, k1 - k0 + 1, notes)
+    filt = make_signal_filter(settings, config.sensors, dt_s=dt, n_samples=k1 - k0 + 1)
     log = ProcessingLog(
         mode=settings.mode,
         filters={"all": filt.describe()},
@@ -367,7 +371,7 @@ def plan_blocks(
         trimmed_s=(t_ref_ns * 1e-9 + k0 / rate, t_ref_ns * 1e-9 + k1 / rate),
         notes=tuple(notes),
     )
-    return replace(plan, n_edge=n_edge, log=log)
+    return BlockPlan(t_ref_ns, rate, k0, k1, n_edge, shifts, names, window, settings, filt, log)
 
 
 def iter_blocks(
@@ -381,8 +385,7 @@ def iter_blocks(
     """The kept samples of the trial, block by block (each as :func:`preprocess` gives them)."""
     ov = int(np.ceil(overlap_s * plan.rate_hz))
     lo_keep, hi_keep = plan.n_edge, plan.n_grid - plan.n_edge
-    filt: SignalFilter | None = None
-    interior: SignalFilter | None = None
+    interior = replace(plan.filter, schedule=steady_state(plan.filter.schedule))
     for i0 in range(lo_keep, hi_keep, block_samples):
         i1 = min(hi_keep, i0 + block_samples)
         j0, j1 = max(0, i0 - ov), min(plan.n_grid, i1 + ov)
@@ -399,13 +402,7 @@ def iter_blocks(
         raw = _raw(
             loaded, config, plan.settings, plan.shifts["robot_pose"], grid=grid, dt_s=plan.dt_s
         )
-        if filt is None:
-            filt = make_signal_filter(
-                plan.settings, config.sensors, dt_s=plan.dt_s, n_samples=plan.n_grid
-            )
-            interior = replace(filt, schedule=steady_state(filt.schedule))
-        assert interior is not None
-        use = filt if j0 == 0 else interior
+        use = plan.filter if j0 == 0 else interior
         # the operator is linear: filter y = u_robot + u_human (16) once, not each
         # partner's wrench (preprocess keeps them apart for the study)
         ch = raw.channels[:, :18]
