@@ -40,8 +40,8 @@ from phri_analysis.io.spill import (
     RowFile,
     Spill,
     is_long_mcap,
+    spill_mcap,
     spill_recording,
-    unit_warnings,
 )
 from phri_analysis.recording import Recording
 
@@ -82,15 +82,12 @@ def open_spill(
 ) -> Spill | None:
     """``path`` decoded to a spill, or None when it cannot be read in pieces."""
     from phri_analysis.io import detect_format
-    from phri_analysis.io.mcap import iter_mcap
 
     if detect_format(path) != "mcap" or config.streams.mocap_file is not None:
         return None
     if config.pose.source not in ("", "topic"):
         return None
-    sp = spill_recording(iter_mcap(path, config, require=require, needed_by=needed_by))
-    sp.metadata["warnings"] = [*sp.metadata.get("warnings", []), *unit_warnings(sp, path)]
-    return sp
+    return spill_mcap(path, config, require=require, needed_by=needed_by)
 
 
 def is_static_spill(sp: Spill, config: TrialConfig) -> bool:

@@ -372,7 +372,7 @@ def import_recording(
 
     check_output(out, force=force)  # fail before the (possibly long) import
     cfg = config or paper_setup()
-    if is_long_mcap(path, cfg) and cfg.streams.mocap_file is None:
+    if is_long_mcap(path, cfg):
         return _import_in_pieces(path, out, cfg, force=force, salvage=salvage)
     rec = read_recording(path, config, require=(), extras=True, salvage=salvage)
     if not rec.streams:
@@ -399,14 +399,10 @@ def _import_in_pieces(
     force: bool,
     salvage: bool,
 ) -> Imported:
-    from phri_analysis.io.mcap import iter_mcap
-    from phri_analysis.io.spill import spill_recording, unit_warnings
-    from phri_analysis.recording import Recording, write_parquet_rows
+    from phri_analysis.io.spill import spill_mcap
+    from phri_analysis.recording import write_parquet_rows
 
-    pieces = iter_mcap(path, config, require=(), extras=True, salvage=salvage)
-    with spill_recording(pieces) as sp:
-        head = Recording({n: s.template for n, s in sp.streams.items()}, sp.metadata)
-        warnings = (*head.warnings, *unit_warnings(sp, path))
+    with spill_mcap(path, config, extras=True, salvage=salvage) as sp:
         if not sp.streams:
             _nothing_readable(path, sp.metadata)
 
@@ -414,6 +410,7 @@ def _import_in_pieces(
             for _, s, v in sp[name].blocks(1 << 18):
                 yield s, v
 
-        meta = {**head.metadata, "warnings": list(warnings)}
-        write_parquet_rows(head.streams, meta, rows, out, force=force)
+        streams = {n: s.template for n, s in sp.streams.items()}
+        write_parquet_rows(streams, sp.metadata, rows, out, force=force)
+        warnings = tuple(sp.metadata.get("warnings", []))
         return Imported(Path(out), {n: s.n for n, s in sp.streams.items()}, warnings)

@@ -189,20 +189,14 @@ def _decoded(
     read in pieces to a spill and summarised a block at a time (bounded memory), and
     the Recording returned then holds the streams' first rows only."""
     from phri_analysis.io import read_recording
-    from phri_analysis.io.spill import is_long_mcap, spill_recording, unit_warnings
+    from phri_analysis.io.spill import is_long_mcap, spill_mcap
 
     if not is_long_mcap(p, cfg):
         rec = read_recording(p, cfg, require=(), extras=True, salvage=salvage)
         return rec, _stream_infos(rec)
-    from phri_analysis.io.mcap import iter_mcap
-
-    with spill_recording(iter_mcap(p, cfg, require=(), extras=True, salvage=salvage)) as sp:
+    with spill_mcap(p, cfg, extras=True, salvage=salvage) as sp:
         infos = tuple(_spilled_info(name, sp[name]) for name in sorted(sp.streams))
-        meta = {
-            **sp.metadata,
-            "warnings": [*sp.metadata.get("warnings", []), *unit_warnings(sp, p)],
-        }
-        head = Recording({n: st.stream(0, 1) for n, st in sp.streams.items()}, meta)
+        head = Recording({n: st.stream(0, 1) for n, st in sp.streams.items()}, sp.metadata)
     return head, infos
 
 

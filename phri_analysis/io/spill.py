@@ -37,6 +37,7 @@ __all__ = [
     "SpilledStream",
     "StepCounts",
     "is_long_mcap",
+    "spill_mcap",
     "spill_recording",
     "unit_warnings",
 ]
@@ -269,14 +270,16 @@ class RowFile:
 def is_long_mcap(
     path: str | os.PathLike[str], config: TrialConfig, *, min_samples: int | None = None
 ) -> bool:
-    """True for a bare MCAP file whose summary counts ``min_samples`` or more messages
+    """True for a bare MCAP file (with no ``[streams] mocap_file`` to merge) whose
+    summary counts ``min_samples`` or more messages
     on the reference F/T topic (``ft_robot``, else the first sensor), or declares no
     counts (it may be long); min_samples : default ``LONG_SAMPLES``.  From the
     summary alone: no message is decoded."""
     from phri_analysis.io import detect_format
     from phri_analysis.io._mcapfile import read_mcap_summary
 
-    if detect_format(path) != "mcap":
+    # a mocap file beside the recording ([streams] mocap_file) is merged by read_recording
+    if detect_format(path) != "mcap" or config.streams.mocap_file is not None:
         return False
     summary = read_mcap_summary(path)
     if summary is None or summary.counts is None:
@@ -312,3 +315,24 @@ def unit_warnings(sp: Spill, path: str | os.PathLike[str]) -> list[str]:
         if w:
             out.append(w)
     return out
+
+
+def spill_mcap(
+    path: str | os.PathLike[str],
+    config: TrialConfig,
+    *,
+    require: Any = (),
+    needed_by: str = "",
+    extras: bool = False,
+    salvage: bool = False,
+) -> Spill:
+    """A bare MCAP file decoded in pieces (:func:`~phri_analysis.io.mcap.iter_mcap`, the
+    arguments as there) to a new spill, the millimetre check added to its warnings."""
+    from phri_analysis.io.mcap import iter_mcap
+
+    pieces = iter_mcap(
+        path, config, require=require, needed_by=needed_by, extras=extras, salvage=salvage
+    )
+    sp = spill_recording(pieces)
+    sp.metadata["warnings"] = [*sp.metadata.get("warnings", []), *unit_warnings(sp, path)]
+    return sp
