@@ -85,49 +85,50 @@ def _whole_config(root: Path) -> Path:
 
 
 def _phases(rec: Path) -> None:
-    """Where the time of one streamed ``phri estimate`` goes (in process, wls)."""
+    """Where the time of one streamed ``phri estimate`` goes (in process, wls, one BLAS
+    thread as the command runs it)."""
     sys.path.insert(0, str(ROOT))
+    from phri_analysis._blas import single_threaded_blas
     from phri_analysis.config import load_config
     from phri_analysis.estimation.diagnosis import diagnose_trial
+    from phri_analysis.estimation.estimate import estimate_chunked
+    from phri_analysis.estimation.streaming import ChunkedProblem
     from phri_analysis.preprocess import preprocess
     from phri_analysis.preprocess.blocked import plan_blocks
-    from phri_analysis.sources import required_roles
-    from phri_analysis.streamed import _diagnosis_window, _kinematics, fit_spill, open_spill
+    from phri_analysis.streamed import _diagnosis_window, _kinematics, _KinematicsFile, trial_spill
 
     cfg = load_config(None)
     times: dict[str, float] = {}
-    t = time.perf_counter()
-    sp = open_spill(rec, cfg, require=required_roles(cfg), needed_by="bench")
-    assert sp is not None
-    with sp:
-        times["decode to the spill"] = time.perf_counter() - t
+    with single_threaded_blas():
         t = time.perf_counter()
-        plan = plan_blocks(sp, cfg)
-        times["plan (scans + offset search on 120 s)"] = time.perf_counter() - t
-        t = time.perf_counter()
-        _kinematics(sp, cfg, plan)
-        times["preprocess in blocks (interp, SO(3), smoother)"] = time.perf_counter() - t
-        t = time.perf_counter()
-        fit = fit_spill(
-            sp, rec, cfg, method="wls", offsets=False, causal=False, require=None, diagnose=False
-        )
-        times["plan + blocks + chunked wls (again)"] = time.perf_counter() - t
-        t = time.perf_counter()
-        rec_w, _ = _diagnosis_window(sp, plan)
-        sig_w = preprocess(rec_w, cfg, clock_offset_s=plan.log.clock_offset_s)
-        diagnose_trial(rec_w, sig_w, fit.estimate, cfg)
-        times["diagnosis on the 120 s window"] = time.perf_counter() - t
+        _, sp = trial_spill(rec, cfg, method="wls")
+        assert sp is not None
+        with sp:
+            times["decode to the spill"] = time.perf_counter() - t
+            t = time.perf_counter()
+            plan = plan_blocks(sp, cfg)
+            times["plan (scans + offset search on 120 s)"] = time.perf_counter() - t
+            t = time.perf_counter()
+            rows = _kinematics(sp, cfg, plan)
+            times["preprocess in blocks (interp, SO(3), smoother)"] = time.perf_counter() - t
+            t = time.perf_counter()
+            est = estimate_chunked(
+                ChunkedProblem.from_source(_KinematicsFile(rows)),
+                dt_s=plan.dt_s,
+                duration_s=plan.duration_s,
+                clock_offset_s=plan.log.clock_offset_s,
+                method="wls",
+                config=cfg,
+            )
+            times["chunked wls fit"] = time.perf_counter() - t
+            t = time.perf_counter()
+            rec_w, _ = _diagnosis_window(sp, plan)
+            sig_w = preprocess(rec_w, cfg, clock_offset_s=plan.log.clock_offset_s)
+            diagnose_trial(rec_w, sig_w, est, cfg)
+            times["diagnosis on the 120 s window"] = time.perf_counter() - t
     minutes = plan.n * plan.dt_s / 60.0
     print(f"\nwhere the time goes ({rec.parent.name}, in process, {minutes:.0f} recorded min):")
-    fit_only = (
-        times["plan + blocks + chunked wls (again)"]
-        - times["plan (scans + offset search on 120 s)"]
-        - times["preprocess in blocks (interp, SO(3), smoother)"]
-    )
-    times["chunked wls fit"] = fit_only
     for name, v in times.items():
-        if "again" in name:
-            continue
         print(f"  {name:48s} {v:7.2f} s  ({v / minutes:.3f} s per recorded minute)")
 
 

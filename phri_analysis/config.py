@@ -404,6 +404,12 @@ class TrialConfig:
             return {s.name: s.topic for s in self.ft_sensors}
         return {"ft_robot": self.streams.ft_robot, "ft_human": self.streams.ft_human}
 
+    def reference_sensor(self) -> str:
+        """The F/T stream whose clock is the trial time base: ``ft_robot`` when the setup
+        has it, else its first sensor."""
+        names = list(self.sensor_topics())
+        return "ft_robot" if "ft_robot" in names else names[0]
+
     def wrench_sensors(self) -> tuple[FtSensorConfig, ...]:
         """Every F/T sensor of the setup, the paper's two when ``[ft_sensors]`` is absent.
 

@@ -220,7 +220,6 @@ def _identify(
     estimate_gravity: bool | None,
 ) -> Identification:
     from phri_analysis.preprocess import preprocess
-    from phri_analysis.sources import read_trial
 
     p = Path(path)
     if is_hold_table(p):
@@ -228,17 +227,12 @@ def _identify(
         fit, diag = _static_fit(holds, config, None, estimate_rotation, estimate_gravity)
         _check_static_require(fit, require)
         return Identification(str(p), "static", "a table of holds", None, fit, holds, diag)
+    from phri_analysis.streamed import trial_spill
+
     # a long recording runs in blocks: an MCAP file decoded in pieces, anything else
     # read whole and moved to disk before preprocessing
-    sp = _long_spill(p, config, method, static)
-    rec: Recording | None = None
-    if sp is None:
-        rec = read_trial(p, config, method=method)
-        from phri_analysis.streamed import spill_if_long
-
-        sp = spill_if_long(rec, config, method, static)
+    rec, sp = trial_spill(p, config, method=method, static=static)
     if sp is not None:
-        rec = None  # the spill holds it now
         done = _identify_spill(sp, p, config, method, offsets, causal, require, static)
         if isinstance(done, Identification):
             return done
@@ -278,22 +272,6 @@ def _identify(
     )
 
 
-def _long_spill(path: Path, config: TrialConfig, method: str | None, static: bool | None) -> Any:
-    """A long MCAP recording decoded in pieces to a spill, or None."""
-    from phri_analysis.sources import trial_roles
-    from phri_analysis.streamed import blocks_apply, is_long_recording, open_spill
-
-    if not blocks_apply(config, method, static) or not is_long_recording(path, config):
-        return None
-    roles, needed_by = trial_roles(config, method=method)
-    return open_spill(path, config, require=roles, needed_by=needed_by)
-
-
-def _ref_sensor(config: TrialConfig) -> str:
-    names = [s.name for s in config.wrench_sensors()]
-    return "ft_robot" if "ft_robot" in names else names[0]
-
-
 def _identify_spill(
     sp: Any,
     path: Path,
@@ -311,7 +289,7 @@ def _identify_spill(
     from phri_analysis.streamed import STREAM_MIN_SAMPLES, fit_spill, is_static_spill
 
     with sp:
-        ref = _ref_sensor(config)
+        ref = config.reference_sensor()
         short = ref not in sp or sp[ref].n < STREAM_MIN_SAMPLES
         if short or (static is None and is_static_spill(sp, config)):
             return sp.whole()  # type: ignore[no-any-return]

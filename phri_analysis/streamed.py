@@ -49,13 +49,12 @@ __all__ = [
     "STREAM_MIN_SAMPLES",
     "StreamedFit",
     "blocks_apply",
-    "estimate_long",
     "estimate_spill",
     "fit_spill",
     "is_long_recording",
     "is_static_spill",
-    "open_spill",
     "spill_if_long",
+    "trial_spill",
 ]
 
 Array = NDArray[np.float64]
@@ -73,21 +72,30 @@ def is_long_recording(path: str | os.PathLike[str], config: TrialConfig) -> bool
     return bool(blocks) and is_long_mcap(path, config, min_samples=STREAM_MIN_SAMPLES)
 
 
-def open_spill(
+def trial_spill(
     path: str | os.PathLike[str],
     config: TrialConfig,
     *,
-    require: Any,
-    needed_by: str,
-) -> Spill | None:
-    """``path`` decoded to a spill, or None when it cannot be read in pieces."""
-    from phri_analysis.io import detect_format
+    method: str | None = None,
+    static: bool | None = None,
+    command: str = "estimate",
+) -> tuple[Recording | None, Spill | None]:
+    """:func:`~phri_analysis.sources.read_trial`, a long recording onto disk.
 
-    if detect_format(path) != "mcap" or config.streams.mocap_file is not None:
-        return None
-    if config.pose.source not in ("", "topic"):
-        return None
-    return spill_mcap(path, config, require=require, needed_by=needed_by)
+    Returns ``(None, spill)`` for a recording that is long and may run in blocks
+    (:func:`blocks_apply`): a bare MCAP file with a topic pose decoded in pieces,
+    anything else read whole and then moved to a spill (the decoded arrays are freed
+    on return); ``(recording, None)`` otherwise.  The caller closes the spill.
+    """
+    from phri_analysis.sources import read_trial, trial_roles
+
+    topic_pose = config.pose.source in ("", "topic")  # TF and joints compose the pose whole
+    if blocks_apply(config, method, static) and topic_pose and is_long_recording(path, config):
+        roles, needed_by = trial_roles(config, method=method, command=command)
+        return None, spill_mcap(path, config, require=roles, needed_by=needed_by)
+    rec = read_trial(path, config, method=method, command=command)
+    sp = spill_if_long(rec, config, method, static)
+    return (None, sp) if sp is not None else (rec, None)
 
 
 def is_static_spill(sp: Spill, config: TrialConfig) -> bool:
@@ -193,25 +201,12 @@ def fit_spill(
     require: Collection[str] | str | None,
     diagnose: bool = True,
 ) -> StreamedFit:
-    """Preprocess ``sp`` in blocks, fit it in chunks, diagnose it on a window (``diagnose``)."""
-    from phri_analysis._blas import single_threaded_blas
+    """Preprocess ``sp`` in blocks, fit it in chunks, diagnose it on a window (``diagnose``).
 
-    # one BLAS thread: the chunks' products are small, and a second thread costs more
-    # than it gives (3.6 M samples, load 6: 54 s with two threads, 9 s with one)
-    with single_threaded_blas():
-        return _fit_spill(sp, path, config, method, offsets, causal, require, diagnose)
-
-
-def _fit_spill(
-    sp: Spill,
-    path: str | os.PathLike[str],
-    config: TrialConfig,
-    method: str | None,
-    offsets: bool,
-    causal: bool,
-    require: Collection[str] | str | None,
-    diagnose: bool,
-) -> StreamedFit:
+    Run it with one BLAS thread (``phri_analysis._blas.single_threaded_blas``, as
+    ``identify`` and the batch runner do): the chunks' products are small, and a second
+    thread costs more than it gives (3.6 M samples, load 6: 54 s with two, 9 s with one).
+    """
     from phri_analysis.estimation.diagnosis import diagnose_trial
     from phri_analysis.estimation.estimate import _flag, _options, estimate_chunked
     from phri_analysis.estimation.streaming import ChunkedProblem
@@ -261,8 +256,7 @@ def spill_if_long(
     """A long recording read whole (a bag, a TF or joints pose, ...) moved to a spill, so
     that preprocessing and the fit run in blocks; None for a short one.  The caller drops
     its own reference to ``rec`` so that the decoded arrays are freed."""
-    names = [s.name for s in config.wrench_sensors()]
-    ref = "ft_robot" if "ft_robot" in names else names[0]
+    ref = config.reference_sensor()
     if not blocks_apply(config, method, static) or ref not in rec:
         return None
     if len(rec[ref]) < STREAM_MIN_SAMPLES:
@@ -279,8 +273,9 @@ def estimate_spill(
     offsets: bool,
     causal: bool,
 ) -> Any:
-    """The Estimate of a spilled recording in blocks (no diagnosis), or None when its
-    stamps do not increase (the caller reads it whole).  Closes the spill."""
+    """The Estimate of a spilled recording in blocks (no diagnosis), or the recording read
+    back whole when its stamps do not increase (the caller estimates it whole).  Closes
+    the spill."""
     from phri_analysis.preprocess.blocked import NotStreamableError
 
     with sp:
@@ -296,28 +291,5 @@ def estimate_spill(
                 diagnose=False,
             )
         except NotStreamableError:
-            return None
+            return sp.whole()
     return fit.estimate
-
-
-def estimate_long(
-    path: str | os.PathLike[str],
-    config: TrialConfig,
-    *,
-    method: str | None = None,
-    offsets: bool = False,
-    causal: bool = False,
-    needed_by: str = "needed by batch estimate",
-) -> Any:
-    """The :class:`~phri_analysis.estimation.estimate.Estimate` of a long recording in
-    blocks (``phri batch estimate``, no diagnosis), or None when ``path`` is not one
-    (:func:`is_long_recording`), its method needs the whole arrays or its stamps do not
-    increase: the caller then reads it whole."""
-    from phri_analysis.sources import required_roles
-
-    if not blocks_apply(config, method) or not is_long_recording(path, config):
-        return None
-    sp = open_spill(path, config, require=required_roles(config), needed_by=needed_by)
-    if sp is None:
-        return None
-    return estimate_spill(sp, path, config, method=method, offsets=offsets, causal=causal)

@@ -60,38 +60,27 @@ def estimate_recording(task: EstimateTask) -> dict[str, Any]:
     anything else read whole and moved to disk first)."""
     from phri_analysis.estimation import estimate
     from phri_analysis.preprocess import preprocess
-    from phri_analysis.sources import read_trial
-    from phri_analysis.streamed import estimate_long, estimate_spill, spill_if_long
+    from phri_analysis.recording import Recording
+    from phri_analysis.streamed import estimate_spill, trial_spill
 
-    # a long MCAP recording in blocks (bounded memory), anything else whole
-    est = estimate_long(
-        task.path,
-        task.config,
-        method=task.method,
-        offsets=task.offsets,
-        causal=task.mode == "causal",
-    )
-    if est is None:
-        recording = read_trial(
-            task.path, task.config, method=task.method, command="batch estimate"
+    rec, sp = trial_spill(task.path, task.config, method=task.method, command="batch estimate")
+    est = None
+    if sp is not None:  # long: in blocks (bounded memory)
+        done = estimate_spill(
+            sp,
+            task.path,
+            task.config,
+            method=task.method,
+            offsets=task.offsets,
+            causal=task.mode == "causal",
         )
-        sp = spill_if_long(recording, task.config, task.method)
-        if sp is not None:  # read whole (a bag, ...) but long: the rest in blocks
-            del recording
-            est = estimate_spill(
-                sp,
-                task.path,
-                task.config,
-                method=task.method,
-                offsets=task.offsets,
-                causal=task.mode == "causal",
-            )
-            if est is None:  # stamps that step back: the whole arrays after all
-                recording = read_trial(
-                    task.path, task.config, method=task.method, command="batch estimate"
-                )
-        if est is None:
-            signals = preprocess(recording, task.config, mode=task.mode)
-            est = estimate(signals, method=task.method, offsets=task.offsets, config=task.config)
+        if isinstance(done, Recording):  # stamps that step back: the whole arrays after all
+            rec = done
+        else:
+            est = done
+    if est is None:
+        assert rec is not None
+        signals = preprocess(rec, task.config, mode=task.mode)
+        est = estimate(signals, method=task.method, offsets=task.offsets, config=task.config)
     out: dict[str, Any] = jsonable(est.to_dict())
     return out

@@ -287,7 +287,7 @@ def is_long_mcap(
     topics = config.sensor_topics()  # not wrench_sensors(): no scipy for phri info
     if not topics:
         return False
-    bare = topics.get("ft_robot", next(iter(topics.values()))).lstrip("/")
+    bare = topics[config.reference_sensor()].lstrip("/")
     counts = [
         summary.counts.get(cid, 0)
         for cid, ch in summary.channels.items()

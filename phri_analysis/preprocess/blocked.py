@@ -316,7 +316,7 @@ def plan_blocks(
     )
     for n in names:
         _check_rows(spill[n], n, "pose" if n == "robot_pose" else "wrench")
-    ref = "ft_robot" if "ft_robot" in names else names[0]
+    ref = config.reference_sensor()  # as preprocess's _load: the F/T clock
     t_ref_ns = int(spill[ref].first_ns or 0)
     rate = _rate(spill[ref], settings)
     scans = {n: _scan(spill[n], n, t_ref_ns, settings) for n in names}
