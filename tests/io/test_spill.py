@@ -169,3 +169,21 @@ def test_info_of_a_long_mcap_summarises_the_spill_as_the_whole(
     assert pieces.warnings == whole.warnings
     assert pieces.metadata == whole.metadata
     assert any(s.gaps for s in whole.streams)  # the mocap's dropouts are counted alike
+
+
+def test_a_mocap_file_beside_the_recording_keeps_it_whole(
+    tmp_path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from phri_analysis.config import load_config, paper_setup
+    from phri_analysis.io import spill
+    from phri_analysis.io.writers import write_recording
+    from phri_analysis.simulate.trial import simulate_identification
+
+    sim = simulate_identification(rng=np.random.default_rng(9), duration_s=3.0)
+    mcap = write_recording(sim.recording, tmp_path / "t.mcap", fmt="mcap")
+    monkeypatch.setattr(spill, "LONG_SAMPLES", 1000)
+    assert spill.is_long_mcap(mcap, paper_setup())
+    toml = tmp_path / "c.toml"
+    toml.write_text('[streams]\nmocap_file = "{stem}.c3d"\n')
+    # read_recording merges the mocap file; the pieces would not
+    assert not spill.is_long_mcap(mcap, load_config(toml))
