@@ -198,26 +198,14 @@ def read_recording(
 
     cfg = config or paper_setup()
     fmt = detect_format(path)
-    if fmt == "mcap":
-        from phri_analysis.io.mcap import read_mcap
+    if fmt in ("mcap", "rosbag2", "db3", "bag"):
+        if fmt == "mcap":
+            from phri_analysis.io.mcap import read_mcap as read_file
+        else:
+            from phri_analysis.io.rosbag import read_rosbag as read_file
 
         rec = _with_unit_warnings(
-            read_mcap(
-                path,
-                cfg,
-                require=require,
-                extras=extras,
-                needed_by=needed_by,
-                salvage=salvage,
-                events=events,
-            ),
-            path,
-        )
-    elif fmt in ("rosbag2", "db3", "bag"):
-        from phri_analysis.io.rosbag import read_rosbag
-
-        rec = _with_unit_warnings(
-            read_rosbag(
+            read_file(
                 path,
                 cfg,
                 require=require,
