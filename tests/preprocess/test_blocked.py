@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -128,3 +129,26 @@ def test_the_median_of_a_histogram_is_numpys(values: list[int], split: int) -> N
         across.add(part)
     if len(seq) > 1:
         assert across.median() == float(np.median(np.diff(seq)))
+
+
+def test_the_kth_handover_recording_in_blocks_equals_its_whole_arrays(tmp_path: Path) -> None:
+    # real data: three OnRobot sensors and OptiTrack poses at 120 Hz (tests/data/PROVENANCE.md)
+    from phri_analysis.config import load_config
+    from phri_analysis.sources import read_trial
+
+    repo = Path(__file__).resolve().parents[2]
+    toml = tmp_path / "kth.toml"
+    toml.write_text(
+        (repo / "data" / "configs" / "kth_handover.toml").read_text()
+        + "\n[clock]\npose_minus_ft_s = 0.0\n"
+    )
+    cfg = load_config(toml)
+    rec = read_trial(repo / "tests" / "data" / "kth_handover", cfg)
+    whole = preprocess(rec, cfg)
+    with spill_recording([rec]) as sp:
+        plan = plan_blocks(sp, cfg)
+        blocks = list(iter_blocks(sp, cfg, plan, block_samples=173))
+    assert len(blocks) > 3
+    for f in ("t_s", *FIELDS):
+        got = np.concatenate([getattr(b, f) for b in blocks])
+        assert _rel(got, getattr(whole, f)) < 1e-9, f
