@@ -979,6 +979,17 @@ def _prior_precision(H0: Array, r_inertia: float, r_first: Array, T: Array) -> A
     return np.asarray(Pi)
 
 
+#: The smallest per-axis departure of the mass and first moments (relative, in the
+#: entropic metric): the model held along that axis ("exact"; the common grid's floor is
+#: 0.3 %).
+_AXIS_FLOOR = 3e-4
+
+#: The 5 % point of ½χ²₀ + ½χ²₁, the likelihood ratio of a variance component at its
+#: boundary (Self & Liang 1987): a departure along one axis is kept only if twice its
+#: log-evidence gain over the held model exceeds it.
+_AXIS_LRT_CRIT = 2.705543454095404
+
+
 def _evidence_rel_sd(
     F: Array, g: Array, u_p: Array, H0: Array, rel_max: float, T: Array
 ) -> tuple[float, Array]:
@@ -986,14 +997,21 @@ def _evidence_rel_sd(
     ``r_k`` (4,) for the mass and the first moment along each of the model's principal
     axes (the rows of ``T``), with the largest evidence (type-II maximum likelihood of
     the Gaussian prior ``N(u_p, Π⁻¹)`` on the scaled θ): first ``r_J`` and one common
-    ``r_h <= r_J`` on a grid from 0.3 % to ``rel_max``, then each ``r_k`` in turn (two
-    passes) on the same grid up to ``r_h``, extended down to 0.03 % (the tools' thin
-    axes, where an insert on the symmetry axis keeps the homogeneous model exact; 0.003 %
-    would break the static mesh fit's test).  A model the data bear out is trusted more
-    (HPS's variance), one they strain is loosened (the data's), within the stated bound;
-    axis by axis only tighter, so a hidden insert off the CoM along a handle, which
-    loosens ``r_h``, does not loosen the thin axis the data barely see (a loosening per
-    axis would follow the noise: the evidence of one direction is flat or noisy)."""
+    ``r_h <= r_J`` on a grid from 0.3 % to ``rel_max``; then each ``r_k`` in turn (two
+    passes) on the same grid up to ``r_h``, extended down to ``_AXIS_FLOOR`` (0.03 %:
+    the model held along that axis).  A model the data bear out is trusted more (HPS's
+    variance), one they strain is loosened (the data's), within the stated bound.
+
+    Axis by axis the choice is a test, not a plain maximum: one direction's evidence is
+    that of a single variance component, whose maximum lies off the floor whenever the
+    data's departure along it exceeds its own standard error (``s² = d² - σ²``), i.e.
+    for a third of the axes the model gets exactly right, and the fit then follows about
+    half of that noise.  So an axis keeps the floor unless twice the log-evidence gain of
+    its best departure exceeds ``_AXIS_LRT_CRIT``, the 5 % point of the boundary
+    likelihood-ratio test of a variance component (½χ²₀ + ½χ²₁, Self & Liang 1987).
+    Only tighter than ``r_h`` (a loosening per axis would follow the noise), so a hidden
+    insert off the CoM along a handle, which loosens ``r_h``, does not loosen the thin
+    axis the data barely see."""
 
     def evidence(rj: float, rk: Array) -> float:
         Pi = _prior_precision(H0, rj, rk, T)
@@ -1012,18 +1030,23 @@ def _evidence_rel_sd(
             ev = evidence(float(rj), np.full(4, rh))
             if ev > best:
                 best, best_j, best_k = ev, float(rj), np.full(4, float(rh))
-    # axis by axis: only tighter than r_h, down to a tenth of the common grid's floor (a
-    # thin axis the model gets right, e.g. an insert on the symmetry axis)
-    fine = np.geomspace(0.1 * grid[0], grid[0], 6)[:-1]
+    # axis by axis, only tighter than r_h, from the floor (the model held) up
+    floor = min(_AXIS_FLOOR, grid[0])
+    n_fine = max(int(round(6 * np.log10(grid[0] / floor))), 1)
+    fine = np.geomspace(floor, grid[0], n_fine + 1)[:-1]
     sub = np.concatenate([fine, grid[grid <= best_k[0]]])
     for _ in range(2):
         for k in range(4):
-            for r in sub:
+            evs = np.empty(sub.size)
+            for i, r in enumerate(sub):
                 trial = best_k.copy()
                 trial[k] = r
-                ev = evidence(best_j, trial)
-                if ev > best:
-                    best, best_k = ev, trial
+                evs[i] = evidence(best_j, trial)
+            i_best = int(np.argmax(evs))
+            if 2.0 * (evs[i_best] - evs[0]) < _AXIS_LRT_CRIT:
+                i_best = 0  # no significant departure along this axis: the model held
+            best_k = best_k.copy()
+            best_k[k] = sub[i_best]
     return best_j, best_k
 
 
