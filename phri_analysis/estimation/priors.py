@@ -1032,7 +1032,7 @@ def _evidence_rel_sd(
                 best, best_j, best_k = ev, float(rj), np.full(4, float(rh))
     # axis by axis, only tighter than r_h, from the floor (the model held) up
     floor = min(_AXIS_FLOOR, grid[0])
-    n_fine = max(int(round(6 * np.log10(grid[0] / floor))), 1)
+    n_fine = max(int(np.rint(6 * np.log10(grid[0] / floor))), 1)
     fine = np.geomspace(floor, grid[0], n_fine + 1)[:-1]
     sub = np.concatenate([fine, grid[grid <= best_k[0]]])
     for _ in range(2):

@@ -316,3 +316,91 @@ def test_accel_sigma_removes_the_errors_in_variables_attenuation_of_the_inertia(
     )
     np.testing.assert_allclose(th_c, th_f, rtol=1e-6, atol=1e-9)
     assert np.all(np.diag(cov_c) > 0)
+
+
+def _scaled_axis_problem(term, prior, radius_m):
+    """fit_with_prior's scaled problem for _evidence_rel_sd: F, g, u_p, H0, T (and D)."""
+    from phri_analysis.estimation.priors import _first_moment_axes, _metric, _scales
+
+    B = part_basis(prior)
+    u = B @ homogeneous_fit(term, B)
+    D = _scales(float(u[0]), radius_m)
+    u_p = u / D
+    return (
+        D[:, None] * term.information * D[None, :],
+        D * term.g,
+        u_p,
+        _metric(pseudo_inertia(u_p)),
+        _first_moment_axes(u_p),
+        D,
+    )
+
+
+def test_an_axis_the_model_gets_right_stays_held_unless_the_data_show_a_departure(monkeypatch):
+    """The thin axis of a tool whose hidden insert sits on its symmetry axis: the model's
+    first moment there is exact.  Under that null twice the log-evidence gain of the best
+    departure is ½χ²₀ + ½χ²₁ (a variance component at its boundary), so the 5 % test
+    keeps the floor in about 95 % of the draws; the plain maximum (critical value 0)
+    leaves it whenever the data's departure exceeds its standard error, about a third."""
+    import phri_analysis.estimation.priors as pr
+    from phri_analysis.simulate.tools import NOISE_LEVELS, tool_motion, tool_set
+
+    tool = tool_set(1, np.random.default_rng(11))[0]  # a hammer, insert on its axis
+    assert tool.kind == "hammer"
+    motion = tool_motion("stop_and_go", np.random.default_rng(12))
+    Phi = motion.regressor()
+    sd = np.repeat(NOISE_LEVELS["low"], 3) / 10  # the data see the thin axis
+    prior = ObjectPrior(parts=tool.shapes())
+    L = prior.support().radius_m
+    rng = np.random.default_rng(13)
+    exact = data_term(Phi, Phi @ tool.theta, sigma=sd)
+    WPhi = Phi / sd[None, :, None] ** 2
+
+    def thin_held(crit: float, n: int) -> float:
+        monkeypatch.setattr(pr, "_AXIS_LRT_CRIT", crit)
+        held = 0
+        for _ in range(n):
+            e = rng.normal(size=(Phi.shape[0], 6)) * sd  # g of y = Φθ + e, F the same
+            term = pr.DataTerm(exact.information, exact.g + np.einsum("nij,ni->j", WPhi, e), 10)
+            F, g, u_p, H0, T, D = _scaled_axis_problem(term, prior, L)
+            # T's row 1: the thinnest principal axis, across which all parts are centred
+            u_true = tool.theta / D
+            c_gap = u_true[1:4] / u_true[0] - u_p[1:4] / u_p[0]
+            assert abs(T[1, 1:] @ c_gap) < 1e-9 * np.abs(c_gap).max() + 1e-15
+            _, rk = pr._evidence_rel_sd(F, g, u_p, H0, 0.1, T)
+            held += bool(rk[1] == pr._AXIS_FLOOR)
+        return held / n
+
+    # measured: 0.975 with the test, 0.45 with the plain maximum
+    assert thin_held(2.705543454095404, 80) >= 0.88
+    assert thin_held(0.0, 80) <= 0.8  # the plain maximum: the former choice
+
+
+def test_a_significant_departure_along_a_thin_axis_is_followed():
+    """A first moment planted 8 data standard errors off the model across the thin axis
+    (an insert off the symmetry axis): the test keeps the departure and the fit follows
+    the data there, not the model."""
+    import phri_analysis.estimation.priors as pr
+    from phri_analysis.simulate.tools import NOISE_LEVELS, tool_motion, tool_set
+
+    tool = tool_set(1, np.random.default_rng(11))[0]
+    motion = tool_motion("stop_and_go", np.random.default_rng(12))
+    Phi = motion.regressor()
+    sd = np.repeat(NOISE_LEVELS["low"], 3)
+    prior = ObjectPrior(parts=tool.shapes())
+    L = prior.support().radius_m
+    exact = data_term(Phi, Phi @ tool.theta, sigma=sd)
+    F, g, u_p, H0, T, D = _scaled_axis_problem(exact, prior, L)
+    row = np.zeros(10)
+    row[:4] = T[1]  # the thin axis's first-moment departure (scaled)
+    sd_row = float(np.sqrt(row @ np.linalg.pinv(F, hermitian=True) @ row))
+    planted = tool.theta + 8.0 * sd_row * D * row / (row @ row)
+    y = Phi @ planted + np.random.default_rng(14).normal(size=(Phi.shape[0], 6)) * sd
+    term = data_term(Phi, y, sigma=sd)
+    F, g, u_p, H0, T, D = _scaled_axis_problem(term, prior, L)
+    _, rk = pr._evidence_rel_sd(F, g, u_p, H0, 0.1, T)
+    assert rk[1] > pr._AXIS_FLOOR
+    pf = fit_with_prior(term, prior)
+    dep_fit = row @ (pf.theta / D - u_p)
+    dep_true = row @ (planted / D - u_p)
+    assert abs(dep_fit - dep_true) < 0.3 * abs(dep_true)
