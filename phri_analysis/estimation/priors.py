@@ -15,8 +15,9 @@
   metric's mass/first-moment block held tighter, by ``1/r_k² - 1/r_J²`` for the mass and
   for the first moment along each of the model's principal axes, added to the data's
   ``½ θᵀFθ - gᵀθ``; ``r_J >= r_k`` (all <= ``rel_sd``) are chosen by the evidence
-  (type-II maximum likelihood of the Gaussian approximation), so the weights follow
-  what the data determine and how well they bear the model out.  The data's
+  (type-II maximum likelihood of the Gaussian approximation; per axis a departure is
+  kept only when the boundary likelihood-ratio test finds it at 5 %), so the weights
+  follow what the data determine and how well they bear the model out.  The data's
   information ``F`` sets how much of each direction the data decides: where ``F`` is
   large the data wins, where it is small (the inertia of a 20 g tool) the guess does.
   Solved with cvxpy (Clarabel).
