@@ -36,29 +36,32 @@ and the data alone).  ``--objects N`` (default 24), ``--quick`` (8 objects, one 
 Prints the target (prior below the best of OLS/GEO/GEO-ols/HPS/HPS-all in each cell) met
 or missed; exit 0 either way (the figures are the result).
 
-Measured 2026-12-24 (default seed 25, 24 tools 11 g-1.8 kg, 2 motions, 144 fits, loaded
+Measured 2026-12-25 (default seed 25, 24 tools 11 g-1.8 kg, 2 motions, 144 fits, loaded
 machine; ``nice python benchmarks/bench_priors.py``), the paper's metric, prior vs the
 best baseline (HPS-all unless named):
 
 =========  =====================  ======================  ===================
 noise      mass %                 CoM %                   inertia %
 =========  =====================  ======================  ===================
-low        0.0706 vs 0.0738 OLS   0.0210 vs 0.0198 MISS   4.92 vs 5.98
-moderate   0.376 vs 0.382         0.0898 vs 0.0919        7.19 vs 7.81
-high       1.032 vs 1.035         0.2475 vs 0.2473 MISS   14.08 vs 14.29
+low        0.0706 vs 0.0738 OLS   0.0175 vs 0.0198        4.92 vs 5.98
+moderate   0.376 vs 0.382         0.0908 vs 0.0919        7.20 vs 7.81
+high       1.032 vs 1.035         0.2469 vs 0.2473        14.08 vs 14.29
 =========  =====================  ======================  ===================
 
-7 of 9 cells (re-measured 2026-12-25 with the per-axis departures down to 0.03 %; with
-0.3 % the low-noise CoM was 0.0234 %, paired +0.0036 ± 0.0018; now +0.0012 ± 0.0014 %,
-0.003 % would give +0.0006 ± 0.0009 but breaks the static mesh test; high-noise CoM
-+0.00018 ± 0.00094 %).  Low-noise CoM: the tools' hidden inserts sit on their symmetry
-axis, so the homogeneous-parts model is exact across the thin axes (1-2 mm extents, the
-paper's denominator) and HPS-all, pinned to it, errs by 0 there, where the prior allows
-its floor of departure.  High-noise CoM: a tie.  Mass and CoM elsewhere within 1-2
-standard errors of HPS-all.  Worst object (inertia): clamp-12 (126 g), 47 / 58 / 88 %.  0
-of 144 true priors flagged; one mesh-prior fit (2 STL parts read, solve) 0.50 s best of
-3, 0.40 s median, 0.98 s worst. The weights' grid was chosen on seed 7 (8 tools), not on
-this seed.
+9 of 9 cells, since the per-axis departures of the mass and first moments are kept only
+when the boundary likelihood-ratio test finds them (5 %; ``priors._evidence_rel_sd``).
+Before it (7 of 9): low-noise CoM 0.0210 % (paired +0.0012 ± 0.0014 %, now -0.0023 ±
+0.0013 %), moderate 0.0898 %, high 0.2475 % (+0.00018 ± 0.00094 %, now -0.00043 ±
+0.00089 %: still a tie within its standard error).  The low-noise miss was one fit:
+clamp-04/stop_and_go (1.26 kg, 1.7 mm thin extent in r) gave +0.00115 of the +0.0012:
+the data's departure across its thin axis, 1.3 of its standard errors (the model is
+exact there: the tools' inserts sit on their symmetry axis), made the plain maximum of
+that axis's evidence leave the floor (0.19 % instead of 0.03 %) and the fit follow
+about 60 % of the noise.  Worst object (inertia): clamp-12 (126 g), 47 / 58 / 88 %.  0
+of 144 true priors flagged; one mesh-prior fit (2 STL parts read, solve) 0.76 s best of
+3 (loaded machine), target <= 5 s.  The weights' grid was chosen on seed 7 (8 tools),
+the test's level is the conventional 5 %, checked on seeds 7 and 101 (24 tools, both
+motions, three levels, exact kinematics: low-noise CoM better in 45 / 39 of 48 fits).
 
 ``--noise paper`` (the same tools and draws; wrench and acceleration σ of the paper's
 RunExperiments.py), phri's prior told the accelerations' σ (``data_term(accel_sigma=)``),
@@ -77,7 +80,15 @@ tool, clamp-04, 28.6 -> 39.6 %), 0 of 24 flagged; without the correction 7 of 9
 fits): 5 of 9 with and without (mass 0.0469 / 0.333 / 1.147 %, CoM 0.0213 / 0.109 /
 0.310 %, inertia 5.17 / 8.07 / 14.71 %; without 4.82 / 7.96 / 14.99 % inertia; CoM
 missed at low and moderate noise, mass at moderate and high, all within 1.5 standard
-errors), 2 of 144 flagged (3 without).
+errors), 2 of 144 flagged (3 without).  These ``--noise paper`` and ``--preprocess``
+figures were measured before the per-axis test; re-measured after it: ``--preprocess
+--quick`` 6 of 9 as before (low-noise CoM 0.0479 vs 0.0263 % HPS-all, before 0.0491 %).
+Its miss is again clamp-04 (1.26 kg, 1.7 mm thin extent): the preprocessed data put its
+CoM 12.5 µm off across the thin axis (the model and the truth: 0), 2.9 times the fit's
+own standard error there (4.3 µm), so the test finds a departure and loosens that axis
+to 0.3 %, and the prior follows 10 µm of it; HPS-all, with no freedom across that axis,
+errs by 0.  A bias of the preprocessed data, not of the prior's statistics.  Without the
+acceleration-noise correction: 0.0460 %, the same miss.
 """
 
 from __future__ import annotations
