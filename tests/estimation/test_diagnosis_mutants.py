@@ -535,3 +535,568 @@ def test_the_series_solver_scales_each_column_before_its_rank_cut() -> None:
     # y carries the other columns at 1e-11 of its size: they come out to ~1e-5
     np.testing.assert_allclose(th, want / s, rtol=1e-3)
     np.testing.assert_allclose(th, theta, rtol=1e-3)
+
+
+# --------------------------------------------------------------------------- time series
+# Exact synthetic signals (no preprocessing): smooth analytic kinematics, the wrench
+# Φ θ shared by the paper's two sensors (the human pushing a few N at the handle, the
+# robot sensor the rest), seeded noise at 0.3 σ on the robot sensor.  The diagnosis gets a stand-in estimate (an OLS of the
+# signals as given) and a preprocess_fn stub, so each test costs tens of milliseconds and
+# every figure it checks is recomputed here with numpy's lstsq.
+
+PAPER = TrialConfig()
+DT = 0.01
+N_SER = 900
+#: [m, h (3), I about r (6)]: 1.2 kg, CoM (20, -10, 50) mm
+THETA = np.array([1.2, 0.024, -0.012, 0.06, 0.03, 0.001, 0.0005, 0.035, 0.0008, 0.028])
+MOUNTS = {m.name: m for m in D._mounts(PAPER, ("ft_robot", "ft_human"))}
+SIG2 = channel_sigma(list(MOUNTS.values()), 0.15, 0.008)
+
+
+def _kin(t: np.ndarray) -> dict[str, np.ndarray]:
+    """Analytic kinematics of r (smooth, well below the robot's limits)."""
+    rv = np.stack([0.5 * np.sin(1.1 * t), 0.4 * np.sin(0.7 * t + 1.0), 0.3 * np.sin(1.7 * t)], 1)
+    rot = Rotation.from_rotvec(rv)
+
+    def sines(c: float) -> np.ndarray:
+        return np.stack(
+            [
+                c * np.sin(2.1 * t) + 0.3 * c * np.sin(5.3 * t + 1.0),
+                c * np.sin(1.7 * t + 0.4) + 0.2 * c * np.sin(6.1 * t),
+                c * np.sin(2.9 * t + 2.0) + 0.25 * c * np.sin(4.3 * t + 0.3),
+            ],
+            1,
+        )
+
+    return {
+        "a": sines(1.5)[:, [2, 0, 1]],
+        "g": rot.inv().apply([0.0, 0.0, -9.81]),
+        "omega": sines(0.8),
+        "omega_dot": sines(2.0)[:, [1, 2, 0]],
+        "p": np.stack([0.1 * np.sin(0.9 * t), 0.05 * np.cos(1.3 * t), 0.02 * np.sin(t)], 1),
+        "q": rot.as_quat(),
+    }
+
+
+def _human(t: np.ndarray) -> np.ndarray:
+    """The human's wrench in r: a force of a few N at the handle (not in Φ's span)."""
+    f = np.stack(
+        [3 * np.sin(2.3 * t + 0.2), 2 * np.sin(3.7 * t), 2.5 * np.cos(1.9 * t) + 1.0], 1
+    )
+    return np.hstack([f, np.cross(MOUNTS["ft_human"].p_r_s, f)])
+
+
+def _phi(k: dict[str, np.ndarray]) -> np.ndarray:
+    from phri_analysis.dynamics import regressor
+
+    return regressor(k["a"], k["g"], k["omega"], k["omega_dot"])
+
+
+def _series(
+    u_robot: np.ndarray | None = None,
+    u_human: np.ndarray | None = None,
+    *,
+    k: dict[str, np.ndarray] | None = None,
+    log: object = None,
+) -> object:
+    from phri_analysis.preprocess.signals import ProcessingLog, TrialSignals
+
+    t = np.arange(N_SER) * DT
+    k = _kin(t) if k is None else k
+    Phi = _phi(k)
+    if u_human is None:
+        u_human = _human(t)
+    if u_robot is None:
+        noise = np.random.default_rng(7).normal(size=(N_SER, 6)) * 0.3 * SIG2
+        u_robot = Phi @ THETA - u_human + noise
+    z = np.zeros((N_SER, 3))
+    return TrialSignals(
+        t_s=t,
+        y=u_robot + u_human,
+        a=k["a"],
+        g=k["g"],
+        omega=k["omega"],
+        omega_dot=k["omega_dot"],
+        u_robot_r=u_robot,
+        u_human_r=u_human,
+        f_human_w=z,
+        f_human_sensor=z,
+        p_w_r=k["p"],
+        q_w_r_xyzw=k["q"],
+        log=ProcessingLog(mode="smoothed") if log is None else log,  # type: ignore[arg-type]
+    )
+
+
+def _good() -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """(u_robot, u_human, kinematics) of the correct trial."""
+    s = _series()
+    return s.u_robot_r, s.u_human_r, _kin(s.t_s)  # type: ignore[attr-defined]
+
+
+def _ols(
+    Phi: np.ndarray, y: np.ndarray, sigma: np.ndarray = SIG2, offsets: bool = False
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """(residual ratio, θ, per-channel residual RMS), by lstsq on the σ-scaled stack."""
+    n = len(Phi)
+    A = np.concatenate([Phi, np.broadcast_to(np.eye(6), (n, 6, 6))], axis=2) if offsets else Phi
+    A = (A / sigma[None, :, None]).reshape(6 * n, -1)
+    b = (y / sigma).reshape(-1)
+    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
+    r = (b - A @ sol).reshape(n, 6)
+    return float(np.sqrt(np.mean(r**2))), sol[:10], np.sqrt(np.mean((r * sigma) ** 2, axis=0))
+
+
+def _estimate(sig: object, offsets: bool = False, consistent: bool = True) -> object:
+    from types import SimpleNamespace
+
+    _r, th, rms = _ols(sig.regressor(), sig.y, offsets=offsets)  # type: ignore[attr-defined]
+    return SimpleNamespace(
+        theta=th,
+        residual_rms=rms,
+        offsets=np.zeros(6) if offsets else None,
+        physically_consistent=consistent,
+        consistency=SimpleNamespace(failures=("J_xx < 0", "m c off the hull")),
+    )
+
+
+def _recording(names: tuple[str, ...] = ("ft_robot", "ft_human")) -> object:
+    from phri_analysis.recording import Recording, Stream
+
+    t = np.arange(N_SER) * DT
+    k = _kin(t)
+    ns = (t * 1e9).astype(np.int64)
+    wcols = ("fx", "fy", "fz", "tx", "ty", "tz")
+    streams = {n: Stream(ns, np.zeros((N_SER, 6)), "wrench", wcols) for n in names}
+    pose = np.hstack([k["p"], k["q"]])
+    streams["robot_pose"] = Stream(ns, pose, "pose", ("x", "y", "z", "qx", "qy", "qz", "qw"))
+    return Recording(streams)
+
+
+def _no_inversion(rec: object, cfg: object) -> object:
+    from phri_analysis.errors import PreprocessError
+
+    raise PreprocessError("not this test's subject")
+
+
+def _diagnose(sig: object, est: object = None, cfg: TrialConfig = PAPER, **kw: object) -> Diagnosis:
+    kw.setdefault("preprocess_fn", _no_inversion)
+    rec = kw.pop("recording", None) or _recording()
+    return D.diagnose_trial(rec, sig, est or _estimate(sig), cfg, **kw)  # type: ignore[arg-type]
+
+
+def _by_kind(d: Diagnosis) -> dict[tuple[str, str | None], Suggestion]:
+    return {(s.kind, s.sensor): s for s in d.suggestions}
+
+
+def test_a_correct_synthetic_trial_is_trusted_with_its_ratio() -> None:
+    sig = _series()
+    est = _estimate(sig)
+    d = _diagnose(sig, est)
+    want, _th, _rms = _ols(sig.regressor(), sig.y)  # type: ignore[attr-defined]
+    assert d.residual_ratio == pytest.approx(want, rel=1e-9)
+    assert 0.2 < d.residual_ratio < 0.4  # the planted 0.3 σ on the robot sensor
+    assert (d.threshold, d.problems, d.suggestions, d.notes) == (3.0, (), (), ())
+    assert d.trusted
+
+
+def test_a_fitting_but_inconsistent_estimate_gets_the_note() -> None:
+    sig = _series()
+    d = _diagnose(sig, _estimate(sig, consistent=False))
+    assert d.trusted
+    assert d.notes == (
+        "the estimate is not physically consistent (J_xx < 0; m c off the hull) although "
+        "the model fits: noise on a body near the bound; --method consistent enforces it",
+    )
+
+
+def _misfit_problem(d: Diagnosis) -> str:
+    return (
+        f"the residual is {d.residual_ratio:.3g}× the configured sensor noise (threshold 3): "
+        "the model does not fit the data"
+    )
+
+
+@pytest.mark.parametrize("max_rows", [3000, 300])
+def test_a_flipped_human_sensor_is_the_sign_suggestion_with_its_refit(max_rows: int) -> None:
+    u_r, u_h, _k = _good()
+    sig = _series(u_r, -u_h)
+    d = _diagnose(sig, max_rows=max_rows)
+    assert d.residual_ratio > 10
+    assert d.problems[0] == _misfit_problem(d)
+    assert not d.trusted
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("sign", "ft_human")
+    assert top.text == "ft_human reports the reaction: its sign is -1, not 1"
+    assert top.snippet == "[sensors]\nhuman_sign = -1"
+    step = max(1, N_SER // max_rows)  # the candidates' fits use every step-th sample
+    r, th, _ = _ols(sig.regressor()[::step], (u_r + u_h)[::step])  # type: ignore[attr-defined]
+    assert top.residual_ratio == pytest.approx(r, rel=1e-9)
+    assert top.mass_kg == pytest.approx(th[0], rel=1e-9)
+    assert top.mass_kg == pytest.approx(THETA[0], rel=1e-3)
+
+
+def test_a_rotated_and_flipped_robot_sensor_is_one_rotation_suggestion() -> None:
+    u_r, u_h, _k = _good()
+    Q = Rotation.from_euler("z", 90, degrees=True).as_matrix()
+    # ft_robot sits at r with the identity mounting: mounted R Q it reports -Qᵀ w
+    bad = -np.hstack([u_r[:, :3] @ Q, u_r[:, 3:] @ Q])
+    sig = _series(bad, u_h)
+    d = _diagnose(sig)
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("rotation", "ft_robot")
+    assert top.text == "ft_robot is mounted 90° about +z off the configured frame, and its sign is -1"
+    import tomllib
+
+    snip = tomllib.loads(top.snippet)
+    assert snip["sensors"] == {"robot_sign": -1}
+    np.testing.assert_allclose(
+        Rotation.from_quat(snip["frames"]["q_r_sr_xyzw"]).as_matrix(), Q, atol=1e-6
+    )
+    r, th, _ = _ols(sig.regressor(), u_r + u_h)  # type: ignore[attr-defined]
+    assert top.residual_ratio == pytest.approx(r, rel=1e-6)
+    assert top.mass_kg == pytest.approx(th[0], rel=1e-6)
+    # the rotation alone (sign kept) is no fix: not among the suggestions
+    assert all("sign is" in s.text for s in d.suggestions if s.kind == "rotation")
+
+
+def test_a_rotated_human_sensor_at_its_lever_is_found_in_its_own_frame() -> None:
+    u_r, u_h, _k = _good()
+    m = MOUNTS["ft_human"]
+    Q = Rotation.from_euler("x", -90, degrees=True).as_matrix()
+    # the wrench in the human sensor's frame, by hand: R_r_sᵀ f, R_r_sᵀ (τ - p × f)
+    f_s = u_h[:, :3] @ m.R_r_s
+    t_s = (u_h[:, 3:] - np.cross(m.p_r_s, u_h[:, :3])) @ m.R_r_s
+    rep = np.hstack([f_s @ Q, t_s @ Q])  # mounted R_r_s Q: reports Qᵀ w_s
+    f_r = rep[:, :3] @ m.R_r_s.T  # read with the configured mounting
+    bad = np.hstack([f_r, rep[:, 3:] @ m.R_r_s.T + np.cross(m.p_r_s, f_r)])
+    sig = _series(u_r, bad)
+    d = _diagnose(sig)
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("rotation", "ft_human")
+    assert top.text == "ft_human is mounted 90° about -x off the configured frame"
+    r, _th, _ = _ols(sig.regressor(), u_r + u_h)  # type: ignore[attr-defined]
+    assert top.residual_ratio == pytest.approx(r, rel=1e-6)
+
+
+def test_a_constant_offset_is_the_tared_suggestion_fitted_with_offsets() -> None:
+    u_r, u_h, _k = _good()
+    off = np.array([4.0, -3.0, 6.0, 0.2, -0.1, 0.15])
+    sig = _series(u_r + off, u_h)
+    d = _diagnose(sig)
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("tared", None)
+    assert top.text == (
+        "a constant offset explains the data: a sensor tared while loaded (or its bias); "
+        "estimate the offsets, or run phri calibrate on a static set"
+    )
+    assert top.snippet == "[estimation]\noffsets = true"
+    r, th, _ = _ols(sig.regressor(), u_r + off + u_h, offsets=True)  # type: ignore[attr-defined]
+    assert top.residual_ratio == pytest.approx(r, rel=1e-9)
+    assert top.mass_kg == pytest.approx(th[0], rel=1e-9)
+    assert not d.trusted  # a time-series fit without the offsets is wrong: not informational
+
+
+def test_with_offsets_estimated_the_candidates_are_fitted_with_them() -> None:
+    # a flipped human sensor and a constant offset: only the sign fix with the offsets
+    # explains it, and with offsets already estimated no tare is offered
+    u_r, u_h, _k = _good()
+    off = np.array([4.0, -3.0, 6.0, 0.2, -0.1, 0.15])
+    sig = _series(u_r + off, -u_h)
+    d = _diagnose(sig, _estimate(sig, offsets=True))
+    kinds = [(s.kind, s.sensor) for s in d.suggestions]
+    assert kinds[0] == ("sign", "ft_human")
+    assert ("tared", None) not in kinds
+    top = d.suggestions[0]
+    r, th, _ = _ols(sig.regressor(), u_r + off + u_h, offsets=True)  # type: ignore[attr-defined]
+    assert top.residual_ratio == pytest.approx(r, rel=1e-9)
+    assert top.mass_kg == pytest.approx(th[0], rel=1e-9)
+
+
+def test_gravity_along_plus_x_of_w_is_the_gravity_suggestion() -> None:
+    t = np.arange(N_SER) * DT
+    k = _kin(t)
+    kx = {**k, "g": Rotation.from_quat(k["q"]).inv().apply([9.81, 0.0, 0.0])}
+    u_h = _human(t)
+    noise = np.random.default_rng(7).normal(size=(N_SER, 6)) * 0.3 * SIG2
+    u_r = _phi(kx) @ THETA - u_h + noise  # the world's gravity is +x
+    sig = _series(u_r, u_h, k=k)  # preprocessing used the configured -z
+    d = _diagnose(sig)
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("gravity", None)
+    assert top.text == (
+        "the pose is in a world frame where gravity points along [1, 0, 0], not [0, 0, -1] "
+        "as configured (a z-down world, or a base frame with gravity along another axis)"
+    )
+    assert top.snippet == "[frames]\ngravity_w = [1, 0, 0]"
+    r, th, _ = _ols(_phi(kx), u_r + u_h)
+    assert top.residual_ratio == pytest.approx(r, rel=1e-6)
+    assert top.mass_kg == pytest.approx(th[0], rel=1e-6)
+    assert [s.kind for s in d.suggestions].count("gravity") == 1
+
+
+def test_a_robot_wrench_saved_in_w_is_the_base_frame_suggestion() -> None:
+    u_r, u_h, k = _good()
+    R_w_s = Rotation.from_quat(k["q"]).as_matrix() @ MOUNTS["ft_robot"].R_r_s
+    saved = np.hstack(
+        [np.einsum("nij,nj->ni", R_w_s, u_r[:, :3]), np.einsum("nij,nj->ni", R_w_s, u_r[:, 3:])]
+    )  # ft_robot at r's origin: its frame's wrench is u_r
+    sig = _series(saved, u_h)
+    d = _diagnose(sig)
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("base_frame", "ft_robot")
+    assert top.text == "ft_robot's wrench is saved in the robot's base frame w, not the sensor frame"
+    assert top.snippet == '[calibration]\nwrench_frame_ft_robot = "w"'
+    r, th, _ = _ols(sig.regressor(), u_r + u_h)  # type: ignore[attr-defined]
+    assert top.residual_ratio == pytest.approx(r, rel=1e-6)
+    assert top.mass_kg == pytest.approx(th[0], rel=1e-6)
+
+
+def test_a_human_wrench_saved_in_w_is_rotated_back_at_its_lever() -> None:
+    u_r, u_h, k = _good()
+    m = MOUNTS["ft_human"]
+    f_s = u_h[:, :3] @ m.R_r_s
+    t_s = (u_h[:, 3:] - np.cross(m.p_r_s, u_h[:, :3])) @ m.R_r_s
+    R_w_s = Rotation.from_quat(k["q"]).as_matrix() @ m.R_r_s
+    fw = np.einsum("nij,nj->ni", R_w_s, f_s)
+    tw = np.einsum("nij,nj->ni", R_w_s, t_s)
+    f_r = fw @ m.R_r_s.T  # read as if in the sensor frame
+    bad = np.hstack([f_r, tw @ m.R_r_s.T + np.cross(m.p_r_s, f_r)])
+    sig = _series(u_r, bad)
+    d = _diagnose(sig)
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("base_frame", "ft_human")
+    r, _th, _ = _ols(sig.regressor(), u_r + u_h)  # type: ignore[attr-defined]
+    assert top.residual_ratio == pytest.approx(r, rel=1e-6)
+
+
+def _lagged(tau: float) -> tuple[object, np.ndarray, np.ndarray]:
+    """Signals whose wrench follows the kinematics ``tau`` s later (k(t + τ) drives y(t))."""
+    t = np.arange(N_SER) * DT
+    u_h = _human(t)
+    noise = np.random.default_rng(7).normal(size=(N_SER, 6)) * 0.3 * SIG2
+    u_r = _phi(_kin(t + tau)) @ THETA - u_h + noise
+    return u_r, u_h, t
+
+
+def test_a_clock_offset_beyond_the_applied_one_is_found_and_refitted() -> None:
+    from phri_analysis.preprocess.signals import ProcessingLog
+
+    u_r, u_h, t = _lagged(0.3)
+    log = ProcessingLog(mode="smoothed", clock_offset_s=0.1, clock_offset_source="config")
+    sig = _series(u_r, u_h, log=log)
+    d = _diagnose(sig)
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("clock_offset", None)
+    import tomllib
+
+    new = tomllib.loads(top.snippet)["clock"]["pose_minus_ft_s"]
+    assert new == pytest.approx(0.1 + 0.3, abs=1e-3)  # applied + found
+    assert top.snippet == f"[clock]\npose_minus_ft_s = {new:.4f}"
+    assert top.text == (
+        f"the pose clock is {1000 * new:+.0f} ms off the wrench clock (applied +100 ms), "
+        "beyond the search range"
+    )
+    # the refit: the kinematics at t + 0.3 s (exact here) where they exist
+    inner = t + 0.3 <= t[-1]
+    r, th, _ = _ols(_phi(_kin(t[inner] + 0.3)), (u_r + u_h)[inner])
+    assert top.residual_ratio == pytest.approx(r, rel=0.02)
+    assert top.mass_kg == pytest.approx(th[0], rel=1e-3)
+    assert top.mass_kg == pytest.approx(THETA[0], rel=1e-3)
+
+
+def test_the_clock_search_range_is_the_configured_one() -> None:
+    # 0.3 s is outside a ±0.25 s search: the offset's search stops at its edge, no fix
+    u_r, u_h, _t = _lagged(0.3)
+    sig = _series(u_r, u_h)
+    data = PAPER.to_dict()
+    data["diagnosis"] = {"clock_search_s": 0.25}
+    d = _diagnose(sig, cfg=TrialConfig.from_mapping(data))
+    assert "clock_offset" not in [s.kind for s in d.suggestions]
+    assert not d.trusted
+    # with the search range from the config the offset is found; its log says none applied
+    data["diagnosis"] = {"clock_search_s": 0.5}
+    d2 = _diagnose(sig, cfg=TrialConfig.from_mapping(data))
+    top = d2.suggestions[0]
+    assert top.kind == "clock_offset"
+    assert "(applied +0 ms)" in top.text
+
+
+def test_a_clock_offset_below_the_minimum_is_not_offered() -> None:
+    # 40 ms of lag misfits at a threshold of 0.5: below [diagnosis] min_clock_offset_s
+    # = 0.05 s no clock fix is offered, with the minimum at 0.03 s it is
+    u_r, u_h, _t = _lagged(0.04)
+    sig = _series(u_r, u_h)
+    data = PAPER.to_dict()
+    data["diagnosis"] = {"residual_ratio": 0.5}
+    d = _diagnose(sig, cfg=TrialConfig.from_mapping(data))
+    assert d.problems == (
+        f"the residual is {d.residual_ratio:.3g}× the configured sensor noise (threshold "
+        "0.5): the model does not fit the data",
+    )
+    assert "clock_offset" not in [s.kind for s in d.suggestions]
+    data["diagnosis"] = {"residual_ratio": 0.5, "min_clock_offset_s": 0.03}
+    d2 = _diagnose(sig, cfg=TrialConfig.from_mapping(data))
+    top = d2.suggestions[0]
+    assert top.kind == "clock_offset"
+    assert top.snippet.startswith("[clock]\npose_minus_ft_s = 0.04")  # 40 ms, ±1 ms
+
+
+def _garbled() -> object:
+    """Signals no sensor, frame or clock fix explains (the robot sensor's noise 30 σ)."""
+    u_r, u_h, _k = _good()
+    noise = np.random.default_rng(8).normal(size=(N_SER, 6)) * 30 * SIG2
+    return _series(u_r + noise, u_h)
+
+
+def test_the_inverted_pose_is_preprocessed_again_and_refitted() -> None:
+    seen: list[object] = []
+    off = np.array([4.0, -3.0, 6.0, 0.2, -0.1, 0.15])
+    u_r, u_h, _k = _good()
+    fixed = _series(u_r + off, u_h)  # what preprocessing the inverted pose gives
+
+    def pre(rec: object, cfg: object) -> object:
+        seen.append((rec, cfg))
+        return fixed
+
+    sig = _garbled()
+    rec = _recording()
+    d = _diagnose(sig, _estimate(sig, offsets=True), recording=rec, preprocess_fn=pre, max_rows=300)
+    # the stub got the recording with T_r_w for T_w_r, and the config
+    ((got, cfg),) = seen
+    assert cfg is PAPER
+    k = _kin(np.arange(N_SER) * DT)
+    inv = Rotation.from_quat(k["q"]).inv()
+    np.testing.assert_allclose(got["robot_pose"].values[:, :3], -inv.apply(k["p"]), atol=1e-12)
+    q = got["robot_pose"].values[:, 3:]
+    assert np.abs(np.abs(np.sum(q * inv.as_quat(), axis=1)) - 1).max() < 1e-12
+    (top,) = [s for s in d.suggestions if s.kind == "inverted_pose"]
+    assert d.suggestions[0] is top
+    assert top.sensor is None
+    assert top.text == "the pose is given as its inverse (T_r_w instead of T_w_r)"
+    assert top.snippet == "[calibration]\ninvert_pose = true"
+    # every 3rd sample of the re-preprocessed signals (900 rows, at most 300), with offsets
+    r, th, _ = _ols(fixed.regressor()[::3], (u_r + off + u_h)[::3], offsets=True)  # type: ignore[attr-defined]
+    assert top.residual_ratio == pytest.approx(r, rel=1e-9)
+    assert top.mass_kg == pytest.approx(th[0], rel=1e-9)
+
+
+def test_the_inverted_pose_needs_its_refit_to_explain_the_data() -> None:
+    # preprocessing the inverted pose gives signals that do not fit either: no suggestion
+    sig = _garbled()
+    d = _diagnose(sig, preprocess_fn=lambda rec, cfg: _garbled())
+    assert d.suggestions == ()
+    assert not d.trusted
+    assert d.problems == (_misfit_problem(d),)
+
+
+def test_an_unphysical_estimate_is_a_problem_even_when_it_fits() -> None:
+    from types import SimpleNamespace
+
+    sig = _series()
+    est = _estimate(sig)
+    neg = SimpleNamespace(**{**vars(est), "theta": np.r_[-0.5, est.theta[1:]]})  # type: ignore[attr-defined]
+    d = _diagnose(sig, neg)
+    assert d.problems == ("the mass -0.5 kg is not positive",)
+    assert not d.trusted
+    assert d.residual_ratio < 1
+    # the candidates were run: of those, only the offsets leave correct data fitting
+    r, th, _ = _ols(sig.regressor(), sig.y, offsets=True)  # type: ignore[attr-defined]
+    assert [(s.kind, s.residual_ratio, s.mass_kg) for s in d.suggestions] == [
+        ("tared", pytest.approx(r, rel=1e-9), pytest.approx(th[0], rel=1e-9))
+    ]
+    # a misfit and an unphysical mass: both are problems
+    bad = _garbled()
+    est2 = _estimate(bad)
+    neg2 = SimpleNamespace(**{**vars(est2), "theta": np.r_[-0.5, est2.theta[1:]]})  # type: ignore[attr-defined]
+    d2 = _diagnose(bad, neg2)
+    assert d2.problems == (_misfit_problem(d2), "the mass -0.5 kg is not positive")
+
+
+def _jumpy(spike: tuple[int, int] | None, far: bool = False) -> tuple[object, np.ndarray]:
+    """A 5 cm pose glitch at samples 400-402 (jumps at 4.00 s and 4.03 s); the robot
+    sensor 40 σ off over ``spike`` (sample indices), and 2-3 s when ``far``."""
+    u_r, u_h, k = _good()
+    k = {**k, "p": k["p"].copy()}
+    k["p"][400:403, 1] += 0.05
+    u_r = u_r.copy()
+    bump = np.array([1.0, -1.0, 1.0, 1.0, 1.0, -1.0]) * 40 * SIG2
+    if spike is not None:
+        u_r[spike[0] : spike[1]] += bump
+    if far:
+        u_r[200:300] += bump
+    return _series(u_r, u_h, k=k), u_r + u_h
+
+
+def _jumps_text(sig: object) -> str:
+    """The two jumps' words, their steps measured here."""
+    p, q = sig.p_w_r, Rotation.from_quat(sig.q_w_r_xyzw)  # type: ignore[attr-defined]
+    words = []
+    for k in (400, 403):
+        cm = 100 * np.linalg.norm(p[k] - p[k - 1])
+        deg = np.degrees((q[k - 1].inv() * q[k]).magnitude())
+        words.append(f"{k * DT:.3f} s ({cm:.1f} cm, {deg:.1f}°)")
+    return "the pose jumps 2 time(s), faster than a robot moves: at " + ", ".join(words)
+
+
+def _kept(t: np.ndarray, margin: float) -> np.ndarray:
+    return (np.abs(t - 4.00) > margin) & (np.abs(t - 4.03) > margin)
+
+
+@pytest.mark.parametrize("max_rows", [3000, 300])
+def test_pose_jumps_that_explain_the_misfit_are_the_suggestion(max_rows: int) -> None:
+    sig, y = _jumpy((380, 425))
+    d = _diagnose(sig, max_rows=max_rows)
+    assert d.problems == (_misfit_problem(d),)
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("pose_jumps", None)
+    assert top.text == _jumps_text(sig) + "; without 0.3 s around each the model fits"
+    assert top.snippet == "[estimation]\nexclude_pose_jumps = true"
+    t = np.arange(N_SER) * DT
+    step = max(1, N_SER // max_rows)
+    keep = _kept(t, 0.3)[::step]
+    r, th, _ = _ols(sig.regressor()[::step][keep], y[::step][keep])  # type: ignore[attr-defined]
+    assert top.residual_ratio == pytest.approx(r, rel=1e-9)
+    assert top.mass_kg == pytest.approx(th[0], rel=1e-9)
+    assert d.notes == ()
+
+
+def test_pose_jumps_that_do_not_explain_the_misfit_are_a_note() -> None:
+    sig, y = _jumpy((380, 425), far=True)
+    d = _diagnose(sig)
+    assert "pose_jumps" not in [s.kind for s in d.suggestions]
+    t = np.arange(N_SER) * DT
+    r, _th, _ = _ols(sig.regressor()[_kept(t, 0.3)], y[_kept(t, 0.3)])  # type: ignore[attr-defined]
+    assert r > 3
+    (note,) = d.notes
+    assert note == (
+        _jumps_text(sig) + f"; without 0.3 s around each the residual is still {r:.3g}× the noise"
+    )
+
+
+def test_the_jump_margin_is_the_configured_one() -> None:
+    # the sensor off from 3.55 s to 4.45 s: 0.3 s around each jump leaves some of it in,
+    # 0.5 s takes it all out
+    sig, y = _jumpy((355, 445))
+    assert "pose_jumps" not in [s.kind for s in _diagnose(sig).suggestions]
+    data = PAPER.to_dict()
+    data["diagnosis"] = {"jump_margin_s": 0.5}
+    d = _diagnose(sig, cfg=TrialConfig.from_mapping(data))
+    top = d.suggestions[0]
+    assert top.kind == "pose_jumps"
+    assert top.text.endswith("; without 0.5 s around each the model fits")
+    t = np.arange(N_SER) * DT
+    r, _th, _ = _ols(sig.regressor()[_kept(t, 0.5)], y[_kept(t, 0.5)])  # type: ignore[attr-defined]
+    assert top.residual_ratio == pytest.approx(r, rel=1e-9)
+
+
+def test_harmless_pose_jumps_in_a_trial_that_fits_are_still_named() -> None:
+    sig, y = _jumpy(None)
+    d = _diagnose(sig)
+    assert d.problems == ()
+    (s,) = d.suggestions
+    assert s.kind == "pose_jumps"
+    assert s.text.endswith("; without 0.3 s around each the model fits")
+    t = np.arange(N_SER) * DT
+    r, _th, _ = _ols(sig.regressor()[_kept(t, 0.3)], y[_kept(t, 0.3)])  # type: ignore[attr-defined]
+    assert s.residual_ratio == pytest.approx(r, rel=1e-9)
+    assert not d.trusted  # a pose with glitches is to be looked at
