@@ -7,6 +7,7 @@ hold sets made by the forward model of test_static_mutants (milliseconds a fit).
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 from pathlib import Path
@@ -948,7 +949,8 @@ def _garbled() -> object:
     return _series(u_r + noise, u_h)
 
 
-def test_the_inverted_pose_is_preprocessed_again_and_refitted() -> None:
+@pytest.mark.parametrize("max_rows", [3000, 300])
+def test_the_inverted_pose_is_preprocessed_again_and_refitted(max_rows: int) -> None:
     seen: list[object] = []
     off = np.array([4.0, -3.0, 6.0, 0.2, -0.1, 0.15])
     u_r, u_h, _k = _good()
@@ -960,7 +962,9 @@ def test_the_inverted_pose_is_preprocessed_again_and_refitted() -> None:
 
     sig = _garbled()
     rec = _recording()
-    d = _diagnose(sig, _estimate(sig, offsets=True), recording=rec, preprocess_fn=pre, max_rows=300)
+    d = _diagnose(
+        sig, _estimate(sig, offsets=True), recording=rec, preprocess_fn=pre, max_rows=max_rows
+    )
     # the stub got the recording with T_r_w for T_w_r, and the config
     ((got, cfg),) = seen
     assert cfg is PAPER
@@ -974,8 +978,10 @@ def test_the_inverted_pose_is_preprocessed_again_and_refitted() -> None:
     assert top.sensor is None
     assert top.text == "the pose is given as its inverse (T_r_w instead of T_w_r)"
     assert top.snippet == "[calibration]\ninvert_pose = true"
-    # every 3rd sample of the re-preprocessed signals (900 rows, at most 300), with offsets
-    r, th, _ = _ols(fixed.regressor()[::3], (u_r + off + u_h)[::3], offsets=True)  # type: ignore[attr-defined]
+    # every step-th sample of the re-preprocessed signals (at most max_rows), with offsets
+    step = max(1, N_SER // max_rows)
+    y = (u_r + off + u_h)[::step]
+    r, th, _ = _ols(fixed.regressor()[::step], y, offsets=True)  # type: ignore[attr-defined]
     assert top.residual_ratio == pytest.approx(r, rel=1e-9)
     assert top.mass_kg == pytest.approx(th[0], rel=1e-9)
 
@@ -1100,3 +1106,174 @@ def test_harmless_pose_jumps_in_a_trial_that_fits_are_still_named() -> None:
     r, _th, _ = _ols(sig.regressor()[_kept(t, 0.3)], y[_kept(t, 0.3)])  # type: ignore[attr-defined]
     assert s.residual_ratio == pytest.approx(r, rel=1e-9)
     assert not d.trusted  # a pose with glitches is to be looked at
+
+
+def test_the_clock_refit_uses_the_offsets_and_must_explain_the_data() -> None:
+    from phri_analysis.preprocess.align import estimate_pose_offset
+
+    u_r, u_h, t = _lagged(0.3)
+    off = np.array([4.0, -3.0, 6.0, 0.2, -0.1, 0.15])
+    sig = _series(u_r + off, u_h)
+    d = _diagnose(sig, _estimate(sig, offsets=True))
+    (top,) = [s for s in d.suggestions if s.kind == "clock_offset"]
+    inner = t + 0.3 <= t[-1]
+    r, th, _ = _ols(_phi(_kin(t[inner] + 0.3)), (u_r + off + u_h)[inner], offsets=True)
+    assert top.residual_ratio == pytest.approx(r, rel=0.02)
+    assert top.mass_kg == pytest.approx(th[0], rel=1e-3)
+    # the human sensor flipped as well: the search still finds the lag, but the lag
+    # alone leaves the misfit, so it is not offered
+    bad = _series(u_r, -u_h)
+    res = estimate_pose_offset(
+        bad.t_s, bad.y, bad.a, bad.g, bad.omega, bad.omega_dot, range_s=1.0, sigma=SIG2  # type: ignore[attr-defined]
+    )
+    assert res.identifiable
+    assert abs(res.offset_s) > 0.05
+    d2 = _diagnose(bad)
+    assert "clock_offset" not in [s.kind for s in d2.suggestions]
+
+
+def test_the_pose_jump_refit_uses_the_offsets_when_they_are_estimated() -> None:
+    sig0, y0 = _jumpy((380, 425))
+    off = np.array([4.0, -3.0, 6.0, 0.2, -0.1, 0.15])
+    sig = _series(sig0.u_robot_r + off, sig0.u_human_r, k=_kin_of(sig0))  # type: ignore[attr-defined]
+    d = _diagnose(sig, _estimate(sig, offsets=True))
+    top = d.suggestions[0]
+    assert top.kind == "pose_jumps"
+    keep = _kept(np.arange(N_SER) * DT, 0.3)
+    r, th, _ = _ols(sig.regressor()[keep], (y0 + off)[keep], offsets=True)  # type: ignore[attr-defined]
+    assert top.residual_ratio == pytest.approx(r, rel=1e-9)
+    assert top.mass_kg == pytest.approx(th[0], rel=1e-9)
+
+
+def _kin_of(sig: object) -> dict[str, np.ndarray]:
+    names = ("a", "g", "omega", "omega_dot")
+    k = {n: getattr(sig, n) for n in names}
+    return {**k, "p": sig.p_w_r, "q": sig.q_w_r_xyzw}  # type: ignore[attr-defined]
+
+
+# --------------------------------------------------------------------------- static clock
+
+
+def _turns(t: np.ndarray) -> np.ndarray:
+    """Angle (rad) about z of eight smooth 0.8 s turns of different sizes, holds between."""
+    starts = (1.0, 3.1, 4.6, 7.4, 9.0, 11.7, 13.2, 16.0)
+    sizes = (0.5, -0.8, 0.6, 1.0, -0.4, 0.7, -0.9, 0.5)
+    out = np.zeros_like(t)
+    for s, a in zip(starts, sizes, strict=True):
+        x = np.clip((t - s) / 0.8, 0.0, 1.0)
+        out += a * (x - np.sin(2 * np.pi * x) / (2 * np.pi))
+    return out
+
+
+def _turning_recording(tau: float, noise_n: float = 0.0) -> object:
+    """Pose and wrench at 1 kHz for 18 s; the pose stamped ``tau`` s late.  The force
+    (10 N) turns with the pose, so the wrench's rate of change is the pose's angular
+    rate times 10 N: the two rates' cross-correlation is symmetric about ``tau``."""
+    from phri_analysis.recording import Recording, Stream
+
+    t = np.arange(0.0, 18.0, 1e-3)
+    th = _turns(t)
+    q = Rotation.from_rotvec(np.outer(th, [0.0, 0.0, 1.0])).as_quat()
+    pose = Stream(
+        np.round((t + tau) * 1e9).astype(np.int64),
+        np.hstack([np.zeros((len(t), 3)), q]),
+        "pose",
+        ("x", "y", "z", "qx", "qy", "qz", "qw"),
+    )
+    w = np.zeros((len(t), 6))
+    w[:, 0], w[:, 1] = 10 * np.cos(th), 10 * np.sin(th)
+    w[:, :3] += np.random.default_rng(3).normal(size=(len(t), 3)) * noise_n
+    ft = Stream(np.round(t * 1e9).astype(np.int64), w, "wrench", ("fx", "fy", "fz", "tx", "ty", "tz"))
+    return Recording({"robot_pose": pose, "ft_wrist": ft})
+
+
+@pytest.mark.parametrize("tau", [0.2047, 0.3047, 0.1047, -0.2053])
+def test_the_static_clock_offset_is_refined_between_the_grid_lags(tau: float) -> None:
+    # tau is 4.7 ms (or 5.3) off the 10 ms grid: the nearest lag alone is ≥ 4.7 ms off
+    # (and, as the overlap-mean correlation's peak sits ~1.5 ms farther from zero, the
+    # lag it picks is ~5 ms off); the parabola through the peak and its neighbours finds
+    # the planted offset to within 2.2 ms
+    found = D.static_clock_offset(_turning_recording(tau), "ft_wrist")  # type: ignore[arg-type]
+    assert found is not None
+    assert abs(found - tau) < 2.2e-3
+    assert abs(found - round(tau, 2)) > 2.0e-3  # not just the nearest lag
+
+
+def test_the_static_clock_offset_search_edge_and_peak_height() -> None:
+    # a peak at the last lag but one (0.24 s of ±0.25 s) is refined, one beyond the
+    # range (0.3 s: the correlation still rising at the last lag) is refused
+    found = D.static_clock_offset(_turning_recording(0.2403), "ft_wrist", search_s=0.25)  # type: ignore[arg-type]
+    assert found == pytest.approx(0.2403, abs=2.2e-3)
+    assert D.static_clock_offset(_turning_recording(-0.2397), "ft_wrist", search_s=0.25) == (  # type: ignore[arg-type]
+        pytest.approx(-0.2397, abs=2.2e-3)
+    )
+    assert D.static_clock_offset(_turning_recording(0.3), "ft_wrist", search_s=0.25) is None  # type: ignore[arg-type]
+    assert D.static_clock_offset(_turning_recording(-0.3), "ft_wrist", search_s=0.25) is None  # type: ignore[arg-type]
+    # a wrench so noisy that the rates correlate below 0.7: no offset
+    assert D.static_clock_offset(_turning_recording(0.2, noise_n=3.0), "ft_wrist") is None  # type: ignore[arg-type]
+
+
+@functools.lru_cache(maxsize=1)
+def _lagging_static_set() -> object:
+    from phri_analysis.simulate.static import StaticSetOptions, simulate_static_set
+
+    return simulate_static_set(
+        rng=np.random.default_rng(14), options=StaticSetOptions(clock_offset_s=0.2)
+    )
+
+
+def _with_diagnosis(cfg: TrialConfig, **kw: object) -> TrialConfig:
+    data = cfg.to_dict()
+    data["diagnosis"] = dict(kw)
+    return TrialConfig.from_mapping(data)
+
+
+def test_the_static_clock_suggestion_refits_holds_taken_at_the_found_offset() -> None:
+    import tomllib
+
+    from phri_analysis.estimation.static import holds_from_recording, sensor_mounts
+
+    rec = _lagging_static_set().recording  # type: ignore[attr-defined]
+    holds = holds_from_recording(rec, WRIST)
+    mounts = sensor_mounts(WRIST, holds.sensors)
+    fit = fit_static(holds, mounts, config=WRIST)
+    d = diagnose_static(holds, fit, mounts, WRIST, recording=rec)
+    (s,) = [s for s in d.suggestions if s.kind == "clock_offset"]
+    found = tomllib.loads(s.snippet)["clock"]["pose_minus_ft_s"]
+    assert found == pytest.approx(0.2, abs=0.01)
+    assert s.text == (
+        f"the pose's moves lag the wrench's by {1000 * found:+.0f} ms "
+        "(configured +0 ms): the clocks are offset"
+    )
+    # the suggestion's ratio: the holds of the recording taken again with the offset found
+    data = WRIST.to_dict()
+    data["clock"] = {"pose_minus_ft_s": D.static_clock_offset(rec, "ft_wrist")}
+    cfg2 = TrialConfig.from_mapping(data)
+    h2 = holds_from_recording(rec, cfg2)
+    want = fit_static(h2, mounts, config=WRIST).residual_ratio
+    assert s.residual_ratio == pytest.approx(want, rel=1e-6)
+    # (the holds' margins keep most of the lag out: the refit is only ~12 % better here,
+    # but it is another set of holds than the fit's)
+    assert abs(s.residual_ratio / fit.residual_ratio - 1) > 0.05
+
+
+def test_the_static_clock_search_range_and_minimum_are_the_configured_ones() -> None:
+    from phri_analysis.estimation.static import holds_from_recording, sensor_mounts
+
+    rec = _lagging_static_set().recording  # type: ignore[attr-defined]
+    holds = holds_from_recording(rec, WRIST)
+    mounts = sensor_mounts(WRIST, holds.sensors)
+    fit = fit_static(holds, mounts, config=WRIST)
+    for kw in ({"clock_search_s": 0.15}, {"min_clock_offset_s": 0.25}):
+        cfg = _with_diagnosis(WRIST, **kw)
+        d = diagnose_static(holds, fit, mounts, cfg, recording=rec)
+        assert "clock_offset" not in [s.kind for s in d.suggestions], kw
+    # the configured offset close to the found one: nothing to suggest
+    data = WRIST.to_dict()
+    data["clock"] = {"pose_minus_ft_s": 0.19}
+    d = diagnose_static(holds, fit, mounts, TrialConfig.from_mapping(data), recording=rec)
+    assert "clock_offset" not in [s.kind for s in d.suggestions]
+    data["clock"] = {"pose_minus_ft_s": 0.1}
+    d = diagnose_static(holds, fit, mounts, TrialConfig.from_mapping(data), recording=rec)
+    (s,) = [s for s in d.suggestions if s.kind == "clock_offset"]
+    assert "(configured +100 ms)" in s.text
