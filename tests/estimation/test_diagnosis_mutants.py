@@ -1277,3 +1277,56 @@ def test_the_static_clock_search_range_and_minimum_are_the_configured_ones() -> 
     d = diagnose_static(holds, fit, mounts, TrialConfig.from_mapping(data), recording=rec)
     (s,) = [s for s in d.suggestions if s.kind == "clock_offset"]
     assert "(configured +100 ms)" in s.text
+
+
+# --------------------------------------------------------------------------- which sensors
+
+
+def test_only_the_sensors_in_the_recording_are_diagnosed() -> None:
+    # a recording with the human sensor only: its noise in its own frame, its sign
+    t = np.arange(N_SER) * DT
+    Phi = _phi(_kin(t))
+    sig1 = np.array([0.15] * 3 + [0.008] * 3)
+    u_h = Phi @ THETA + np.random.default_rng(9).normal(size=(N_SER, 6)) * 0.3 * sig1
+    sig = _series(np.zeros((N_SER, 6)), -u_h)
+    est = _estimate(sig)
+    rec = _recording(("ft_human",))
+    d = D.diagnose_trial(rec, sig, est, PAPER, preprocess_fn=_no_inversion)  # type: ignore[arg-type]
+    _r0, _th0, rms = _ols(Phi, -u_h)
+    assert d.residual_ratio == pytest.approx(np.sqrt(np.mean((rms / sig1) ** 2)), rel=1e-9)
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("sign", "ft_human")
+    r, th, _ = _ols(Phi, u_h, sigma=sig1)
+    assert top.residual_ratio == pytest.approx(r, rel=1e-9)
+    assert top.mass_kg == pytest.approx(th[0], rel=1e-9)
+    assert all(s.sensor != "ft_robot" for s in d.suggestions)
+
+
+def _two_robot_sensors() -> TrialConfig:
+    data = PAPER.to_dict()
+    q_b = list(Rotation.from_euler("y", 30, degrees=True).as_quat())
+    data["ft_sensors"] = {
+        "ft_a": {"topic": "/a", "sign": 1, "p_r_s_m": [0.0, 0.0, 0.0], "q_r_s_xyzw": [0, 0, 0, 1]},
+        "ft_b": {"topic": "/b", "sign": 1, "p_r_s_m": [0.1, 0.0, 0.05], "q_r_s_xyzw": q_b},
+    }
+    return TrialConfig.from_mapping(data)
+
+
+def test_sensors_summed_by_preprocessing_are_not_given_a_sign_of_their_own() -> None:
+    # two robot-side sensors (no human one): preprocessing sums them into u_robot_r, so a
+    # flipped sum cannot be blamed on either; their noise is that of the sum in r
+    cfg = _two_robot_sensors()
+    mounts = D._mounts(cfg, ("ft_a", "ft_b"))
+    sig_sum = channel_sigma(mounts, 0.15, 0.008)
+    t = np.arange(N_SER) * DT
+    Phi = _phi(_kin(t))
+    u = Phi @ THETA + np.random.default_rng(9).normal(size=(N_SER, 6)) * 0.3 * sig_sum
+    sig = _series(-u, np.zeros((N_SER, 6)))
+    rec = _recording(("ft_a", "ft_b"))
+    est = _estimate(sig)
+    d = D.diagnose_trial(rec, sig, est, cfg, preprocess_fn=_no_inversion)  # type: ignore[arg-type]
+    _r0, th0, rms = _ols(Phi, -u)
+    assert th0[0] < 0
+    assert d.residual_ratio == pytest.approx(np.sqrt(np.mean((rms / sig_sum) ** 2)), rel=1e-9)
+    assert f"the mass {th0[0]:.4g} kg is not positive" in d.problems
+    assert [s for s in d.suggestions if s.kind in ("sign", "rotation", "base_frame")] == []
