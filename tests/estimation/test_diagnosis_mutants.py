@@ -1330,3 +1330,41 @@ def test_sensors_summed_by_preprocessing_are_not_given_a_sign_of_their_own() -> 
     assert d.residual_ratio == pytest.approx(np.sqrt(np.mean((rms / sig_sum) ** 2)), rel=1e-9)
     assert f"the mass {th0[0]:.4g} kg is not positive" in d.problems
     assert [s for s in d.suggestions if s.kind in ("sign", "rotation", "base_frame")] == []
+
+
+def test_the_static_clock_check_needs_a_load_of_fifty_sigma() -> None:
+    # the moves show in the wrench only with a load well above the noise: at a force
+    # noise just under m g / 50 the clock is checked, just over it is not
+    from phri_analysis.estimation.static import holds_from_recording, sensor_mounts
+
+    rec = _lagging_static_set().recording  # type: ignore[attr-defined]
+    holds = holds_from_recording(rec, WRIST)
+    mounts = sensor_mounts(WRIST, holds.sensors)
+    fit = fit_static(holds, mounts, config=WRIST)
+    mg = abs(fit.mass_kg) * 9.81
+    for scale, checked in ((0.994, True), (1.006, False)):
+        data = WRIST.to_dict()
+        data["sensors"]["force_sigma_n"] = scale * mg / 50
+        cfg = TrialConfig.from_mapping(data)
+        d = diagnose_static(holds, fit, mounts, cfg, recording=rec)
+        assert ("clock_offset" in [s.kind for s in d.suggestions]) is checked, scale
+
+
+def test_a_static_clock_refit_that_fails_still_names_the_offset() -> None:
+    import math
+
+    from phri_analysis.errors import EstimationError
+    from phri_analysis.estimation.static import holds_from_recording, sensor_mounts
+
+    rec = _lagging_static_set().recording  # type: ignore[attr-defined]
+    holds = holds_from_recording(rec, WRIST)
+    mounts = sensor_mounts(WRIST, holds.sensors)
+    fit = fit_static(holds, mounts, config=WRIST)
+
+    def refit(h: object, m: object) -> object:
+        raise EstimationError("refused")
+
+    d = diagnose_static(holds, fit, mounts, WRIST, recording=rec, refit=refit)  # type: ignore[arg-type]
+    (s,) = [s for s in d.suggestions if s.kind == "clock_offset"]
+    assert math.isnan(s.residual_ratio)
+    assert s.to_dict()["residual_ratio"] is None
