@@ -1368,3 +1368,39 @@ def test_a_static_clock_refit_that_fails_still_names_the_offset() -> None:
     (s,) = [s for s in d.suggestions if s.kind == "clock_offset"]
     assert math.isnan(s.residual_ratio)
     assert s.to_dict()["residual_ratio"] is None
+
+
+def _paper_robot_holds(**kw: object) -> tuple[object, object, list[SensorMount]]:
+    from dataclasses import replace as _replace
+
+    R = _orientations(9, 1)
+    h = _replace(_holds(_noisy(R, **kw), R, n=100), sensors=("ft_robot",))
+    mounts = list(D._mounts(PAPER, ("ft_robot",)))
+    return h, fit_static(h, mounts, config=PAPER), mounts
+
+
+def test_a_fitted_mounting_of_an_undeclared_sensor_changes_its_frame_only() -> None:
+    import tomllib
+
+    # the paper's robot sensor (identity at r) mounted 40° off: the [frames] rotation,
+    # no [sensors] line (its sign is right)
+    Q = np.array(_random_q(40.0))
+    h, fit, mounts = _paper_robot_holds(R_r_s=Q)
+    d = diagnose_static(h, fit, mounts, PAPER)  # type: ignore[arg-type]
+    top = d.suggestions[0]
+    assert top.kind == "rotation"
+    snip = tomllib.loads(top.snippet)
+    assert set(snip) == {"frames"}
+    q = snip["frames"]["q_r_sr_xyzw"]
+    assert (Rotation.from_quat(q).inv() * Rotation.from_matrix(Q)).magnitude() < 1e-3
+    # and with the sign wrong as well: the sign line too
+    h2, fit2, _ = _paper_robot_holds(R_r_s=Q, sign=-1)
+    top2 = diagnose_static(h2, fit2, mounts, PAPER).suggestions[0]  # type: ignore[arg-type]
+    assert top2.kind == "rotation"
+    assert tomllib.loads(top2.snippet)["sensors"] == {"robot_sign": -1}
+    assert top2.text.endswith("; ft_robot reports the reaction: its sign is -1, not 1")
+
+
+def _random_q(deg: float) -> np.ndarray:
+    ax = np.array([0.3, -0.5, 0.8])
+    return Rotation.from_rotvec(np.radians(deg) * ax / np.linalg.norm(ax)).as_matrix()
