@@ -16,6 +16,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from dataclasses import replace
+
 from phri_analysis.config import TrialConfig
 from phri_analysis.errors import ConfigError
 from phri_analysis.estimation import diagnosis as D
@@ -1404,3 +1406,66 @@ def test_a_fitted_mounting_of_an_undeclared_sensor_changes_its_frame_only() -> N
 def _random_q(deg: float) -> np.ndarray:
     ax = np.array([0.3, -0.5, 0.8])
     return Rotation.from_rotvec(np.radians(deg) * ax / np.linalg.norm(ax)).as_matrix()
+
+
+def _two_sensor_holds(Q: np.ndarray, sign_a: int) -> tuple[object, object, tuple[SensorMount, ...], TrialConfig]:
+    from phri_analysis.config import paper_setup
+    from phri_analysis.estimation.static import HoldSet, sensor_mounts
+
+    cfg = paper_setup()
+    mounts = sensor_mounts(cfg, ("ft_robot", "ft_human"))
+    a = mounts[0]
+    R = _orientations(10, 4)
+    g_s = np.array([(a.R_r_s @ Q).T @ Rk.T @ [0, 0, -9.81] for Rk in R])
+    c_s = np.array([0.01, 0.02, 0.05])
+    w_a = sign_a * np.hstack([-M * g_s, np.cross(g_s, M * c_s)])
+    rng = np.random.default_rng(5)
+    sig = np.array([cfg.sensors.force_sigma_n] * 3 + [cfg.sensors.torque_sigma_nm] * 3)
+    wr = np.stack([w_a, np.zeros_like(w_a)], axis=1) + rng.normal(size=(10, 2, 6)) * sig / 20
+    h = HoldSet(
+        R_w_r=R,
+        p_w_r=np.zeros((10, 3)),
+        wrench=wr,
+        wrench_std=np.full((10, 2, 6), np.nan),
+        n_samples=np.full(10, 100, dtype=np.int64),
+        t_start_s=np.zeros(10),
+        t_stop_s=np.zeros(10),
+        sensors=("ft_robot", "ft_human"),
+    )
+    return h, fit_static(h, mounts, config=cfg), mounts, cfg
+
+
+def test_two_sensors_one_mounted_off_and_flipped_is_one_rotation_suggestion() -> None:
+    import tomllib
+
+    Q = Rotation.from_euler("x", 90, degrees=True).as_matrix()
+    h, fit, mounts, cfg = _two_sensor_holds(Q, -1)
+    d = diagnose_static(h, fit, mounts, cfg)  # type: ignore[arg-type]
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("rotation", "ft_robot")
+    assert top.text == "ft_robot is mounted 90° about +x off the configured frame, and its sign is -1"
+    snip = tomllib.loads(top.snippet)
+    assert snip["sensors"] == {"robot_sign": -1}
+    R_new = Rotation.from_quat(snip["frames"]["q_r_sr_xyzw"]).as_matrix()
+    np.testing.assert_allclose(R_new, mounts[0].R_r_s @ Q, atol=1e-6)
+    assert top.mass_kg == pytest.approx(M, rel=1e-3)
+    # the refit the suggestion reports: the rotated, flipped mounting fitted again
+    want = fit_static(h, [replace(mounts[0].with_rotation(Q), sign=-1), mounts[1]], config=cfg)  # type: ignore[arg-type]
+    assert top.residual_ratio == pytest.approx(want.residual_ratio, rel=1e-9)
+    assert top.mass_kg == pytest.approx(want.mass_kg, rel=1e-12)
+
+
+def test_a_simple_fix_that_explains_the_data_skips_the_mounting_and_gravity_fits() -> None:
+    # a sign error: the nonlinear fits (which would offer the same fix as a 0° mounting
+    # with the sign) are not run once a simple fix explains the set
+    cfg = _cfg()
+    R = _orientations(9, 1)
+    h = _holds(_noisy(R, sign=-1), R, n=100)
+    fit = fit_static(h, [_mount()], config=cfg)
+    d = diagnose_static(h, fit, [_mount()], cfg)
+    assert [(s.kind, s.text) for s in d.suggestions] == [
+        ("sign", "ft_wrist reports the reaction: its sign is -1, not 1")
+    ]
+    want = fit_static(h, [_mount(sign=-1)], config=cfg)
+    assert d.suggestions[0].residual_ratio == pytest.approx(want.residual_ratio, rel=1e-9)
+    assert d.suggestions[0].snippet == D.sensor_snippet(cfg, _mount(), sign=-1)
