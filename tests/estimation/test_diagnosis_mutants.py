@@ -1469,3 +1469,22 @@ def test_a_simple_fix_that_explains_the_data_skips_the_mounting_and_gravity_fits
     want = fit_static(h, [_mount(sign=-1)], config=cfg)
     assert d.suggestions[0].residual_ratio == pytest.approx(want.residual_ratio, rel=1e-9)
     assert d.suggestions[0].snippet == D.sensor_snippet(cfg, _mount(), sign=-1)
+
+
+@pytest.mark.parametrize("sign", [1, -1])
+def test_a_snapped_mounting_reports_the_fit_at_the_exact_rotation(sign: int) -> None:
+    # planted 90° about +y (with the sign right or wrong): the fitted rotation snaps to
+    # the axis-aligned one, and the suggestion's figures are those of a fit with the
+    # mounting fixed there (not the free fit's)
+    cfg = _cfg()
+    R = _orientations(9, 1)
+    A = np.round(Rotation.from_euler("y", 90, degrees=True).as_matrix())
+    h = _holds(_noisy(R, R_r_s=R_S @ A, sign=sign), R, n=100)
+    fit = fit_static(h, [_mount()], config=cfg)
+    d = diagnose_static(h, fit, [_mount()], cfg)
+    top = d.suggestions[0]
+    assert top.kind == "rotation"
+    assert top.text.startswith("ft_wrist is mounted 90° about +y off the configured frame")
+    want = fit_static(h, [_mount(sign=sign, R=R_S @ A)], config=cfg)
+    assert top.residual_ratio == pytest.approx(want.residual_ratio, rel=1e-9)
+    assert top.mass_kg == pytest.approx(want.mass_kg, rel=1e-9)
