@@ -719,18 +719,20 @@ def _misfit_problem(d: Diagnosis) -> str:
     )
 
 
+@pytest.mark.parametrize("sensor", ["ft_human", "ft_robot"])
 @pytest.mark.parametrize("max_rows", [3000, 300])
-def test_a_flipped_human_sensor_is_the_sign_suggestion_with_its_refit(max_rows: int) -> None:
+def test_a_flipped_sensor_is_the_sign_suggestion_with_its_refit(max_rows: int, sensor: str) -> None:
     u_r, u_h, _k = _good()
-    sig = _series(u_r, -u_h)
+    sig = _series(u_r, -u_h) if sensor == "ft_human" else _series(-u_r, u_h)
     d = _diagnose(sig, max_rows=max_rows)
     assert d.residual_ratio > 10
     assert d.problems[0] == _misfit_problem(d)
     assert not d.trusted
     top = d.suggestions[0]
-    assert (top.kind, top.sensor) == ("sign", "ft_human")
-    assert top.text == "ft_human reports the reaction: its sign is -1, not 1"
-    assert top.snippet == "[sensors]\nhuman_sign = -1"
+    assert (top.kind, top.sensor) == ("sign", sensor)
+    assert top.text == f"{sensor} reports the reaction: its sign is -1, not 1"
+    key = "human_sign" if sensor == "ft_human" else "robot_sign"
+    assert top.snippet == f"[sensors]\n{key} = -1"
     step = max(1, N_SER // max_rows)  # the candidates' fits use every step-th sample
     r, th, _ = _ols(sig.regressor()[::step], (u_r + u_h)[::step])  # type: ignore[attr-defined]
     assert top.residual_ratio == pytest.approx(r, rel=1e-9)
@@ -881,13 +883,14 @@ def _lagged(tau: float) -> tuple[object, np.ndarray, np.ndarray]:
     return u_r, u_h, t
 
 
-def test_a_clock_offset_beyond_the_applied_one_is_found_and_refitted() -> None:
+@pytest.mark.parametrize("max_rows", [3000, 300])
+def test_a_clock_offset_beyond_the_applied_one_is_found_and_refitted(max_rows: int) -> None:
     from phri_analysis.preprocess.signals import ProcessingLog
 
     u_r, u_h, t = _lagged(0.3)
     log = ProcessingLog(mode="smoothed", clock_offset_s=0.1, clock_offset_source="config")
     sig = _series(u_r, u_h, log=log)
-    d = _diagnose(sig)
+    d = _diagnose(sig, max_rows=max_rows)
     top = d.suggestions[0]
     assert (top.kind, top.sensor) == ("clock_offset", None)
     import tomllib
@@ -899,9 +902,12 @@ def test_a_clock_offset_beyond_the_applied_one_is_found_and_refitted() -> None:
         f"the pose clock is {1000 * new:+.0f} ms off the wrench clock (applied +100 ms), "
         "beyond the search range"
     )
-    # the refit: the kinematics at t + 0.3 s (exact here) where they exist
-    inner = t + 0.3 <= t[-1]
-    r, th, _ = _ols(_phi(_kin(t[inner] + 0.3)), (u_r + u_h)[inner])
+    # the refit: every step-th sample, the kinematics at t + 0.3 s (exact here) where
+    # they exist
+    step = max(1, N_SER // max_rows)
+    ts, ys = t[::step], (u_r + u_h)[::step]
+    inner = ts + 0.3 <= t[-1]
+    r, th, _ = _ols(_phi(_kin(ts[inner] + 0.3)), ys[inner])
     assert top.residual_ratio == pytest.approx(r, rel=0.02)
     assert top.mass_kg == pytest.approx(th[0], rel=1e-3)
     assert top.mass_kg == pytest.approx(THETA[0], rel=1e-3)
@@ -1488,3 +1494,43 @@ def test_a_snapped_mounting_reports_the_fit_at_the_exact_rotation(sign: int) -> 
     want = fit_static(h, [_mount(sign=sign, R=R_S @ A)], config=cfg)
     assert top.residual_ratio == pytest.approx(want.residual_ratio, rel=1e-9)
     assert top.mass_kg == pytest.approx(want.mass_kg, rel=1e-9)
+
+
+def test_a_tare_of_a_sign_minus_one_sensor_names_its_hold() -> None:
+    # a sensor of sign -1 tared in hold 3 reports its bias σ m g_s,3 = -m g_s,3: the
+    # nearest pose is hold 3, not the one with gravity the other way
+    data = _cfg().to_dict()
+    data["ft_sensors"]["ft_wrist"]["sign"] = -1
+    cfg = TrialConfig.from_mapping(data)
+    R = _orientations(9, 1)
+    g_s3 = R_S.T @ R[3].T @ [0, 0, -9.81]
+    b = BIAS.copy()
+    b[:3] = -M * g_s3
+    h = _holds(_noisy(R, sign=-1, bias=b), R, n=100)
+    fit = fit_static(h, [_mount(sign=-1)], config=cfg)
+    d = diagnose_static(h, fit, [_mount(sign=-1)], cfg)
+    (s,) = d.suggestions
+    assert s.kind == "tared"
+    assert "nearest pose: hold 3" in s.text
+    assert f"its force bias ({np.linalg.norm(fit.bias[:3]):.2f} N)" in s.text
+    assert s.snippet == f"[calibration]\nbias_ft_wrist = {D._toml_list(fit.bias)}"
+    assert s.residual_ratio == fit.residual_ratio
+
+
+def test_an_outlier_refit_that_fails_leaves_no_note() -> None:
+    from phri_analysis.errors import EstimationError
+
+    cfg = _cfg()
+    R = _orientations(12, 1)
+    w = _noisy(R)
+    w[7, :3] += [0.2, -0.2, 0.1]
+    h = _holds(w, R, n=100)
+    fit = fit_static(h, [_mount()], config=cfg)
+    assert fit.outliers == (7,)
+
+    def refit(hh: object, m: object) -> object:
+        raise EstimationError("refused")
+
+    d = diagnose_static(h, fit, [_mount()], cfg, refit=refit)  # type: ignore[arg-type]
+    assert d.notes == ()
+    assert d.problems == ()
