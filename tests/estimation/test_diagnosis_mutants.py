@@ -1534,3 +1534,17 @@ def test_an_outlier_refit_that_fails_leaves_no_note() -> None:
     d = diagnose_static(h, fit, [_mount()], cfg, refit=refit)  # type: ignore[arg-type]
     assert d.notes == ()
     assert d.problems == ()
+
+
+def test_the_static_clock_offset_of_a_sparse_wrench_and_a_peak_on_the_last_lag() -> None:
+    # a wrench at 25 Hz: one or two samples in each 50 ms half-window, each mean over
+    # its own count; the offset is still found
+    rec = _turning_recording(0.2047)
+    w = rec["ft_wrist"]  # type: ignore[index]
+    k = np.arange(0, len(w), 40)
+    sparse = rec.with_streams(ft_wrist=w.with_values(values=w.values[k], stamp_ns=w.stamp_ns[k]))  # type: ignore[attr-defined]
+    assert D.static_clock_offset(sparse, "ft_wrist") == pytest.approx(0.2047, abs=2.2e-3)
+    # a peak on the last lag of a ±0.25 s search (0.25 s, ~1.5 ms beyond by the
+    # correlation's bias) is at the edge: refused
+    assert D.static_clock_offset(_turning_recording(0.25), "ft_wrist", search_s=0.25) is None  # type: ignore[arg-type]
+    assert D.static_clock_offset(_turning_recording(-0.25), "ft_wrist", search_s=0.25) is None  # type: ignore[arg-type]
