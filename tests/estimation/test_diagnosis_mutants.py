@@ -1548,3 +1548,12 @@ def test_the_static_clock_offset_of_a_sparse_wrench_and_a_peak_on_the_last_lag()
     # correlation's bias) is at the edge: refused
     assert D.static_clock_offset(_turning_recording(0.25), "ft_wrist", search_s=0.25) is None  # type: ignore[arg-type]
     assert D.static_clock_offset(_turning_recording(-0.25), "ft_wrist", search_s=0.25) is None  # type: ignore[arg-type]
+
+
+def test_the_static_clock_offset_searches_one_second_by_default() -> None:
+    rec = _turning_recording(1.5047)
+    assert D.static_clock_offset(rec, "ft_wrist") is None  # type: ignore[arg-type]
+    found = D.static_clock_offset(rec, "ft_wrist", search_s=2.0)  # type: ignore[arg-type]
+    assert found == pytest.approx(1.5047, abs=0.01)
+    rec2 = _turning_recording(0.9047)
+    assert D.static_clock_offset(rec2, "ft_wrist") == pytest.approx(0.9047, abs=0.01)  # type: ignore[arg-type]
