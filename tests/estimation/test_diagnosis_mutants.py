@@ -10,13 +10,12 @@ from __future__ import annotations
 import functools
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-
-from dataclasses import replace
 
 from phri_analysis.config import TrialConfig
 from phri_analysis.errors import ConfigError
@@ -543,9 +542,10 @@ def test_the_series_solver_scales_each_column_before_its_rank_cut() -> None:
 # --------------------------------------------------------------------------- time series
 # Exact synthetic signals (no preprocessing): smooth analytic kinematics, the wrench
 # Φ θ shared by the paper's two sensors (the human pushing a few N at the handle, the
-# robot sensor the rest), seeded noise at 0.3 σ on the robot sensor.  The diagnosis gets a stand-in estimate (an OLS of the
-# signals as given) and a preprocess_fn stub, so each test costs tens of milliseconds and
-# every figure it checks is recomputed here with numpy's lstsq.
+# robot sensor the rest), seeded noise at 0.3 σ on the robot sensor.  The diagnosis gets
+# a stand-in estimate (an OLS of the signals as given) and a preprocess_fn stub, so a
+# test costs well under a second, and every figure it checks is recomputed here with
+# numpy's lstsq.
 
 PAPER = TrialConfig()
 DT = 0.01
@@ -583,9 +583,7 @@ def _kin(t: np.ndarray) -> dict[str, np.ndarray]:
 
 def _human(t: np.ndarray) -> np.ndarray:
     """The human's wrench in r: a force of a few N at the handle (not in Φ's span)."""
-    f = np.stack(
-        [3 * np.sin(2.3 * t + 0.2), 2 * np.sin(3.7 * t), 2.5 * np.cos(1.9 * t) + 1.0], 1
-    )
+    f = np.stack([3 * np.sin(2.3 * t + 0.2), 2 * np.sin(3.7 * t), 2.5 * np.cos(1.9 * t) + 1.0], 1)
     return np.hstack([f, np.cross(MOUNTS["ft_human"].p_r_s, f)])
 
 
@@ -681,7 +679,9 @@ def _no_inversion(rec: object, cfg: object) -> object:
     raise PreprocessError("not this test's subject")
 
 
-def _diagnose(sig: object, est: object = None, cfg: TrialConfig = PAPER, **kw: object) -> Diagnosis:
+def _diagnose(
+    sig: object, est: object = None, cfg: TrialConfig = PAPER, **kw: object
+) -> Diagnosis:
     kw.setdefault("preprocess_fn", _no_inversion)
     rec = kw.pop("recording", None) or _recording()
     return D.diagnose_trial(rec, sig, est or _estimate(sig), cfg, **kw)  # type: ignore[arg-type]
@@ -721,7 +721,9 @@ def _misfit_problem(d: Diagnosis) -> str:
 
 @pytest.mark.parametrize("sensor", ["ft_human", "ft_robot"])
 @pytest.mark.parametrize("max_rows", [3000, 300])
-def test_a_flipped_sensor_is_the_sign_suggestion_with_its_refit(max_rows: int, sensor: str) -> None:
+def test_a_flipped_sensor_is_the_sign_suggestion_with_its_refit(
+    max_rows: int, sensor: str
+) -> None:
     u_r, u_h, _k = _good()
     sig = _series(u_r, -u_h) if sensor == "ft_human" else _series(-u_r, u_h)
     d = _diagnose(sig, max_rows=max_rows)
@@ -749,7 +751,9 @@ def test_a_rotated_and_flipped_robot_sensor_is_one_rotation_suggestion() -> None
     d = _diagnose(sig)
     top = d.suggestions[0]
     assert (top.kind, top.sensor) == ("rotation", "ft_robot")
-    assert top.text == "ft_robot is mounted 90° about +z off the configured frame, and its sign is -1"
+    assert (
+        top.text == "ft_robot is mounted 90° about +z off the configured frame, and its sign is -1"
+    )
     import tomllib
 
     snip = tomllib.loads(top.snippet)
@@ -849,7 +853,9 @@ def test_a_robot_wrench_saved_in_w_is_the_base_frame_suggestion() -> None:
     d = _diagnose(sig)
     top = d.suggestions[0]
     assert (top.kind, top.sensor) == ("base_frame", "ft_robot")
-    assert top.text == "ft_robot's wrench is saved in the robot's base frame w, not the sensor frame"
+    assert (
+        top.text == "ft_robot's wrench is saved in the robot's base frame w, not the sensor frame"
+    )
     assert top.snippet == '[calibration]\nwrench_frame_ft_robot = "w"'
     r, th, _ = _ols(sig.regressor(), u_r + u_h)  # type: ignore[attr-defined]
     assert top.residual_ratio == pytest.approx(r, rel=1e-6)
@@ -1132,7 +1138,14 @@ def test_the_clock_refit_uses_the_offsets_and_must_explain_the_data() -> None:
     # alone leaves the misfit, so it is not offered
     bad = _series(u_r, -u_h)
     res = estimate_pose_offset(
-        bad.t_s, bad.y, bad.a, bad.g, bad.omega, bad.omega_dot, range_s=1.0, sigma=SIG2  # type: ignore[attr-defined]
+        bad.t_s,
+        bad.y,
+        bad.a,
+        bad.g,
+        bad.omega,
+        bad.omega_dot,
+        range_s=1.0,
+        sigma=SIG2,  # type: ignore[attr-defined]
     )
     assert res.identifiable
     assert abs(res.offset_s) > 0.05
@@ -1191,7 +1204,9 @@ def _turning_recording(tau: float, noise_n: float = 0.0) -> object:
     w = np.zeros((len(t), 6))
     w[:, 0], w[:, 1] = 10 * np.cos(th), 10 * np.sin(th)
     w[:, :3] += np.random.default_rng(3).normal(size=(len(t), 3)) * noise_n
-    ft = Stream(np.round(t * 1e9).astype(np.int64), w, "wrench", ("fx", "fy", "fz", "tx", "ty", "tz"))
+    ft = Stream(
+        np.round(t * 1e9).astype(np.int64), w, "wrench", ("fx", "fy", "fz", "tx", "ty", "tz")
+    )
     return Recording({"robot_pose": pose, "ft_wrist": ft})
 
 
@@ -1414,7 +1429,9 @@ def _random_q(deg: float) -> np.ndarray:
     return Rotation.from_rotvec(np.radians(deg) * ax / np.linalg.norm(ax)).as_matrix()
 
 
-def _two_sensor_holds(Q: np.ndarray, sign_a: int) -> tuple[object, object, tuple[SensorMount, ...], TrialConfig]:
+def _two_sensor_holds(
+    Q: np.ndarray, sign_a: int
+) -> tuple[object, object, tuple[SensorMount, ...], TrialConfig]:
     from phri_analysis.config import paper_setup
     from phri_analysis.estimation.static import HoldSet, sensor_mounts
 
@@ -1449,7 +1466,9 @@ def test_two_sensors_one_mounted_off_and_flipped_is_one_rotation_suggestion() ->
     d = diagnose_static(h, fit, mounts, cfg)  # type: ignore[arg-type]
     top = d.suggestions[0]
     assert (top.kind, top.sensor) == ("rotation", "ft_robot")
-    assert top.text == "ft_robot is mounted 90° about +x off the configured frame, and its sign is -1"
+    assert (
+        top.text == "ft_robot is mounted 90° about +x off the configured frame, and its sign is -1"
+    )
     snip = tomllib.loads(top.snippet)
     assert snip["sensors"] == {"robot_sign": -1}
     R_new = Rotation.from_quat(snip["frames"]["q_r_sr_xyzw"]).as_matrix()
