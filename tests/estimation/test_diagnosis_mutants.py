@@ -1576,3 +1576,26 @@ def test_the_static_clock_offset_searches_one_second_by_default() -> None:
     assert found == pytest.approx(1.5047, abs=0.01)
     rec2 = _turning_recording(0.9047)
     assert D.static_clock_offset(rec2, "ft_wrist") == pytest.approx(0.9047, abs=0.01)  # type: ignore[arg-type]
+
+
+def test_a_zero_noise_setting_means_unknown_for_force_and_torque_alike() -> None:
+    m1 = SensorMount("a", 1, R_S, P_S)
+    np.testing.assert_array_equal(channel_sigma([m1], 0.2, 0.0), [0.2] * 3 + [1.0] * 3)
+    np.testing.assert_array_equal(channel_sigma([m1], 0.0, 0.01), [1.0] * 3 + [0.01] * 3)
+
+
+def test_the_free_mounting_fit_uses_the_configured_sensor_noise() -> None:
+    # the 40° mounting of the paper's robot sensor with a noise of 0.3 N / 0.016 N m
+    # configured: the suggestion's ratio is that of a rotation-free fit with that noise
+    data = PAPER.to_dict()
+    data["sensors"].update({"force_sigma_n": 0.3, "torque_sigma_nm": 0.016})
+    cfg = TrialConfig.from_mapping(data)
+    Q = np.array(_random_q(40.0))
+    h, _fit, mounts = _paper_robot_holds(R_r_s=Q)
+    fit = fit_static(h, mounts, config=cfg)  # type: ignore[arg-type]
+    d = diagnose_static(h, fit, mounts, cfg)  # type: ignore[arg-type]
+    top = d.suggestions[0]
+    assert top.kind == "rotation"
+    want = fit_static(h, mounts, config=cfg, estimate_rotation=True)  # type: ignore[arg-type]
+    assert top.residual_ratio == pytest.approx(want.residual_ratio, rel=1e-6)
+    assert top.mass_kg == pytest.approx(want.mass_kg, rel=1e-6)
