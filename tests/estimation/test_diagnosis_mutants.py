@@ -1507,6 +1507,10 @@ def test_a_snapped_mounting_reports_the_fit_at_the_exact_rotation(sign: int) -> 
     h = _holds(_noisy(R, R_r_s=R_S @ A, sign=sign), R, n=100)
     fit = fit_static(h, [_mount()], config=cfg)
     d = diagnose_static(h, fit, [_mount()], cfg)
+    assert d.problems[0] == (
+        f"the residual is {fit.residual_ratio:.3g}× the configured sensor noise (threshold 3): "
+        "the model does not fit the data"
+    )
     top = d.suggestions[0]
     assert top.kind == "rotation"
     assert top.text.startswith("ft_wrist is mounted 90° about +y off the configured frame")
