@@ -1603,3 +1603,62 @@ def test_the_free_mounting_fit_uses_the_configured_sensor_noise() -> None:
     want = fit_static(h, mounts, config=cfg, estimate_rotation=True)  # type: ignore[arg-type]
     assert top.residual_ratio == pytest.approx(want.residual_ratio, rel=1e-6)
     assert top.mass_kg == pytest.approx(want.mass_kg, rel=1e-6)
+
+
+# --------------------------------------------------------------------------- phase C
+# Written after the held-out sample of tools/mutation_2026-12-25_diagnosis.md was run, for
+# its four survivors: the sample's figure after them is biased (labelled so there).
+
+
+def test_exactly_six_jumps_show_five_and_one_more() -> None:
+    jumps = [PoseJump(float(i), 0.012, 1.0) for i in range(6)]
+    text = D._jump_text(jumps)
+    assert text.startswith("the pose jumps 6 time(s), faster than a robot moves: at ")
+    assert text.endswith("4.000 s (1.2 cm, 1.0°) and 1 more")
+    assert "5.000 s" not in text
+
+
+def test_the_com_in_the_problem_text_is_h_over_m_only() -> None:
+    st = DiagnosisSettings(max_com_m=0.5)
+    # h / m = (0.6, 0.8, 0): 1000 mm; the inertia entries play no part
+    theta = np.array([2.0, 1.2, 1.6, 0.0, 0.5, 0.01, 0.02, 0.4, 0.03, 0.3])
+    assert D._physical_theta(theta, st) == [
+        "the CoM lies 1000 mm from r's origin, beyond [diagnosis] max_com_m = 0.5 m"
+    ]
+
+
+def test_a_light_payload_tared_while_loaded_is_noted() -> None:
+    # 0.4 kg tared in hold 3: the tare note needs a positive mass, not a heavy one
+    cfg = _cfg()
+    R = _orientations(9, 1)
+    g_s3 = R_S.T @ R[3].T @ [0, 0, -9.81]
+    b = BIAS.copy()
+    b[:3] = 0.4 * g_s3
+    h = _holds(_noisy(R, bias=b, m=0.4), R, n=100)
+    fit = fit_static(h, [_mount()], config=cfg)
+    assert fit.mass_kg == pytest.approx(0.4, rel=1e-2)
+    d = diagnose_static(h, fit, [_mount()], cfg)
+    (s,) = d.suggestions
+    assert s.kind == "tared"
+    assert "nearest pose: hold 3" in s.text
+
+
+def test_a_world_tilted_four_degrees_is_the_fitted_gravity_direction() -> None:
+    import tomllib
+
+    # gravity 4° off the configured -z: beyond the 3° snap to an axis and beyond the
+    # 1.5° within which the fitted direction is taken for the configured one, so the
+    # fitted direction itself is offered
+    cfg = _cfg()
+    R = _orientations(9, 1)
+    tilt = np.radians(4.0)
+    u = np.array([np.sin(tilt), 0.0, -np.cos(tilt)])
+    h = _holds(_noisy(R, g_w=9.81 * u), R, n=100)
+    fit = fit_static(h, [_mount()], config=cfg)
+    d = diagnose_static(h, fit, [_mount()], cfg)
+    assert not d.trusted
+    top = d.suggestions[0]
+    assert (top.kind, top.sensor) == ("gravity", None)
+    got = np.array(tomllib.loads(top.snippet)["static"]["gravity_w"])
+    assert np.degrees(np.arccos(np.clip(got @ u / np.linalg.norm(got), -1, 1))) < 0.1
+    assert top.mass_kg == pytest.approx(M, rel=1e-3)
