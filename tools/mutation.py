@@ -64,6 +64,7 @@ TARGETS: dict[str, Target] = {
         (
             "tests/preprocess/test_kalman.py",
             "tests/preprocess/test_kalman_model.py",
+            "tests/preprocess/test_kalman_outer.py",
             "tests/preprocess/test_kalman_mutants.py",
         ),
     ),
