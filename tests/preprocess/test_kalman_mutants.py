@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from phri_analysis.preprocess import kalman as kal
 
@@ -55,3 +56,53 @@ def test_the_transfer_function_cache_is_bounded() -> None:
     assert sizes[:65] == list(range(1, 66))
     assert sizes[65] == 1  # cleared before the 66th was kept
     kal._LTI_TERMS.clear()
+
+
+@pytest.mark.parametrize("model", ["ca", "cj"])
+def test_with_rtol_zero_the_schedule_stops_once_the_gain_repeats_exactly(model: str) -> None:
+    # gain_schedule__mutmut_61 (`<=` -> `<` in the convergence test): with rtol = 0 the
+    # gain converges when the Riccati recursion reaches its floating-point fixed point;
+    # the schedule then ends 8 steps after the gain first repeats bit for bit
+    dt, r = 1e-3, 1e-6
+    m = kal.integrator_model(dt_s=dt, q=kal.q_from_cutoff(10.0, r=r, dt_s=dt), r=r, model=model)
+    n = 20_000
+    sch = kal.gain_schedule(m, n, rtol=0.0)
+    assert sch.n_transient < n
+    K = sch.K
+    assert np.array_equal(K[-9:], np.broadcast_to(K[-1], (9, m.dim_x)))
+    assert not np.array_equal(K[-10], K[-9])
+    np.testing.assert_array_equal(sch.K_ss, K[-1])
+    # the default tolerance stops earlier, at gains equal to 1e-15 relative
+    loose = kal.gain_schedule(m, n)
+    assert loose.n_transient < sch.n_transient
+    np.testing.assert_allclose(loose.K_ss, sch.K_ss, rtol=1e-12)
+
+
+def test_the_filters_compute_in_float64_whatever_the_inputs_dtype() -> None:
+    # _as_channels__mutmut_5 (the measurements' dtype dropped: long double input was
+    # filtered in long double), and the same for x0 and P0: every input is converted
+    # to float64 first, so a copy in another dtype gives the float64 copy's bits
+    rng = np.random.default_rng(25)
+    dt, r = 1e-3, 1e-6
+    m = kal.integrator_model(dt_s=dt, q=kal.q_from_cutoff(10.0, r=r, dt_s=dt), r=r)
+    z = np.cumsum(rng.standard_normal((1000, 2)), axis=0)
+    x0 = rng.standard_normal((3, 2))
+    sch = kal.gain_schedule(m, len(z))  # computed once: the runs differ by their inputs
+    runs = (
+        lambda zz, xx: kal.kalman_filter(zz, m, x0=xx, schedule=sch),
+        lambda zz, xx: kal.rts_smoother(zz, m, x0=xx, schedule=sch),
+        lambda zz, _xx: kal.second_derivative_state(zz, m, schedule=sch),
+        lambda zz, _xx: kal.second_derivative_state(zz, m, smoothed=False, schedule=sch),
+    )
+    for dtype in (np.longdouble, np.float32, np.int64):
+        zd = z.astype(dtype)
+        z64 = zd.astype(np.float64)
+        for run in runs:
+            got = run(zd, x0.astype(np.longdouble))
+            assert got.dtype == np.float64
+            np.testing.assert_array_equal(got, run(z64, x0))
+    P0 = m.P0.astype(np.longdouble)
+    m_ld = kal.integrator_model(dt_s=dt, q=m.q, r=r, P0=P0)
+    m_64 = kal.integrator_model(dt_s=dt, q=m.q, r=r, P0=m.P0)
+    assert m_ld.P0.dtype == np.float64
+    np.testing.assert_array_equal(kal.rts_smoother(z, m_ld), kal.rts_smoother(z, m_64))

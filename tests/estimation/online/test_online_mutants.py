@@ -301,3 +301,19 @@ def test_the_replays_refusals_name_what_is_wrong() -> None:
         r"known: p0, std_every$",
     ):
         replay_online(pr, "rls_paper", config=paper)
+
+
+def test_the_replays_wall_time_is_within_the_calls() -> None:
+    # replay_online__mutmut_60 (`perf_counter() + t0`): the replay's seconds are a
+    # duration inside the call's own, not a clock reading
+    import time
+
+    from phri_analysis.estimation.online import KalmanSettings, online_problem, replay_online
+
+    sig, _ = _small_signals()
+    pr = online_problem(sig.regressor(), sig.y, sig.t_s)
+    before = time.perf_counter()
+    tr = replay_online(pr, "kalman", settings=KalmanSettings(q=_Q, p0=_P0))
+    after = time.perf_counter()
+    assert 0.0 < tr.seconds <= after - before
+    assert tr.us_per_sample == pytest.approx(1e6 * tr.seconds / len(pr), rel=1e-12)
