@@ -19,13 +19,21 @@ def _closed_loop(cutoff_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return A, B, np.eye(m.dim_x)[2]
 
 
+@pytest.fixture
+def empty_cache(monkeypatch: pytest.MonkeyPatch) -> None:
+    """An empty transfer-function cache for the test, the module's own put back after it
+    (clearing the shared one would change which terms the next tests compute: under
+    mutmut, a warm cache from the clean run hides a mutant that a cold one shows)."""
+    monkeypatch.setattr(kal, "_LTI_TERMS", {})
+
+
+@pytest.mark.usefixtures("empty_cache")
 def test_the_transfer_function_cache_returns_the_kept_terms() -> None:
     # _lti_terms__mutmut_11 (the look-up answers None: every call recomputes).  The
     # cache is what the docstring promises a blocked filter: the same model's terms
     # are computed once, and asked again (equal arrays, not the same objects) they
     # are the kept ones; a different tolerance is another entry.
     A, B, c = _closed_loop(7.0)
-    kal._LTI_TERMS.clear()
     first = kal._lti_terms(A, B, c, 1e-18)
     assert len(kal._LTI_TERMS) == 1
     again = kal._lti_terms(A.copy(), B.copy(), c.copy(), 1e-18)
@@ -43,10 +51,10 @@ def test_the_transfer_function_cache_returns_the_kept_terms() -> None:
         np.testing.assert_array_equal(d1, d2)
 
 
+@pytest.mark.usefixtures("empty_cache")
 def test_the_transfer_function_cache_is_bounded() -> None:
     # the cache keeps a few models' terms: past 64 entries it starts afresh
     A, B, c = _closed_loop(7.0)
-    kal._LTI_TERMS.clear()
     tols = [10.0 ** -(6 + 0.1 * i) for i in range(70)]
     sizes = []
     for tol in tols:
@@ -55,7 +63,6 @@ def test_the_transfer_function_cache_is_bounded() -> None:
     assert max(sizes) == 65
     assert sizes[:65] == list(range(1, 66))
     assert sizes[65] == 1  # cleared before the 66th was kept
-    kal._LTI_TERMS.clear()
 
 
 @pytest.mark.parametrize("model", ["ca", "cj"])
