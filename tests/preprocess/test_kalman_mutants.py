@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from phri_analysis.errors import PreprocessError
 from phri_analysis.preprocess import kalman as kal
 
 
@@ -113,3 +114,18 @@ def test_the_filters_compute_in_float64_whatever_the_inputs_dtype() -> None:
     m_64 = kal.integrator_model(dt_s=dt, q=m.q, r=r, P0=m.P0)
     assert m_ld.P0.dtype == np.float64
     np.testing.assert_array_equal(kal.rts_smoother(z, m_ld), kal.rts_smoother(z, m_64))
+
+
+def test_a_model_without_an_acceleration_state_has_no_second_derivative() -> None:
+    # second_derivative_state__mutmut_16, _17, _18 (the refusal's message): found by the
+    # census of 57cd083.  LtiModel is public, so a two-state (constant-velocity) model
+    # can be built by hand; it has no acceleration state to return
+    dt = 1e-3
+    F = np.array([[1.0, dt], [0.0, 1.0]])
+    Q = 1e-2 * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+    m = kal.LtiModel(F, np.array([[1.0, 0.0]]), Q, 1e-6, np.eye(2), dt, "cv", 1e-2)
+    with pytest.raises(
+        PreprocessError,
+        match=r"^second_derivative_state needs a model with an acceleration state$",
+    ):
+        kal.second_derivative_state(np.zeros((50, 2)), m)
