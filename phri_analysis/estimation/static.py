@@ -1278,25 +1278,37 @@ def _result(
 def _outliers(
     J: Array, resid: Array, weight: Array, s2: Array, dof: int, p_level: float
 ) -> tuple[int, ...]:
-    """Holds whose deleted residual fails an F test at the Bonferroni level."""
+    """Holds whose deleted residual fails an F test at the Bonferroni level.
+
+    Hold k's statistic is ``(q / r) / ((RSS - q) / (dof - r))`` with
+    ``q = e_kᵀ (I - H_kk)⁺ e_k`` the drop of the RSS when the hold is left out, against
+    F(r, dof - r) at ``1 - p / K``.  ``r`` is the rank of ``I - H_kk``: 6, unless
+    leaving the hold out leaves directions of the parameters undetermined (e.g. 3 holds:
+    two do not determine h).  Those directions fit the hold exactly, carry no residual
+    and no test (the pseudo-inverse drops them; a solve would divide 0 by 0 there).
+    """
     K = len(resid)
     if dof - 6 <= 0 or K < 3:
         return ()
     group = np.array([0, 0, 0, 1, 1, 1])
     e = (resid * np.sqrt(weight)[:, None] / np.sqrt(s2[group])).reshape(K, 6)
-    H = J @ np.linalg.pinv(J.T @ J, rcond=1e-12) @ J.T
+    # the hat matrix from J's own singular vectors: through Jᵀ J the condition number is
+    # squared, and force rows far noisier than torque rows lost directions in the pinv
+    U, sv, _Vt = np.linalg.svd(J, full_matrices=False)
+    U = U[:, sv > 1e-10 * sv[0]]
+    H = U @ U.T
     rss = float(np.sum(e**2))
-    crit = stats.f.ppf(1 - p_level / K, 6, dof - 6)
     out = []
     for k in range(K):
         idx = slice(6 * k, 6 * k + 6)
-        M = np.eye(6) - H[idx, idx]
-        try:
-            q = float(e[k] @ np.linalg.solve(M, e[k]))
-        except np.linalg.LinAlgError:
+        lam, V = np.linalg.eigh(np.eye(6) - H[idx, idx])
+        keep = lam > 1e-9  # the eigenvalues of I - H_kk are in [0, 1]
+        r = int(np.sum(keep))
+        if r == 0 or dof - r <= 0:
             continue
-        s2_del = (rss - q) / (dof - 6)
-        if s2_del > 0 and q / 6 / s2_del > crit:
+        q = float(np.sum((V[:, keep].T @ e[k]) ** 2 / lam[keep]))
+        s2_del = (rss - q) / (dof - r)
+        if s2_del > 0 and q / r / s2_del > stats.f.ppf(1 - p_level / K, r, dof - r):
             out.append(k)
     return tuple(out)
 

@@ -773,3 +773,389 @@ def test_the_holds_of_a_recording_are_on_the_pose_clock_from_its_first_stamp() -
     assert len(segs) == 3
     np.testing.assert_allclose(h.t_start_s, [a for a, _ in segs], atol=1e-9)
     np.testing.assert_allclose(h.t_stop_s, [b for _, b in segs], atol=1e-9)
+
+
+# ------------------------------------------------ issue 24, 2026-12-25: the survivor classes
+# (tests written per function of static.py, before the held-out sample of 100 was drawn)
+
+
+def _cfg_two_sensors() -> TrialConfig:
+    data = CFG.to_dict()
+    data["ft_sensors"] = {
+        "ft_a": {"topic": "/a/ft", "sign": -1, "p_r_s_m": [0.1, -0.2, 0.3],
+                 "q_r_s_xyzw": [0.0, 0.0, 0.0, 1.0]},
+        "ft_b": {"topic": "/b/ft", "sign": 1, "p_r_s_m": [0.0, 0.0, 0.05],
+                 "q_r_s_xyzw": [0.2, -0.1, 0.3, 0.9273618495495703]},
+    }  # fmt: skip
+    return TrialConfig.from_mapping(data)
+
+
+def test_sensor_mounts_read_each_named_sensors_sign_rotation_and_origin() -> None:
+    cfg = _cfg_two_sensors()
+    b, a = S.sensor_mounts(cfg, ("ft_b", "ft_a"))
+    assert (b.name, a.name) == ("ft_b", "ft_a")
+    assert a.sign == -1
+    assert isinstance(a.sign, int)
+    assert b.sign == 1
+    np.testing.assert_allclose(a.R_r_s, np.eye(3), atol=1e-15)
+    np.testing.assert_allclose(
+        b.R_r_s, Rotation.from_quat([0.2, -0.1, 0.3, 0.9273618495495703]).as_matrix(), atol=1e-12
+    )
+    np.testing.assert_array_equal(a.p_r_s, [0.1, -0.2, 0.3])
+    np.testing.assert_array_equal(b.p_r_s, [0.0, 0.0, 0.05])
+    with pytest.raises(ConfigError) as err:
+        S.sensor_mounts(cfg, ("ft_a", "ft_x"))
+    assert str(err.value) == f"no F/T sensor 'ft_x' in the {cfg.setup_name()}; known: ft_a, ft_b"
+    # a mount turned on the sensor side: R_r_s Q, Q given as nested lists
+    Q = Rotation.from_euler("y", 30, degrees=True).as_matrix()
+    turned = b.with_rotation(Q.tolist())
+    np.testing.assert_allclose(turned.R_r_s, b.R_r_s @ Q, atol=1e-15)
+    assert turned.R_r_s.dtype == np.float64
+    assert (turned.name, turned.sign) == (b.name, b.sign)
+    np.testing.assert_array_equal(turned.p_r_s, b.p_r_s)
+
+
+def _window_ends(t: np.ndarray, w: float) -> tuple[np.ndarray, np.ndarray]:
+    """First and last sample within [t_i - w/2, t_i + w/2] of each sample, by a loop."""
+    lo = np.array([min(j for j in range(len(t)) if t[j] >= ti - w / 2) for ti in t])
+    hi = np.array([max(j for j in range(len(t)) if t[j] <= ti + w / 2) for ti in t])
+    return lo, hi
+
+
+def test_the_windowed_rates_are_the_ends_of_the_centred_window() -> None:
+    # binary-exact stamps on the window's edges (either side counts), a gap wider than the
+    # window (a sample alone in its window has no rate: inf)
+    t = np.array([0.0, 0.125, 0.25, 0.375, 0.5, 0.75, 2.0, 3.0, 3.125, 3.25, 3.5])
+    rng = np.random.default_rng(5)
+    p = np.cumsum(rng.normal(size=(len(t), 3)) * 0.01, axis=0)
+    rv = np.cumsum(rng.normal(size=(len(t), 3)) * 0.05, axis=0)
+    rot = Rotation.from_rotvec(rv)
+    speed, rate = S._windowed_rates(t, p, rot, 0.5)
+    lo, hi = _window_ends(t, 0.5)
+    q = rot.as_quat()
+    for i in range(len(t)):
+        dt = t[hi[i]] - t[lo[i]]
+        if dt == 0:
+            assert speed[i] == np.inf
+            assert rate[i] == np.inf
+            continue
+        assert speed[i] == pytest.approx(np.linalg.norm(p[hi[i]] - p[lo[i]]) / dt, rel=1e-12)
+        ang = 2 * np.arccos(min(1.0, abs(float(q[lo[i]] @ q[hi[i]]))))
+        assert rate[i] == pytest.approx(ang / dt, rel=1e-6, abs=1e-9)
+    assert speed[6] == np.inf  # t = 2.0 alone
+
+
+def test_the_still_mask_keeps_a_speed_equal_to_its_threshold_and_needs_both() -> None:
+    t = np.arange(0, 2.0, 0.125)
+    p = np.outer(0.0625 * t, [1.0, 0.0, 0.0])  # 0.0625 m/s, exact in binary
+    q0 = np.tile([0.0, 0.0, 0.0, 1.0], (len(t), 1))
+    st = HoldSettings(window_s=0.5, max_speed_m_s=0.0625, max_rate_rad_s=0.1)
+    assert np.all(S.still_mask(t, p, q0, st))
+    below = replace_settings(st, max_speed_m_s=0.0625 * (1 - 1e-9))
+    assert not np.any(S.still_mask(t, p, q0, below))
+    # turning at 0.2 rad/s while the position is still: not still (both must hold)
+    q = Rotation.from_rotvec(np.outer(0.2 * t, [0.0, 0.0, 1.0])).as_quat()
+    assert not np.any(S.still_mask(t, np.zeros((len(t), 3)), q, st))
+    faster = replace_settings(st, max_rate_rad_s=0.3)
+    assert np.all(S.still_mask(t, np.zeros((len(t), 3)), q, faster))
+    # the window is effective_window_s': at 8 Hz 2.5 periods (0.3125 s), not window_s 0.01
+    st_small = replace_settings(st, window_s=0.01)
+    assert np.all(S.still_mask(t, p, q0, st_small))
+
+
+def test_the_still_window_of_two_stamps_is_widened_too() -> None:
+    st = HoldSettings(window_s=0.1)
+    assert S.effective_window_s([0.0, 0.2], st) == pytest.approx(0.5)
+    assert S.effective_window_s([0.0], st) == 0.1
+    assert S.effective_window_s([0, 1, 2], st) == pytest.approx(2.5)  # integer stamps
+
+
+def test_detect_holds_of_exactly_three_samples() -> None:
+    st = HoldSettings(min_duration_s=0.0, trim_s=0.0)
+    q = np.tile([0.0, 0.0, 0.0, 1.0], (3, 1))
+    assert detect_holds([0.0, 0.1, 0.2], np.zeros((3, 3)), q, st) == [(0.0, 0.2)]
+
+
+def _ft(t_s: np.ndarray, vals: np.ndarray, t0_ns: int = 10**18) -> Stream:
+    return Stream((np.round(t_s * 1e9)).astype(np.int64) + t0_ns, vals, "wrench", WRENCH_COLUMNS)
+
+
+def test_hold_means_of_two_sensors_on_the_pose_clock() -> None:
+    # the pose at 100 Hz with positions; sensor a at 1 kHz starting 0.5 s before the pose,
+    # sensor b at 250 Hz starting 1.5 s after it: the first segment has no b sample
+    t = np.arange(0, 4.0, 0.01)
+    rng = np.random.default_rng(2)
+    pos = np.cumsum(rng.normal(size=(len(t), 3)) * 1e-3, axis=0)
+    rot = Rotation.from_euler("x", np.where(t < 2.0, 10.0, -40.0)[:, None], degrees=True)
+    pose = Stream((t * 1e9).astype(np.int64) + 10**18, np.hstack([pos, rot.as_quat()]), "pose",
+                  POSE_COLUMNS)  # fmt: skip
+    ta = np.arange(-0.5, 4.0, 0.001)
+    va = rng.normal(size=(len(ta), 6))
+    tb = np.arange(1.5, 4.0, 0.004)
+    vb = rng.normal(size=(len(tb), 6)) + 3.0
+    segs = [(0.2, 1.0), (2.2, 3.5)]
+    h = hold_means(pose, {"a": _ft(ta, va), "b": _ft(tb, vb, 10**18)}, segs, source="x.mcap")
+    assert h.sensors == ("a", "b")
+    assert h.source == "x.mcap"
+    assert len(h) == 1  # (0.2, 1.0) has no sample of b: dropped
+    a, b = 2.2, 3.5
+    sp = (t >= a - 1e-9) & (t <= b + 1e-9)
+    sa = (ta >= a - 1e-9) & (ta <= b + 1e-9)
+    sb = (tb >= a - 1e-9) & (tb <= b + 1e-9)
+    np.testing.assert_allclose(h.p_w_r[0], pos[sp].mean(axis=0), atol=1e-12)
+    np.testing.assert_allclose(h.R_w_r[0], Rotation.from_euler("x", -40, True).as_matrix(),
+                               atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(h.wrench[0, 0], va[sa].mean(axis=0), atol=1e-12)
+    np.testing.assert_allclose(h.wrench[0, 1], vb[sb].mean(axis=0), atol=1e-12)
+    np.testing.assert_allclose(h.wrench_std[0, 1], vb[sb].std(axis=0, ddof=1), rtol=1e-10)
+    assert h.n_samples.tolist() == [int(sb.sum())]  # the fewer: b's
+    assert int(sb.sum()) < int(sa.sum())
+    assert h.n_samples.dtype == np.int64
+    np.testing.assert_array_equal(h.t_start_s, [a])
+    np.testing.assert_array_equal(h.t_stop_s, [b])
+    # sensor a alone: both segments, the first from a's samples of t in [0.2, 1.0] after
+    # the pose's first stamp (a started before it)
+    ha = hold_means(pose, {"a": _ft(ta, va)}, segs)
+    assert len(ha) == 2
+    s0 = (ta >= 0.2 - 1e-9) & (ta <= 1.0 + 1e-9)
+    np.testing.assert_allclose(ha.wrench[0, 0], va[s0].mean(axis=0), atol=1e-12)
+    # no segment: an empty set of the right shapes
+    none = hold_means(pose, {"a": _ft(ta, va)}, [])
+    assert len(none) == 0
+    assert none.wrench.shape == (0, 1, 6)
+    assert none.R_w_r.shape == (0, 3, 3)
+
+
+def test_holds_from_recording_take_the_non_empty_streams_the_source_and_the_settings() -> None:
+    from phri_analysis.recording import Recording
+
+    cfg = _cfg_two_sensors()
+    t = np.arange(0, 9.0, 0.05)
+    moving = ((t > 2.5) & (t < 3.5)) | ((t > 5.5) & (t < 6.5))
+    pose = _still_recording(t, moving)["robot_pose"]
+    tw = np.arange(0, 9.0, 0.01)
+    ft = _ft(tw, np.ones((len(tw), 6)))
+    empty = _ft(np.zeros(0), np.zeros((0, 6)))
+    rec = Recording({"robot_pose": pose, "ft_a": empty, "ft_b": ft}, {"source_path": "s.mcap"})
+    h = S.holds_from_recording(rec, cfg)
+    assert h.sensors == ("ft_b",)  # ft_a is in the recording but empty
+    assert h.source == "s.mcap"
+    assert len(h) == 3
+    # settings given: they replace [static] (a minimum duration no hold reaches)
+    st = replace_settings(static_settings(cfg), min_duration_s=5.0)
+    assert len(S.holds_from_recording(rec, cfg, st)) == 0
+    only_empty = Recording({"robot_pose": pose, "ft_a": empty})
+    with pytest.raises(RecordingError, match=r"^recording: none of the F/T streams"):
+        S.holds_from_recording(only_empty, cfg)
+
+
+def test_a_recording_whose_stamps_do_not_advance_is_not_static() -> None:
+    from phri_analysis.recording import Recording
+
+    q = np.tile([0.0, 0.0, 0.0, 1.0], (4, 1))
+    flat = Recording({"robot_pose": _pose_stream(np.zeros(4), q)})
+    st = HoldSettings(min_holds=0, min_still_fraction=0.0)
+    assert not S.is_static_recording(flat, CFG, st)
+    t = np.arange(0, 2.0, 0.05)
+    assert S.is_static_recording(_still_recording(t, t > 0.5), CFG, st)
+
+
+def _jac_rows(g_s: np.ndarray, sign: int = 1) -> np.ndarray:
+    """(K, 6, 10) ∂(reading)/∂(m, h, b) of the linear model at gravity g_s (K, 3) in s."""
+    K = len(g_s)
+    J = np.zeros((K, 6, 10))
+    J[:, :3, 0] = -sign * g_s
+    J[:, :3, 4:7] = np.eye(3)
+    for k in range(K):
+        gx, gy, gz = g_s[k]
+        # τ = σ g × h = σ [g]× h
+        J[k, 3:, 1:4] = sign * np.array([[0, -gz, gy], [gz, 0, -gx], [-gy, gx, 0]])
+    J[:, 3:, 7:10] = np.eye(3)
+    return J
+
+
+def _info(R_w_r: np.ndarray, n: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """The information of (m, h, b), rows weighted by √n_k / σ_group (noise: (2,))."""
+    g_s = np.array([R_S.T @ Rk.T @ [0, 0, -9.81] for Rk in R_w_r])
+    sig = np.repeat(np.asarray(noise), 3)
+    Jw = (_jac_rows(g_s) * (np.sqrt(n)[:, None] / sig[None, :])[:, :, None]).reshape(-1, 10)
+    return Jw.T @ Jw
+
+
+def test_the_fits_rtol_decides_what_is_unidentifiable() -> None:
+    # fit_static__mutmut_293 (rtol not passed on): the decision is identifiability's on the
+    # information in wrench units (m and h times g₀), at the rtol given; here the force
+    # directions' relative eigenvalue is ~9e-4 (force scatter 25x the torque's), the
+    # torque's 0.67 and 1
+    from phri_analysis.estimation._common import identifiability
+
+    R = _orientations(6, 0)
+    rng = np.random.default_rng(6)
+    w = _readings(R) + rng.normal(size=(6, 6)) * np.array([0.05] * 3 + [0.002] * 3)
+    n = np.full(6, 20)
+    names = ("m", "h_x", "h_y", "h_z", *BIAS_NAMES)
+    scale = np.r_[np.full(4, 1 / 9.81), np.ones(6)]
+    seen = set()
+    for rtol in (1e-30, 1e-3, 0.7):
+        fit = fit_static(_holds(w, R, n=n), [_mount()], rtol=rtol)
+        want = identifiability(
+            _info(R, n, fit.noise_sigma) * np.outer(scale, scale), rtol=rtol, names=names
+        ).unidentifiable
+        assert fit.unidentifiable == want
+        seen.add(want)
+        stds = dict(zip(("m", *BIAS_NAMES), [fit.mass_std_kg, *fit.bias_std], strict=True))
+        for name, sd in stds.items():
+            assert np.isinf(sd) == (name in want), name
+        assert fit.identifies_all == (want == ())
+        # what it cannot identify comes with orientations to add
+        assert bool(fit.add_orientations) == bool(want)
+    assert len(seen) == 3
+    assert () in seen
+
+
+def test_the_fits_default_rtol_is_one_in_a_million() -> None:
+    # force scatter ~450x the torque's: the force directions' relative eigenvalue is between
+    # 1e-6 (the fit's default) and 1e-5 (identifiability's)
+    from phri_analysis.estimation._common import identifiability
+
+    R = _orientations(6, 0)
+    rng = np.random.default_rng(6)
+    w = _readings(R) + rng.normal(size=(6, 6)) * np.array([0.9] * 3 + [0.002] * 3)
+    n = np.full(6, 20)
+    fit = fit_static(_holds(w, R, n=n), [_mount()])
+    scale = np.r_[np.full(4, 1 / 9.81), np.ones(6)]
+    info = _info(R, n, fit.noise_sigma) * np.outer(scale, scale)
+    lam = np.linalg.eigvalsh(info)
+    assert 1.5e-6 < lam[0] / lam[-1] < 0.7e-5
+    assert fit.unidentifiable == ()
+    assert identifiability(info).unidentifiable != ()  # at its own default, 1e-5
+    assert fit_static(_holds(w, R, n=n), [_mount()], rtol=1e-5).unidentifiable != ()
+
+
+def _reweighted_fixed_point(
+    w: np.ndarray, R_w_r: np.ndarray, n: np.ndarray, x0: np.ndarray, grav: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """The fit iterated to its fixed point, from scratch: Gauss-Newton (scipy) on the full
+    vector (m, h, b, δ[, φ]) weighted by √n / σ_group, σ² = RSS_group / (dof / 2) again
+    until it no longer moves."""
+    from phri_analysis.estimation.static import _tangent_basis
+
+    u0 = np.array([0.0, 0.0, -1.0])
+    B = _tangent_basis(u0)
+
+    def model(x: np.ndarray) -> np.ndarray:
+        Rs = R_S @ Rotation.from_rotvec(x[10:13]).as_matrix()
+        g_w = 9.81 * (Rotation.from_rotvec(B @ x[13:15]).apply(u0) if grav else u0)
+        g_s = np.einsum("ji,kj->ki", Rs, np.einsum("kji,j->ki", R_w_r, g_w))
+        return np.hstack([-x[0] * g_s + x[4:7], np.cross(g_s, x[1:4]) + x[7:10]])
+
+    from scipy.optimize import least_squares
+
+    s2, x = np.ones(2), x0.copy()
+    dof = 6 * len(w) - len(x)
+    for _ in range(100):
+        sig = np.sqrt(np.repeat(s2, 3))
+
+        def r(xx: np.ndarray, sig: np.ndarray = sig) -> np.ndarray:
+            return ((w - model(xx)) * np.sqrt(n)[:, None] / sig).ravel()
+
+        x = least_squares(r, x, xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+        e = (w - model(x)) * np.sqrt(n)[:, None]
+        new = np.array([np.sum(e[:, :3] ** 2), np.sum(e[:, 3:] ** 2)]) / (dof / 2)
+        if np.allclose(new, s2, rtol=1e-12, atol=0):
+            break
+        s2 = new
+    return x, np.sqrt(s2)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 3])
+def test_the_reweighted_rotation_fit_is_near_its_fixed_point(seed: int) -> None:
+    # fit_static__mutmut_211 (the refinement from the third pass only): with the mounting
+    # free, each pass refines the rotation at the force / torque weights of the previous;
+    # with a force scatter 400x the torque's the weights move a lot from the configured
+    # noise (1 and 1), and the three passes must end near the reweighting's fixed point
+    k = 7
+    R = _orientations(k, seed)
+    rng = np.random.default_rng(seed)
+    Q = Rotation.from_rotvec([0.02, -0.01, 0.03]).as_matrix()
+    w = _readings(R, R_r_s=R_S @ Q) + rng.normal(size=(k, 6)) * np.array([0.2] * 3 + [5e-4] * 3)
+    n = np.ones(k)
+    fit = fit_static(_holds(w, R, n=1), [_mount()], estimate_rotation=True)
+    x, sig = _reweighted_fixed_point(w, R, n, np.asarray(fit.x))
+    np.testing.assert_allclose(fit.noise_sigma, sig, rtol=2e-2)
+    np.testing.assert_allclose(fit.x[:10], x[:10], atol=7e-4)
+    np.testing.assert_allclose(fit.R_r_s, R_S @ Rotation.from_rotvec(x[10:13]).as_matrix(),
+                               atol=4e-4)  # fmt: skip
+
+
+def _deleted_f(J: np.ndarray, e: np.ndarray, K: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Each block's deleted-residual F statistic from scratch: the linear least-squares
+    fits of e on J with and without the block's 6 rows (e already weighted), with the
+    numerator dof the block's rows less the parameter directions only it determines."""
+    n = len(J)
+
+    def fit(A: np.ndarray, b: np.ndarray) -> tuple[float, int]:
+        sol, _res, rank, _sv = np.linalg.lstsq(A, b, rcond=1e-10)
+        return float(np.sum((b - A @ sol) ** 2)), int(rank)
+
+    rss, rank = fit(J, e)
+    dof = n - rank
+    F, r_all = [], []
+    for k in range(K):
+        keep = np.ones(n, bool)
+        keep[6 * k : 6 * k + 6] = False
+        rss_k, rank_k = fit(J[keep], e[keep])
+        dof_k = n - 6 - rank_k
+        r = dof - dof_k
+        F.append(((rss - rss_k) / r) / (rss_k / dof_k))
+        r_all.append(r)
+    return np.array(F), np.array(r_all), dof
+
+
+@pytest.mark.parametrize(("K", "p"), [(3, 11), (3, 10), (4, 10), (5, 23)])
+def test_the_outlier_test_is_the_deleted_residual_f_test_down_to_one_dof(K: int, p: int) -> None:
+    # _outliers__mutmut_6 (`dof - 6 <= 1`) and _7 (`K <= 3`): the test runs for 3 blocks and
+    # for a deletion test of a single residual dof (K = 3, p = 11: dof 7).  A generic linear
+    # model; e is its residual (the fit's), block 0 made an outlier
+    from scipy import stats
+
+    rng = np.random.default_rng(K * 100 + p)
+    J = rng.normal(size=(6 * K, p))
+    y = rng.normal(size=6 * K) * 1e-3
+    y[:6] += rng.normal(size=6) * 10.0
+    beta, *_ = np.linalg.lstsq(J, y, rcond=None)
+    e = y - J @ beta
+    s2 = np.array([2.0, 0.5])  # the group scales: the F ratio does not depend on them
+    resid = (e.reshape(K, 6) * np.sqrt(np.repeat(s2, 3))) / np.sqrt(3.0)
+    weight = np.full(K, 3.0)
+    f_del, r, dof = _deleted_f(J, e, K)
+    assert np.all(r == 6)
+    for level in (0.01, 0.5):
+        crit = stats.f.ppf(1 - level / K, 6, dof - 6)
+        want = tuple(int(k) for k in np.flatnonzero(f_del > crit))
+        assert S._outliers(J, resid, weight, s2, dof, level) == want
+    assert f_del[0] > stats.f.ppf(1 - 0.01 / K, 6, dof - 6)  # the outlier is flagged at 0.01
+
+
+def test_three_holds_one_far_off_flag_it() -> None:
+    # _outliers__mutmut_7 (`K <= 3`): 3 holds (8 residual dof) and one 1 000x the others'
+    # scatter.  Without a hold the other two do not determine h (r = 5 of the 6 rows are
+    # tested, 3 dof left), and the force rows are 10^5 times noisier than the torque rows
+    # (a squared condition number of 4e12): the test is the F test of refits from scratch
+    from scipy import stats
+
+    R = _orientations(3, 0)
+    rng = np.random.default_rng(3)
+    w = _readings(R) + rng.normal(size=(3, 6)) * np.array([1e-4] * 3 + [1e-6] * 3)
+    w[1, :3] += [0.3, -0.2, 0.25]
+    fit = fit_static(_holds(w, R, n=1), [_mount()])
+    sig = np.repeat(fit.noise_sigma, 3)
+    g_s = np.array([R_S.T @ Rk.T @ [0, 0, -9.81] for Rk in R])
+    J = (_jac_rows(g_s) / sig[None, :, None]).reshape(-1, 10)
+    F, r, dof = _deleted_f(J, (fit.residual / sig).ravel(), 3)
+    assert dof == 8
+    assert r.tolist() == [5, 5, 5]
+    crit = stats.f.ppf(1 - 0.01 / 3, 5, 3)
+    assert F[1] > crit
+    assert np.all(F[[0, 2]] < crit)
+    assert fit.outliers == (1,)
