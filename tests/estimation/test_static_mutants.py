@@ -1159,3 +1159,134 @@ def test_three_holds_one_far_off_flag_it() -> None:
     assert F[1] > crit
     assert np.all(F[[0, 2]] < crit)
     assert fit.outliers == (1,)
+
+
+def _force_cost_by_hand(h: HoldSet, R_r_s: np.ndarray, u_w: np.ndarray, sign: int = 1) -> float:
+    """min over m >= 0 and b_f of Σ n̂_k |f_k - (-σ m g_s,k + b_f)|², n̂ the weights summing
+    to 1 (scipy's bounded linear least squares)."""
+    from scipy.optimize import lsq_linear
+
+    n = h.n_samples / np.sum(h.n_samples)
+    g_s = np.array([R_r_s.T @ Rk.T @ (9.81 * u_w) for Rk in h.R_w_r])
+    A = np.zeros((len(h), 3, 4))
+    A[:, :, 0] = -sign * g_s
+    A[:, :, 1:] = np.eye(3)
+    sw = np.repeat(np.sqrt(n), 3)
+    A2 = A.reshape(-1, 4) * sw[:, None]
+    b2 = h.wrench[:, 0, :3].reshape(-1) * sw
+    sol = lsq_linear(A2, b2, bounds=([0, -np.inf, -np.inf, -np.inf], np.inf), tol=1e-14)
+    return float(np.sum((A2 @ sol.x - b2) ** 2))
+
+
+def test_the_force_cost_solves_a_non_negative_mass_and_the_bias() -> None:
+    R = _orientations(8, 4)
+    rng = np.random.default_rng(4)
+    w = _readings(R) + rng.normal(size=(8, 6)) * 0.05
+    h = _holds(w, R, n=np.arange(8) + 3)
+    pr = S._problem(h, [_mount()])
+    for u in ([0, 0, -1.0], [0.6, 0.0, -0.8], [0, 0, 1.0]):  # the last: m < 0 clipped to 0
+        u = np.asarray(u)
+        for Rm in (R_S, np.eye(3)):
+            got = S._force_cost(pr, Rm, u)
+            assert got == pytest.approx(_force_cost_by_hand(h, Rm, u), rel=1e-9, abs=1e-12)
+    # constant forces (no mass seen): the scatter about their mean
+    flat = _holds(np.tile(w[:1], (8, 1)), R)
+    assert S._force_cost(S._problem(flat, [_mount()]), R_S, np.array([0, 0, -1.0])) == (
+        pytest.approx(0.0, abs=1e-20)
+    )
+
+
+def test_the_sphere_grid_is_the_cube_and_an_even_fibonacci_sphere() -> None:
+    pts = S._sphere()
+    assert pts.shape == (146, 3)
+    assert pts.dtype == np.float64
+    np.testing.assert_allclose(np.linalg.norm(pts, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(pts[:26], S._candidates())
+    fib = pts[26:]
+    # equal-area bands: z_i = 1 - (2 i + 1) / n, and the golden angle between neighbours
+    np.testing.assert_allclose(fib[:, 2], 1 - (2 * np.arange(120) + 1) / 120, atol=1e-12)
+    az = np.arctan2(fib[:, 1], fib[:, 0])
+    golden = np.pi * (3 - 5**0.5)
+    step = np.mod(az[1:] - az[:-1], 2 * np.pi)
+    np.testing.assert_allclose(step, 2 * np.pi - golden, atol=1e-9)
+    # every direction has a grid point within 14 degrees (12.7 on 3 000 random probes)
+    probe = Rotation.random(3000, random_state=1).apply([0.0, 0.0, 1.0])
+    worst = np.degrees(np.arccos(np.clip(np.max(probe @ pts.T, axis=1), -1, 1))).max()
+    assert worst < 14.0
+    assert S._sphere(10).shape == (36, 3)
+
+
+def test_the_starts_are_the_configured_the_closed_form_and_three_separated_best() -> None:
+    # _starts__mutmut_50 (one sphere start kept, not three) and the start list by layout
+    R = _orientations(9, 5)
+    Q = Rotation.from_rotvec([0.3, -0.2, 0.5]).as_matrix()
+    g = np.array([0.0, 0.6, -0.8]) * 9.81
+    h = _holds(_readings(R, R_r_s=R_S @ Q, g_w=g), R)
+    pr = S._problem(h, [_mount()])
+    both = S._starts(pr, S._Layout(True, True))
+    assert len(both) == 2 + 3
+    np.testing.assert_allclose(both[0][0], R_S)
+    np.testing.assert_allclose(both[0][1], [0, 0, -1.0])
+    np.testing.assert_allclose(both[1][0], R_S)  # the closed-form gravity at R_S
+    kept = both[2:]
+    for i in range(3):
+        for j in range(i):
+            assert float(kept[i][1] @ kept[j][1]) < 0.99
+    # the kept are the best-ranked directions tried (the closed form's and the grid's), each
+    # with a cosine below 0.99 to those kept before it: the same selection from scratch
+    dirs = [both[1][1], *S._sphere()]
+    costs = [_force_cost_by_hand(h, S._kabsch(pr, np.einsum("kij,j->ki", pr.G, 9.81 * u)), u)
+             for u in dirs]  # fmt: skip
+    want: list[np.ndarray] = []
+    for i in np.argsort(costs):
+        if all(float(dirs[i] @ v) < 0.99 for v in want):
+            want.append(dirs[i])
+    np.testing.assert_allclose([u for _R, u in kept], want[:3], atol=1e-12)
+    assert _force_cost_by_hand(h, kept[0][0], kept[0][1]) == pytest.approx(min(costs), rel=1e-6)
+    # mounting only: the configured start and its Procrustes mounting; gravity only: the
+    # configured and the closed form; too few holds for Procrustes: the configured alone
+    rot = S._starts(pr, S._Layout(True, False))
+    assert len(rot) == 2
+    np.testing.assert_allclose(rot[1][1], [0, 0, -1.0])
+    assert len(S._starts(pr, S._Layout(False, True))) == 2
+    pr2 = S._problem(h.subset([0, 1]), [_mount()])
+    assert len(S._starts(pr2, S._Layout(True, False))) == 1
+    pr3 = S._problem(h.subset([0, 1, 2]), [_mount()])
+    assert len(S._starts(pr3, S._Layout(True, False))) == 2
+
+
+def test_the_closed_form_gravity_is_none_without_a_mass_to_see() -> None:
+    R = _orientations(6)
+    flat = _holds(np.tile(BIAS, (6, 1)), R)  # only the bias: L = 0
+    assert S._gravity_closed_form(S._problem(flat, [_mount()]), R_S) is None
+    tiny = _holds(_readings(R, m=5e-14), R)  # |L| = 5e-14 g₀ ≈ 4.9e-13 < 1e-12
+    assert S._gravity_closed_form(S._problem(tiny, [_mount()]), R_S) is None
+    small = _holds(_readings(R, m=1e-9), R)  # |L| ~ 1e-8: still a direction
+    u = S._gravity_closed_form(S._problem(small, [_mount()]), R_S)
+    np.testing.assert_allclose(u, [0, 0, -1.0], atol=1e-5)
+
+
+def test_the_identifiability_scales_make_each_column_a_wrench() -> None:
+    # m g₀ and h g₀ (N, N m), biases as they are, angles times m g₀ (a force), the mass
+    # floored at 1 g
+    for lay, n_extra in ((S._Layout(False, False), 0), (S._Layout(True, True), 5),
+                         (S._Layout(True, False), 3), (S._Layout(False, True), 2)):  # fmt: skip
+        for m, mg in ((2.0, 2.0 * 9.81), (-0.5, 0.5 * 9.81), (1e-5, 1e-3 * 9.81)):
+            sc = S._scales(m, lay)
+            np.testing.assert_allclose(
+                sc, np.r_[np.full(4, 1 / 9.81), np.ones(6), np.full(n_extra, 1 / mg)], rtol=1e-15
+            )
+
+
+def test_a_hold_of_no_samples_weighs_as_one() -> None:
+    R = _orientations(7, 6)
+    rng = np.random.default_rng(6)
+    w = _readings(R) + rng.normal(size=(7, 6)) * 0.01
+    n0 = np.array([0, 5, 5, 5, 5, 5, 5])
+    n1 = np.array([1, 5, 5, 5, 5, 5, 5])
+    f0 = fit_static(_holds(w, R, n=n0), [_mount()])
+    f1 = fit_static(_holds(w, R, n=n1), [_mount()])
+    np.testing.assert_array_equal(f0.x, f1.x)
+    np.testing.assert_array_equal(f0.cov, f1.cov)
+    f2 = fit_static(_holds(w, R, n=np.array([2, 5, 5, 5, 5, 5, 5])), [_mount()])
+    assert not np.allclose(f2.x, f1.x, rtol=1e-12, atol=0)
