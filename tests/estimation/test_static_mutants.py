@@ -1007,8 +1007,21 @@ def test_the_fits_rtol_decides_what_is_unidentifiable() -> None:
         for name, sd in stds.items():
             assert np.isinf(sd) == (name in want), name
         assert fit.identifies_all == (want == ())
-        # what it cannot identify comes with orientations to add
+        # what it cannot identify comes with orientations to add, up to 3: they stop when
+        # the information with them is identifiable at the same rtol
         assert bool(fit.add_orientations) == bool(want)
+        more = _info(R, n, fit.noise_sigma)
+        done = []
+        for _d, rpy in fit.add_orientations:
+            R_add = Rotation.from_euler("xyz", rpy, degrees=True).as_matrix()
+            more = more + _info(R_add[None], np.array([20.0]), fit.noise_sigma)
+            done.append(
+                identifiability(more * np.outer(scale, scale), rtol=rtol, names=names)
+                .unidentifiable == ()
+            )  # fmt: skip
+        if done:
+            assert not any(done[:-1])
+            assert done[-1] or len(done) == 3
     assert len(seen) == 3
     assert () in seen
 
@@ -1290,3 +1303,125 @@ def test_a_hold_of_no_samples_weighs_as_one() -> None:
     np.testing.assert_array_equal(f0.cov, f1.cov)
     f2 = fit_static(_holds(w, R, n=np.array([2, 5, 5, 5, 5, 5, 5])), [_mount()])
     assert not np.allclose(f2.x, f1.x, rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("rot", [False, True])
+def test_the_com_std_is_the_delta_method_of_h_over_m(rot: bool) -> None:
+    from phri_analysis.frames import skew
+
+    fit = fit_static(_noisy(7, k=9, sf=0.5, st=0.02), [_mount()], estimate_rotation=rot)
+    m = fit.mass_kg
+    h = m * np.asarray(fit.com_s_m)
+    R = np.asarray(fit.R_r_s)
+    D = np.zeros((3, len(fit.x)))
+    D[:, 0] = -R @ h / m**2
+    D[:, 1:4] = R / m
+    if rot:
+        D[:, 10:13] = -R @ skew(h / m)  # ∂(R Exp(δ) c)/∂δ = -R [c]×
+    want = np.sqrt(np.diag(D @ fit.cov @ D.T))
+    np.testing.assert_allclose(fit.com_r_std_m, want, rtol=1e-5)
+    assert np.all(np.isfinite(fit.com_r_std_m))
+
+
+def test_with_every_direction_unidentifiable_no_com_std_is_finite() -> None:
+    # _result__mutmut_60: an rtol above 1 puts every eigenvalue below rtol x the largest;
+    # every parameter is then unidentifiable and so is the centre of mass
+    fit = fit_static(_noisy(7, k=9), [_mount()], rtol=2.0)
+    assert set(fit.unidentifiable) == set(fit.names)
+    assert np.all(np.isinf(fit.com_r_std_m))
+    assert np.isinf(fit.mass_std_kg)
+    assert np.all(np.isinf(fit.bias_std))
+    # a set turning about the vertical only: the mass is not determined, nor the CoM
+    Rz = Rotation.from_euler("z", [[0], [60], [120], [200]], degrees=True).as_matrix()
+    flat = fit_static(_holds(_readings(Rz), Rz), [_mount()])
+    assert "m" in flat.unidentifiable
+    assert np.all(np.isinf(flat.com_r_std_m))
+    assert "b_tz" not in flat.unidentifiable
+    assert np.isfinite(flat.bias_std[5])
+
+
+def test_the_first_moments_in_r_of_a_fixed_mounting_and_without_covariance() -> None:
+    fit = fit_static(_noisy(4, k=8), [_mount()])
+    theta4, info = fit.first_moments_r()
+    m = fit.mass_kg
+    R = np.asarray(fit.R_r_s)
+    G = np.zeros((4, 10))
+    G[0, 0] = 1.0
+    G[1:4, 0] = np.asarray(fit.com_r_m) - R @ np.asarray(fit.com_s_m)
+    G[1:4, 1:4] = R
+    np.testing.assert_allclose(np.linalg.inv(info), G @ fit.cov @ G.T, rtol=1e-6, atol=1e-14)
+    np.testing.assert_allclose(theta4, np.r_[m, m * np.asarray(fit.com_r_m)], rtol=1e-12)
+    np.testing.assert_allclose(info, info.T, rtol=0, atol=0)
+    R2 = _orientations(2)
+    exact = fit_static(_holds(_readings(R2), R2), [_mount()], estimate_gravity=True)
+    with pytest.raises(EstimationError) as err:
+        exact.first_moments_r()
+    assert str(err.value) == (
+        "the static fit has no covariance (as many parameters as equations): "
+        "add holds to apply an object prior"
+    )
+
+
+def test_the_exported_gravity_coordinates_turn_the_configured_direction_into_the_fit() -> None:
+    # x's gravity part is the rotation vector B φ (B the tangent basis at the configured
+    # direction) with Exp(B φ) u_conf = the fitted direction; also the opposite direction
+    # (a 180° turn about some axis normal to u_conf)
+    for g in (np.array([0.3, -0.4, -0.866]), np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])):
+        g = g / np.linalg.norm(g)
+        R = _orientations(8, 1)
+        h = _holds(_readings(R, g_w=9.81 * g), R)
+        fit = fit_static(h, [_mount()], estimate_gravity=True)
+        np.testing.assert_allclose(fit.gravity_w, g, atol=1e-9)
+        u0 = np.array([0.0, 0.0, -1.0])
+        B = S._tangent_basis(u0)
+        turned = Rotation.from_rotvec(B @ fit.x[10:12]).apply(u0)
+        np.testing.assert_allclose(turned, g, atol=1e-8)
+        assert fit.gravity_deg == pytest.approx(np.degrees(np.arccos(-g[2])), abs=1e-6)
+
+
+def test_the_orientations_to_add_are_greedy_e_optimal_and_enough() -> None:
+    # a set turning about the vertical: gravity is constant in r, m and h are not seen
+    Rz = Rotation.from_euler("z", [[0], [60], [120], [200], [300]], degrees=True).as_matrix()
+    rng = np.random.default_rng(12)
+    w = _readings(Rz) + rng.normal(size=(5, 6)) * np.array([0.02] * 3 + [0.001] * 3)
+    n = np.full(5, 30)
+    fit = fit_static(_holds(w, Rz, n=n), [_mount()])
+    adds = fit.add_orientations
+    assert 1 <= len(adds) <= 3
+    u_w = np.array([0.0, 0.0, -1.0])
+    Rs_add = []
+    for d, rpy in adds:
+        R_w_r = Rotation.from_euler("xyz", rpy, degrees=True).as_matrix()
+        np.testing.assert_allclose(R_w_r.T @ u_w, d, atol=1e-9)  # gravity in r is d
+        assert np.linalg.norm(d) == pytest.approx(1.0)
+        Rs_add.append(R_w_r)
+    # each is the candidate (the 26 of the cube) whose hold, at the mean sample count, raises
+    # the smallest eigenvalue of the information in wrench units the most, given the holds
+    # and the suggestions before it.  Here no single hold lifts it from 0 (the first pick
+    # is among ties at round-off), two do: the last pick is a true maximum
+    scale = np.outer(
+        np.r_[np.full(4, 1 / 9.81), np.ones(6)], np.r_[np.full(4, 1 / 9.81), np.ones(6)]
+    )
+    info = _info(Rz, n, fit.noise_sigma)
+    for R_prev in Rs_add[:-1]:
+        info = info + _info(R_prev[None], np.array([30.0]), fit.noise_sigma)
+
+    def lam_min(R_w_r: np.ndarray) -> float:
+        more = _info(R_w_r[None], np.array([30.0]), fit.noise_sigma)
+        return float(np.linalg.eigvalsh((info + more) * scale)[0])
+
+    cands = [Rotation.align_vectors([c], [u_w])[0].inv().as_matrix() for c in S._candidates()]
+    best = max(lam_min(R_c) for R_c in cands)
+    assert best > 1.0
+    assert lam_min(Rs_add[-1]) == pytest.approx(best, rel=1e-9)
+    # holds at the suggested orientations make the set identifiable; one fewer does not
+    R_all = np.concatenate([Rz, np.array(Rs_add)])
+    w_all = _readings(R_all) + rng.normal(size=(len(R_all), 6)) * np.array(
+        [0.02] * 3 + [0.001] * 3
+    )
+    n_all = np.full(len(R_all), 30)
+    assert fit_static(_holds(w_all, R_all, n=n_all), [_mount()]).unidentifiable == ()
+    if len(adds) > 1:
+        k = len(Rz) + len(adds) - 1
+        fewer = fit_static(_holds(w_all[:k], R_all[:k], n=n_all[:k]), [_mount()])
+        assert fewer.unidentifiable != ()
