@@ -934,13 +934,18 @@ def test_holds_from_recording_take_the_non_empty_streams_the_source_and_the_sett
     moving = ((t > 2.5) & (t < 3.5)) | ((t > 5.5) & (t < 6.5))
     pose = _still_recording(t, moving)["robot_pose"]
     tw = np.arange(0, 9.0, 0.01)
-    ft = _ft(tw, np.ones((len(tw), 6)))
+    vals = np.outer(tw, np.arange(1.0, 7.0))  # a ramp: the means show the clock offset
+    ft = _ft(tw, vals)
     empty = _ft(np.zeros(0), np.zeros((0, 6)))
     rec = Recording({"robot_pose": pose, "ft_a": empty, "ft_b": ft}, {"source_path": "s.mcap"})
     h = S.holds_from_recording(rec, cfg)
     assert h.sensors == ("ft_b",)  # ft_a is in the recording but empty
     assert h.source == "s.mcap"
     assert len(h) == 3
+    # no [clock] offset configured: the F/T samples of the hold's own span
+    for k in range(3):
+        sel = (tw >= h.t_start_s[k] - 1e-9) & (tw <= h.t_stop_s[k] + 1e-9)
+        np.testing.assert_allclose(h.wrench[k, 0], vals[sel].mean(axis=0), rtol=1e-9)
     # settings given: they replace [static] (a minimum duration no hold reaches)
     st = replace_settings(static_settings(cfg), min_duration_s=5.0)
     assert len(S.holds_from_recording(rec, cfg, st)) == 0
@@ -1425,3 +1430,83 @@ def test_the_orientations_to_add_are_greedy_e_optimal_and_enough() -> None:
         k = len(Rz) + len(adds) - 1
         fewer = fit_static(_holds(w_all[:k], R_all[:k], n=n_all[:k]), [_mount()])
         assert fewer.unidentifiable != ()
+
+
+def test_the_procrustes_mounting_and_the_closed_form_gravity_weigh_each_hold() -> None:
+    # noisy holds of very different sample counts: the weighted solutions from scratch
+    # (scipy's weighted alignment; a weighted linear least squares in a free gravity vector)
+    R = _orientations(10, 8)
+    rng = np.random.default_rng(8)
+    Q = Rotation.from_rotvec([0.4, 0.1, -0.3]).as_matrix()
+    w = _readings(R, R_r_s=R_S @ Q) + rng.normal(size=(10, 6)) * 0.4
+    n = np.array([1, 50, 3, 200, 7, 20, 1, 90, 5, 400])
+    for sign in (1, -1):
+        h = _holds(sign * w, R, n=n)
+        pr = S._problem(h, [_mount(sign)])
+        g_r = np.einsum("kji,j->ki", R, [0.0, 0.0, -9.81])
+        wt = n / n.sum()
+        gc = g_r - wt @ g_r
+        fc = sign * w[:, :3] - wt @ (sign * w[:, :3])
+        # f̃ = -σ m R_r_sᵀ g̃: align -σ f̃ with g̃ rotated by R_r_sᵀ
+        Rt, _ = Rotation.align_vectors(-sign * fc, gc, weights=wt)
+        np.testing.assert_allclose(S._kabsch(pr, g_r), Rt.as_matrix().T, atol=1e-10)
+        A = np.zeros((10, 3, 6))
+        A[:, :, :3] = np.einsum("ji,kjl->kil", R_S @ Q, np.transpose(R, (0, 2, 1)))
+        A[:, :, 3:] = np.eye(3)
+        sw = np.repeat(np.sqrt(n), 3)
+        sol, *_ = np.linalg.lstsq(A.reshape(-1, 6) * sw[:, None], (sign * w[:, :3]).ravel() * sw)
+        L = sol[:3]
+        u = S._gravity_closed_form(pr, R_S @ Q)
+        np.testing.assert_allclose(u, -sign * L / np.linalg.norm(L), atol=1e-10)
+
+
+def test_the_fit_takes_its_flags_and_gravity_from_the_settings_unless_given() -> None:
+    R = _orientations(9, 2)
+    Q = Rotation.from_rotvec([0.05, -0.02, 0.04]).as_matrix()
+    g = np.array([1.0, 0.0, 0.0])
+    h = _holds(_readings(R, R_r_s=R_S @ Q, g_w=9.81 * g), R)
+    st = HoldSettings(estimate_rotation=True, gravity_w=(1.0, 0.0, 0.0))
+    fit = fit_static(h, [_mount()], settings=st)
+    assert fit.names[10:] == ("rot_x", "rot_y", "rot_z")
+    np.testing.assert_allclose(fit.R_r_s, R_S @ Q, atol=1e-9)
+    np.testing.assert_allclose(fit.gravity_w, g, atol=1e-15)
+    assert fit.mass_kg == pytest.approx(M, rel=1e-9)
+    off = fit_static(h, [_mount()], settings=st, estimate_rotation=False)
+    assert off.names == _BASE
+    np.testing.assert_allclose(off.R_r_s, R_S)
+    st_g = HoldSettings(estimate_gravity=True)
+    fg = fit_static(_holds(_readings(R, g_w=9.81 * g), R), [_mount()], settings=st_g)
+    assert fg.names[10:] == ("grav_1", "grav_2")
+    np.testing.assert_allclose(fg.gravity_w, g, atol=1e-9)
+    assert fg.gravity_deg == pytest.approx(90.0, abs=1e-6)  # from the configured -z
+    assert fit_static(h, [_mount()], settings=st_g, estimate_gravity=False).names == _BASE
+    # [static] of the config when no settings are given
+    data = CFG.to_dict()
+    data["static"] = {"estimate_rotation": True, "gravity_w": [1.0, 0.0, 0.0]}
+    fc = fit_static(h, [_mount()], config=TrialConfig.from_mapping(data))
+    np.testing.assert_allclose(fc.R_r_s, R_S @ Q, atol=1e-9)
+
+
+_BASE = ("m", "h_x", "h_y", "h_z", *BIAS_NAMES)
+
+
+def test_the_gravity_snippet_is_the_fitted_direction_to_nine_digits() -> None:
+    from dataclasses import replace
+
+    R = _orientations(8, 1)
+    plain = fit_static(_holds(_readings(R), R), [_mount()])
+    assert S.gravity_snippet(plain) == ""
+    g = np.array([0.28, -0.96, 0.0])
+    fg = fit_static(_holds(_readings(R, g_w=9.81 * g), R), [_mount()], estimate_gravity=True)
+    shown = replace(fg, gravity_w=np.array([0.28, -0.96, 1.0 / 3.0]))
+    assert S.gravity_snippet(shown) == "[static]\ngravity_w = [0.28, -0.96, 0.333333333]"
+
+
+def test_a_segment_without_a_pose_sample_is_dropped() -> None:
+    t = np.arange(0, 1.0, 0.1)
+    pose = _pose_stream(t, np.tile([0.0, 0.0, 0.0, 1.0], (len(t), 1)))
+    tw = np.arange(0, 1.0, 0.001)
+    ft = _ft(tw, np.ones((len(tw), 6)))
+    h = hold_means(pose, {"ft": ft}, [(0.31, 0.39), (0.4, 0.6)])
+    assert len(h) == 1
+    np.testing.assert_array_equal(h.t_start_s, [0.4])
