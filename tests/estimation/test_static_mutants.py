@@ -58,11 +58,12 @@ def _readings(
     g_w: np.ndarray = np.array([0.0, 0.0, -9.81]),
     bias: np.ndarray = BIAS,
     m: float = M,
+    c_s: np.ndarray = C_S,
 ) -> np.ndarray:
     """(K, 6) what the sensor reports: sign · (wrench on the payload) + bias."""
     g_s = np.array([R_r_s.T @ R.T @ g_w for R in R_w_r])
     f = sign * (-m * g_s) + bias[:3]
-    tau = sign * np.cross(g_s, m * C_S) + bias[3:]
+    tau = sign * np.cross(g_s, m * c_s) + bias[3:]
     return np.hstack([f, tau])
 
 
@@ -1097,8 +1098,9 @@ def test_the_reweighted_rotation_fit_is_near_its_fixed_point(seed: int) -> None:
     rng = np.random.default_rng(seed)
     Q = Rotation.from_rotvec([0.02, -0.01, 0.03]).as_matrix()
     w = _readings(R, R_r_s=R_S @ Q) + rng.normal(size=(k, 6)) * np.array([0.2] * 3 + [5e-4] * 3)
-    n = np.ones(k)
-    fit = fit_static(_holds(w, R, n=1), [_mount()], estimate_rotation=True)
+    n = np.array([1, 4, 1, 9, 2, 1, 16])  # sample counts weigh the holds' rows by √n
+    w = w / np.sqrt(n)[:, None] + _readings(R, R_r_s=R_S @ Q) * (1 - 1 / np.sqrt(n))[:, None]
+    fit = fit_static(_holds(w, R, n=n), [_mount()], estimate_rotation=True)
     x, sig = _reweighted_fixed_point(w, R, n, np.asarray(fit.x))
     np.testing.assert_allclose(fit.noise_sigma, sig, rtol=2e-2)
     np.testing.assert_allclose(fit.x[:10], x[:10], atol=7e-4)
@@ -1510,3 +1512,75 @@ def test_a_segment_without_a_pose_sample_is_dropped() -> None:
     h = hold_means(pose, {"ft": ft}, [(0.31, 0.39), (0.4, 0.6)])
     assert len(h) == 1
     np.testing.assert_array_equal(h.t_start_s, [0.4])
+
+
+@pytest.mark.parametrize(
+    ("m", "c_s"), [(0.5, np.array([-0.03, 0.02, -0.05])), (0.2, np.array([0.0, -0.04, 0.01]))]
+)
+def test_a_free_gravity_fit_keeps_a_light_payloads_mass_positive(m: float, c_s: Any) -> None:
+    # refine()'s flip to m > 0 is for a negative mass only (not m < 1 kg, not h_x < 0)
+    R = _orientations(9, 3)
+    g = np.array([0.0, 0.6, -0.8])
+    h = _holds(_readings(R, g_w=9.81 * g, m=m, c_s=c_s), R)
+    for rot in (False, True):
+        fit = fit_static(h, [_mount()], estimate_gravity=True, estimate_rotation=rot)
+        assert fit.mass_kg == pytest.approx(m, rel=1e-8)
+        np.testing.assert_allclose(fit.com_s_m, c_s, atol=1e-8)
+        np.testing.assert_allclose(fit.gravity_w, g, atol=1e-8)
+
+
+def test_the_noise_scale_without_residual_dof_is_the_configured_and_with_two_rss() -> None:
+    # dof = 0 (2 holds, gravity free): nothing to estimate it from, the sensor's noise;
+    # dof = 2 (2 holds, 10 parameters): RSS_group / (2 / 2), to the last digits
+    R = _orientations(2)
+    rng = np.random.default_rng(2)
+    w = _readings(R) + rng.normal(size=(2, 6)) * 0.01
+    f0 = fit_static(_holds(w, R), [_mount()], estimate_gravity=True, config=CFG)
+    np.testing.assert_array_equal(
+        f0.noise_sigma, [CFG.sensors.force_sigma_n, CFG.sensors.torque_sigma_nm]
+    )
+    f2 = fit_static(_holds(w, R, n=7), [_mount()], config=CFG)
+    e = f2.residual * np.sqrt(7)
+    want = [np.sqrt(np.sum(e[:, :3] ** 2)), np.sqrt(np.sum(e[:, 3:] ** 2))]
+    np.testing.assert_allclose(f2.noise_sigma, want, rtol=1e-12)
+
+
+RTOLS_ANGLES = (1e-30, 1e-4, 1e-3)
+
+
+def test_the_identifiability_of_a_free_mounting_and_gravity_is_in_wrench_units() -> None:
+    # fit_static's scales for the angles: 1 / (m g₀), m the fitted mass (a set turning about
+    # the vertical, 3 tilted holds: some directions weak); the information from scratch by
+    # central differences of the model written with scipy's rotations
+    from phri_analysis.estimation._common import identifiability
+
+    Rz = Rotation.from_euler("zx", [[0, 0], [90, 0], [180, 0], [270, 0], [0, 8], [90, 8],
+                                    [45, -8]], degrees=True).as_matrix()  # fmt: skip
+    rng = np.random.default_rng(21)
+    w = _readings(Rz, m=2.5) + rng.normal(size=(len(Rz), 6)) * np.array([0.03] * 3 + [0.002] * 3)
+    n = np.full(len(Rz), 10)
+    seen = set()
+    for rtol in RTOLS_ANGLES:
+        fit = fit_static(_holds(w, Rz, n=n), [_mount()], estimate_rotation=True,
+                         estimate_gravity=True, rtol=rtol)  # fmt: skip
+        Rf = np.asarray(fit.R_r_s)
+        gf = np.asarray(fit.gravity_w)
+
+        def model(x: np.ndarray, Rf: np.ndarray = Rf, gf: np.ndarray = gf) -> np.ndarray:
+            Rs = Rf @ Rotation.from_rotvec(x[10:13]).as_matrix()
+            Bf = S._tangent_basis(gf)
+            g_w = 9.81 * Rotation.from_rotvec(Bf @ x[13:15]).apply(gf)
+            g_s = np.einsum("ji,kj->ki", Rs, np.einsum("kji,j->ki", Rz, g_w))
+            return np.hstack([-x[0] * g_s + x[4:7], np.cross(g_s, x[1:4]) + x[7:10]]).ravel()
+
+        x0 = np.r_[fit.x[:10], np.zeros(5)]
+        x0[1:4] = fit.mass_kg * np.asarray(fit.com_s_m)
+        J = np.stack([(model(x0 + d) - model(x0 - d)) / 2e-7 for d in np.eye(15) * 1e-7], axis=1)
+        sig = np.repeat(np.asarray(fit.noise_sigma), 3)
+        Jw = J * np.tile(np.sqrt(10.0) / sig, len(Rz))[:, None]
+        mg = fit.mass_kg * 9.81
+        sc = np.r_[np.full(4, 1 / 9.81), np.ones(6), np.full(5, 1 / mg)]
+        want = identifiability(Jw.T @ Jw * np.outer(sc, sc), rtol=rtol, names=fit.names)
+        assert fit.unidentifiable == want.unidentifiable, rtol
+        seen.add(want.unidentifiable)
+    assert len(seen) == 3
