@@ -1584,3 +1584,44 @@ def test_the_identifiability_of_a_free_mounting_and_gravity_is_in_wrench_units()
         assert fit.unidentifiable == want.unidentifiable, rtol
         seen.add(want.unidentifiable)
     assert len(seen) == 3
+
+
+def test_a_sensor_reading_nothing_gives_no_mass_and_is_refused_by_source() -> None:
+    # all-zero hold means (a sensor that sends zeros): the linear solve gives m = 0 exactly
+    R = _orientations(5)
+    with pytest.raises(EstimationError) as err:
+        fit_static(_holds(np.zeros((5, 6)), R, source="zeros.csv"), [_mount()])
+    assert str(err.value) == "zeros.csv: the static fit's mass is zero or not finite"
+    with pytest.raises(EstimationError, match=r"^holds: the static fit's mass is zero"):
+        fit_static(_holds(np.zeros((5, 6)), R), [_mount()])
+    # a mass of exactly 1 kg is a mass
+    assert fit_static(_holds(_readings(R, m=1.0), R), [_mount()]).mass_kg == pytest.approx(1.0)
+
+
+def test_a_segment_includes_the_samples_on_its_bounds() -> None:
+    # holds_from_recording gives hold_means detect_holds' bounds, pose stamps themselves when
+    # trim_s = 0: the first and last sample belong to the hold (pose and F/T on one clock)
+    t = np.arange(0, 2.0, 0.01)
+    stamps = (t * 1e9).astype(np.int64) + 10**18
+    rng = np.random.default_rng(9)
+    vals = rng.normal(size=(len(t), 6))
+    pos = rng.normal(size=(len(t), 3))
+    pose = Stream(stamps, np.hstack([pos, np.tile([0.0, 0.0, 0.0, 1.0], (len(t), 1))]), "pose",
+                  POSE_COLUMNS)  # fmt: skip
+    ft = Stream(stamps.copy(), vals, "wrench", WRENCH_COLUMNS)
+    tp = (stamps - stamps[0]) * 1e-9
+    i, j = 37, 121
+    h = hold_means(pose, {"ft": ft}, [(float(tp[i]), float(tp[j]))])
+    assert h.n_samples.tolist() == [j - i + 1]
+    np.testing.assert_allclose(h.wrench[0, 0], vals[i : j + 1].mean(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(h.p_w_r[0], pos[i : j + 1].mean(axis=0), rtol=1e-12)
+    # two samples have a standard deviation, one has none (and no warning)
+    two = hold_means(pose, {"ft": ft}, [(float(tp[i]), float(tp[i + 1]))])
+    np.testing.assert_allclose(two.wrench_std[0, 0], vals[i : i + 2].std(axis=0, ddof=1))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        one = hold_means(pose, {"ft": ft}, [(float(tp[i]), float(tp[i]))])
+    assert np.all(np.isnan(one.wrench_std))
+    np.testing.assert_array_equal(one.wrench[0, 0], vals[i])
