@@ -1214,6 +1214,13 @@ def test_the_force_cost_solves_a_non_negative_mass_and_the_bias() -> None:
     assert S._force_cost(S._problem(flat, [_mount()]), R_S, np.array([0, 0, -1.0])) == (
         pytest.approx(0.0, abs=1e-20)
     )
+    # every hold in one orientation: gravity does not vary, no mass is solved, the cost is
+    # the forces' weighted scatter
+    same = _holds(w, np.tile(R[:1], (8, 1, 1)), n=np.arange(8) + 3)
+    wt = same.n_samples / same.n_samples.sum()
+    fc = w[:, :3] - wt @ w[:, :3]
+    got = S._force_cost(S._problem(same, [_mount()]), R_S, np.array([0, 0, -1.0]))
+    assert got == pytest.approx(float(np.sum(wt[:, None] * fc**2)), rel=1e-12)
 
 
 def test_the_sphere_grid_is_the_cube_and_an_even_fibonacci_sphere() -> None:
