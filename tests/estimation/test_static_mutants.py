@@ -950,6 +950,10 @@ def test_holds_from_recording_take_the_non_empty_streams_the_source_and_the_sett
     # settings given: they replace [static] (a minimum duration no hold reaches)
     st = replace_settings(static_settings(cfg), min_duration_s=5.0)
     assert len(S.holds_from_recording(rec, cfg, st)) == 0
+    # no settings: [static] of the config
+    data = cfg.to_dict()
+    data["static"] = {"min_duration_s": 5.0}
+    assert len(S.holds_from_recording(rec, TrialConfig.from_mapping(data))) == 0
     only_empty = Recording({"robot_pose": pose, "ft_a": empty})
     with pytest.raises(RecordingError, match=r"^recording: none of the F/T streams"):
         S.holds_from_recording(only_empty, cfg)
@@ -1542,10 +1546,16 @@ def test_the_noise_scale_without_residual_dof_is_the_configured_and_with_two_rss
     R = _orientations(2)
     rng = np.random.default_rng(2)
     w = _readings(R) + rng.normal(size=(2, 6)) * 0.01
-    f0 = fit_static(_holds(w, R), [_mount()], estimate_gravity=True, config=CFG)
-    np.testing.assert_array_equal(
-        f0.noise_sigma, [CFG.sensors.force_sigma_n, CFG.sensors.torque_sigma_nm]
-    )
+    data = CFG.to_dict()
+    data["sensors"] = {**data.get("sensors", {}), "force_sigma_n": 0.3, "torque_sigma_nm": 0.02}
+    cfg = TrialConfig.from_mapping(data)  # not the defaults (0.15 N, 0.008 N m)
+    f0 = fit_static(_holds(w, R), [_mount()], estimate_gravity=True, config=cfg)
+    np.testing.assert_array_equal(f0.noise_sigma, [0.3, 0.02])
+    # the ratios are to the configured noise
+    f1 = fit_static(_holds(w, R), [_mount()], config=cfg)
+    sig = np.array([0.3] * 3 + [0.02] * 3)
+    np.testing.assert_allclose(f1.hold_ratio, np.sqrt(np.mean((f1.residual / sig) ** 2, axis=1)))
+    assert f1.residual_ratio == pytest.approx(float(np.sqrt(np.mean((f1.residual / sig) ** 2))))
     f2 = fit_static(_holds(w, R, n=7), [_mount()], config=CFG)
     e = f2.residual * np.sqrt(7)
     want = [np.sqrt(np.sum(e[:, :3] ** 2)), np.sqrt(np.sum(e[:, 3:] ** 2))]
