@@ -918,6 +918,7 @@ def test_hold_means_of_two_sensors_on_the_pose_clock() -> None:
     # the pose's first stamp (a started before it)
     ha = hold_means(pose, {"a": _ft(ta, va)}, segs)
     assert len(ha) == 2
+    assert ha.source == ""
     s0 = (ta >= 0.2 - 1e-9) & (ta <= 1.0 + 1e-9)
     np.testing.assert_allclose(ha.wrench[0, 0], va[s0].mean(axis=0), atol=1e-12)
     # no segment: an empty set of the right shapes
