@@ -1643,3 +1643,18 @@ def test_a_segment_includes_the_samples_on_its_bounds() -> None:
         one = hold_means(pose, {"ft": ft}, [(float(tp[i]), float(tp[i]))])
     assert np.all(np.isnan(one.wrench_std))
     np.testing.assert_array_equal(one.wrench[0, 0], vals[i])
+
+
+def test_the_problem_takes_a_unit_gravity_direction_and_the_sensor_as_it_is() -> None:
+    R = _orientations(4)
+    h = _holds(_readings(R), R, n=[0, 3, 5, 8])
+    pr = S._problem(h, [_mount(-1)], [0.0, 0.0, -2.0])
+    np.testing.assert_allclose(pr.u_w, [0.0, 0.0, -1.0], rtol=0, atol=0)
+    np.testing.assert_array_equal(pr.weight, [1.0, 3.0, 5.0, 8.0])
+    np.testing.assert_array_equal(pr.G, np.transpose(R, (0, 2, 1)))
+    np.testing.assert_array_equal(pr.w, h.wrench[:, 0])
+    assert pr.sign == -1
+    assert pr.single
+    np.testing.assert_array_equal(pr.R_r_s0, R_S)
+    np.testing.assert_array_equal(pr.p_r_s, P_S)
+    np.testing.assert_array_equal(S._problem(h, [_mount()]).u_w, [0.0, 0.0, -1.0])
