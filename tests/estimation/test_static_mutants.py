@@ -1658,3 +1658,61 @@ def test_the_problem_takes_a_unit_gravity_direction_and_the_sensor_as_it_is() ->
     np.testing.assert_array_equal(pr.R_r_s0, R_S)
     np.testing.assert_array_equal(pr.p_r_s, P_S)
     np.testing.assert_array_equal(S._problem(h, [_mount()]).u_w, [0.0, 0.0, -1.0])
+
+
+# ------------------------------------------ Phase C: written after the held-out sample of 100
+# (tools/mutation_2026-12-25_static.md; the figure after them is biased)
+
+
+def test_the_cube_candidates_are_its_faces_edges_and_corners() -> None:
+    # _candidates__mutmut_17: the 26 directions of the non-zero vectors of {-1, 0, 1}³
+    from itertools import product
+
+    want = {
+        tuple(np.round(np.array(v) / np.linalg.norm(v), 12))
+        for v in product((-1, 0, 1), repeat=3)
+        if any(v)
+    }
+    got = {tuple(np.round(c, 12)) for c in S._candidates()}
+    assert got == want
+    assert len(want) == 26
+
+
+def test_the_several_sensors_warning_is_its_whole_text() -> None:
+    # _result__mutmut_175
+    R = _orientations(3)
+    w = _readings(R)
+    two = HoldSet(
+        R_w_r=R,
+        p_w_r=np.zeros((3, 3)),
+        wrench=np.stack([w, w], axis=1),
+        wrench_std=np.full((3, 2, 6), np.nan),
+        n_samples=np.ones(3, dtype=np.int64),
+        t_start_s=np.zeros(3),
+        t_stop_s=np.zeros(3),
+        sensors=("a", "b"),
+    )
+    mounts = [SensorMount("a", 1, np.eye(3), np.zeros(3)), SensorMount("b", 1, R_S, P_S)]
+    fit = fit_static(two, mounts)
+    assert fit.warnings[-1] == (
+        "several sensors: only their combined offset in r is identifiable (bias in r)"
+    )
+
+
+def test_the_still_mask_keeps_a_rate_equal_to_its_threshold() -> None:
+    # still_mask__mutmut_28: the rate's threshold is inclusive, as the speed's
+    t = np.arange(0, 2.0, 0.125)
+    q = Rotation.from_rotvec(np.outer(0.2 * t, [0.0, 0.0, 1.0])).as_quat()
+    st = HoldSettings(window_s=0.5, max_speed_m_s=0.01, max_rate_rad_s=1.0)
+    _speed, rate = S._windowed_rates(t, np.zeros((len(t), 3)), Rotation.from_quat(q), 0.5)
+    top = float(np.max(rate))
+    at = S.still_mask(t, np.zeros((len(t), 3)), q, replace_settings(st, max_rate_rad_s=top))
+    assert np.all(at)
+    assert top == pytest.approx(0.2, rel=1e-9)
+
+
+def test_a_hold_set_names_a_misshapen_orientation_array() -> None:
+    # HoldSet.__post_init____mutmut_4
+    R = _orientations(4)
+    with pytest.raises(RecordingError, match=r"^holds: R_w_r has shape \(4, 3, 4\), expected"):
+        _holds(_readings(R), np.concatenate([R, np.zeros((4, 3, 1))], axis=2))
