@@ -32,6 +32,13 @@ def compare_cmd(
     plot: Path | None = typer.Option(
         None, "--plot", help="Write the errors-over-time figure (.png or .svg)."
     ),
+    clock_offset: str = typer.Option(
+        "causal",
+        "--clock-offset",
+        help="When [clock] pose_minus_ft_s is not set: 'causal' estimates the pose-vs-F/T "
+        "clock offset from the data up to each time (strictly causal), 'whole' from the "
+        "whole record (future samples included).",
+    ),
     force: bool = typer.Option(False, "--force", help="Replace existing outputs."),
 ) -> None:
     """Time to converge, errors at 1/2/5/10 s, std calibration, realisability and cost."""
@@ -48,7 +55,9 @@ def compare_cmd(
     for out in (json_out, plot):  # fail before the work, not after
         if out is not None and str(out) != "-":
             check_output(out, force=force)
-    cmp = compare_recording(recording, config=load_config(config), methods=chosen)
+    cmp = compare_recording(
+        recording, config=load_config(config), methods=chosen, clock_offset=clock_offset
+    )
     if json_out != "-":
         typer.echo(
             f"{recording}: {cmp.samples} samples over {cmp.duration_s:.2f} s, causal replay "

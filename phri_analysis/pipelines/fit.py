@@ -57,7 +57,7 @@ _NOT_ASSESSED = "not assessed: the model does not fit the data (see diagnosis)"
 #: How far :func:`fit_trial` goes: ``fit`` (read, preprocess, estimate, diagnose),
 #: ``signals`` (read and preprocess: ``phri excitation``, online compare), ``human``
 #: (read and preprocess the human's force only: a study run without identification).
-FIT_STAGES: tuple[str, ...] = ("fit", "signals", "human")
+FIT_STAGES: tuple[str, ...] = ("fit", "signals", "human", "read")
 
 
 @dataclass(frozen=True, eq=False)
@@ -265,7 +265,8 @@ def fit_trial(
         What is run, named in a missing stream's error (``estimate``, ``study run``, ...).
     stage : str
         One of :data:`FIT_STAGES`: ``fit`` (default), ``signals`` (read and preprocess
-        as a time series, no fit) or ``human`` (the human's force only).
+        as a time series, no fit), ``human`` (the human's force only) or ``read`` (the
+        recording as read, for a caller that preprocesses it its own way).
     prior : ObjectPrior, optional
         The object's shape prior (:func:`~phri_analysis.pipelines.prior.object_prior`,
         which merges ``--shape`` / ``--bbox`` into the config's); None: the config's
@@ -340,6 +341,20 @@ def _fit_trial(
     with open_trial(p, config, opts, command=command, method_label=label) as data:
         if stage == "human":
             return _human(p, config, opts, data.whole())
+        if stage == "read":
+            reason = "time series: read only (not preprocessed)"
+            return TrialFit(
+                str(p),
+                "time series",
+                reason,
+                None,
+                None,
+                None,
+                None,
+                recording=data.whole(),
+                options=opts,
+                pose_warnings=data.pose_warnings,
+            )
         if opts.static is None:
             chosen = data.is_static(config)
             reason = (

@@ -31,7 +31,11 @@ from scipy.spatial.transform import Rotation, RotationSpline
 from phri_analysis.config import TrialConfig, paper_setup
 from phri_analysis.errors import MissingStreamError, PreprocessError
 from phri_analysis.frames import R_from_q_xyzw, continuous_q_xyzw, transform_wrench
-from phri_analysis.preprocess.align import estimate_mocap_offset, estimate_pose_offset
+from phri_analysis.preprocess.align import (
+    OffsetEstimate,
+    estimate_mocap_offset,
+    estimate_pose_offset,
+)
 from phri_analysis.preprocess.calibration import apply_calibration, gravity_w_m_s2
 from phri_analysis.preprocess.filtering import make_signal_filter
 from phri_analysis.preprocess.resample import (
@@ -402,10 +406,10 @@ def _align_window(loaded: _Loaded, settings: PreprocessSettings) -> _Loaded:
     return _Loaded(loaded.t_ref_ns, streams, None, loaded.rate_hz, loaded.notes)
 
 
-def _search_offset(
-    loaded: _Loaded, cfg: TrialConfig, settings: PreprocessSettings, notes: list[str]
-) -> tuple[float, str]:
-    """The pose-minus-F/T offset by :func:`estimate_pose_offset`, and its source."""
+def _offset_estimate(
+    loaded: _Loaded, cfg: TrialConfig, settings: PreprocessSettings
+) -> OffsetEstimate:
+    """:func:`estimate_pose_offset` on ``loaded`` (smoothed, whatever the output's mode)."""
     raw0 = _raw(loaded, cfg, settings, 0.0)
     # the offset is a property of the clocks, not of the mode: estimate it with
     # the zero-phase smoother, whichever mode the output uses
@@ -420,7 +424,7 @@ def _search_offset(
     sens = cfg.sensors
     sigma = [s if s > 0 else 1.0 for s in (sens.force_sigma_n, sens.torque_sigma_nm)]
     sigma = [sigma[0]] * 3 + [sigma[1]] * 3
-    est = estimate_pose_offset(
+    return estimate_pose_offset(
         raw0.grid,
         y0,
         sm[:, 0:3],
@@ -431,6 +435,13 @@ def _search_offset(
         sigma=sigma,
         margin_s=3.0 / filt0.model.cutoff_hz(),
     )
+
+
+def _search_offset(
+    loaded: _Loaded, cfg: TrialConfig, settings: PreprocessSettings, notes: list[str]
+) -> tuple[float, str]:
+    """The pose-minus-F/T offset by :func:`estimate_pose_offset`, and its source."""
+    est = _offset_estimate(loaded, cfg, settings)
     if est.identifiable and est.offset_s is not None:
         if est.weak:
             notes.append(

@@ -45,7 +45,11 @@ class ProcessingLog:
     mode : ``smoothed`` (RTS, zero phase) or ``causal`` (forward filter only)
     filters : a description per signal (model, noise parameters)
     clock_offset_s : pose minus wrench offset used (estimated or configured)
-    clock_offset_source : ``estimated``, ``config`` or ``none``
+    clock_offset_source : ``estimated`` (from the whole record), ``causal`` (from the
+    data up to each time, :mod:`~phri_analysis.preprocess.causal_clock`), ``config``,
+    ``keyword`` or ``none``
+    clock_offset_schedule : ``(from_s, offset_s)`` pairs of a ``causal`` offset: the
+    offset in force from each time on (trial base, s); () otherwise
     mocap_offset_s : mocap minus wrench offset used, or None
     gaps : every gap found, bridged or not
     trimmed_s : (start, stop) of the common window on the source clock
@@ -56,6 +60,7 @@ class ProcessingLog:
     filters: Mapping[str, str] = field(default_factory=dict)
     clock_offset_s: float | None = None
     clock_offset_source: str = "none"
+    clock_offset_schedule: tuple[tuple[float, float], ...] = ()
     mocap_offset_s: float | None = None
     gaps: tuple[Gap, ...] = ()
     trimmed_s: tuple[float, float] | None = None

@@ -84,7 +84,9 @@ def test_the_output_says_when_the_clock_offset_came_from_the_whole_record(
 ) -> None:
     # issue 21.4: the replay is called causal; an offset searched over the whole record
     # is not, and the output says so; a configured offset makes the replay strictly causal
-    res = _run("online", "compare", trials["truth"], "--methods", "window")
+    res = _run(
+        "online", "compare", trials["truth"], "--methods", "window", "--clock-offset", "whole"
+    )  # fmt: skip
     assert res.exit_code == 0, res.output
     notes = [ln for ln in res.output.splitlines() if ln.strip().startswith("note: clock offset")]
     assert len(notes) == 1
@@ -96,3 +98,24 @@ def test_the_output_says_when_the_clock_offset_came_from_the_whole_record(
     assert res.exit_code == 0, res.output
     assert "note: clock offset 0.00 ms (config)" in res.output
     assert "whole record" not in res.output
+
+
+def test_by_default_the_clock_offset_is_estimated_causally_and_said_so(
+    trials: dict[str, Any],
+) -> None:
+    # issue 21.4: the default estimates the offset from the data up to each time
+    res = _run("online", "compare", trials["truth"], "--methods", "window", "--json", "-")
+    assert res.exit_code == 0, res.output
+    notes = [n for n in json.loads(res.output)["notes"] if n.startswith("clock offset")]
+    assert len(notes) == 1
+    assert "(causal)" in notes[0]
+    assert "estimated causally from the data up to each time" in notes[0]
+    assert "the replay is strictly causal" in notes[0]
+    assert "whole record" not in notes[0]
+
+
+def test_an_unknown_clock_offset_mode_is_one_error_line(trials: dict[str, Any]) -> None:
+    res = _run("online", "compare", trials["truth"], "--clock-offset", "future")
+    assert res.exit_code == 2
+    assert res.output.strip().startswith("error:")
+    assert "causal, whole" in res.output
