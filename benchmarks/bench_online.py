@@ -208,9 +208,46 @@ def _flags(sc: object) -> dict[str, bool]:
     }
 
 
-def spread(n_objects: int) -> bool:
+#: Where the spread's causal signals get the clock offset (``--offsets``): the truth
+#: (known, as on a calibrated robot), the whole-record search (``phri online compare
+#: --clock-offset whole``) or the causal one (its default).
+OFFSET_MODES = ("truth", "whole", "causal")
+_FAILED = dict.fromkeys(_COLS, False)
+
+
+def _spread_signals(recording: object, truth_s: float, modes: tuple[str, ...]) -> dict:
+    """Causal signals per offset mode (None: the whole-record search failed), and the
+    offsets found (s), as ``{mode: (signals or None, offset_s or the error)}``."""
+    from phri_analysis.errors import PreprocessError
+    from phri_analysis.preprocess import preprocess
+    from phri_analysis.preprocess.causal_clock import preprocess_causal_clock
+
+    out: dict[str, tuple[object, object]] = {}
+    for mode in modes:
+        if mode == "truth":
+            sig = preprocess(recording, mode="causal", clock_offset_s=truth_s, align=False)  # type: ignore[arg-type]
+        elif mode == "whole":
+            try:
+                sig = preprocess(recording, mode="causal")  # type: ignore[arg-type]
+            except PreprocessError as err:
+                out[mode] = (None, str(err))
+                continue
+        else:
+            sig = preprocess_causal_clock(recording)  # type: ignore[arg-type]
+        out[mode] = (sig, sig.log.clock_offset_s)
+    return out
+
+
+def spread(
+    n_objects: int, *, planted_s: float = 0.0, offsets: tuple[str, ...] = ("truth",)
+) -> bool:
     """The spread table; True when the best method meets everything on every recording
-    the data determine within 2 s (see :func:`determinable`)."""
+    the data determine within 2 s (see :func:`determinable`).
+
+    ``planted_s``: the pose-minus-F/T clock offset simulated; ``offsets``: the modes of
+    :data:`OFFSET_MODES` run side by side (the candidates of ``consistent`` only with
+    ``truth``); with more than the truth, each row is ``method [mode]``.
+    """
     from phri_analysis.config import TrialConfig
     from phri_analysis.estimation.online import ONLINE_METHODS, compare_online
     from phri_analysis.preprocess import preprocess
@@ -222,7 +259,11 @@ def spread(n_objects: int) -> bool:
         (tag, TrialConfig.from_mapping({"online": {"consistent": opts}}))
         for tag, opts in CONSISTENT_CANDIDATES[1:]
     ]
+    plain = offsets == ("truth",)
     rows: dict[str, list[dict[str, bool]]] = {}
+    conv: dict[str, list[float | None]] = {}
+    found: dict[str, list[float | None]] = {m: [] for m in offsets if m != "truth"}
+    first_applied: list[float | None] = []
     names: list[str] = []
     feas: list[tuple[bool, bool]] = []
     for i in range(n_objects):
@@ -232,8 +273,9 @@ def spread(n_objects: int) -> bool:
                 rng=np.random.default_rng(6000 + i),
                 body=body,
                 amplitude=np.asarray(PAPER_ID_AMPLITUDE) * amp,
+                clock_offset_s=planted_s,
             )
-            sig = preprocess(
+            truth_sig = preprocess(
                 sim.recording, mode="causal", clock_offset_s=sim.truth.clock_offset_s, align=False
             )
             name = (
@@ -241,29 +283,54 @@ def spread(n_objects: int) -> bool:
                 f"|c| {100 * np.linalg.norm(body.com_m):.0f} cm"
             )
             th = np.asarray(sim.truth.theta)
-            f2, f30 = determinable(sig, th)
+            f2, f30 = determinable(truth_sig, th)
             names.append(name)
             feas.append((f2, f30))
-            cmp = compare_online(sig, th, methods=ONLINE_METHODS, source=name)
-            scored = [(sc.method, sc) for sc in cmp.scores]
-            for tag, cfg in variants:
-                scored.append(
-                    (tag, compare_online(sig, th, methods=("consistent",), config=cfg).scores[0])
-                )
-            passed, honest = [], []
-            for tag, sc in scored:
-                fl = _flags(sc)
-                rows.setdefault(tag, []).append(fl)
-                if fl["all"]:
-                    passed.append(tag)
-                if fl["right_or_nd"]:
-                    honest.append(tag)
-            nd = cmp.score("consistent").not_determined
+            sigs = _spread_signals(sim.recording, sim.truth.clock_offset_s, offsets)
+            passed, honest, said = [], [], []
+            nd: tuple[str, ...] = ()
+            for mode, (sig, off) in sigs.items():
+                suffix = "" if plain else f" [{mode}]"
+                if mode != "truth":
+                    found[mode].append(off if sig is not None else None)  # type: ignore[arg-type]
+                    said.append(
+                        f"{mode} {1e3 * off:+.2f} ms"  # type: ignore[operator]
+                        if sig is not None
+                        else f"{mode} failed ({off})"
+                    )
+                if mode == "causal" and sig is not None:
+                    sch = sig.log.clock_offset_schedule  # type: ignore[attr-defined]
+                    first_applied.append(sch[1][0] if len(sch) > 1 else None)
+                if sig is None:
+                    for m in ONLINE_METHODS:
+                        rows.setdefault(m + suffix, []).append(_FAILED)
+                        conv.setdefault(m + suffix, []).append(None)
+                    continue
+                cmp = compare_online(sig, th, methods=ONLINE_METHODS, source=name)  # type: ignore[arg-type]
+                scored = [(sc.method + suffix, sc) for sc in cmp.scores]
+                if mode == "truth":
+                    nd = cmp.score("consistent").not_determined
+                    for tag, cfg in variants:
+                        sc = compare_online(sig, th, methods=("consistent",), config=cfg)  # type: ignore[arg-type]
+                        scored.append((tag + suffix, sc.scores[0]))
+                for tag, sc in scored:
+                    fl = _flags(sc)
+                    rows.setdefault(tag, []).append(fl)
+                    conv.setdefault(tag, []).append(sc.t_converge_s)
+                    if fl["all"]:
+                        passed.append(tag)
+                    if fl["right_or_nd"]:
+                        honest.append(tag)
             print(
                 f"  {name}: data determine it within 2 s {'yes' if f2 else 'no'}, "
                 f"30 s {'yes' if f30 else 'no'}; all targets met by {', '.join(passed) or 'none'}"
-                f"; right or not determined: {', '.join(honest) or 'none'}; consistent says "
-                f"not determined at 30 s: {', '.join(nd) or '-'}",
+                f"; right or not determined: {', '.join(honest) or 'none'}"
+                + (
+                    f"; consistent says not determined at 30 s: {', '.join(nd) or '-'}"
+                    if "truth" in offsets
+                    else ""
+                )
+                + (f"; clock offset {', '.join(said)}" if said else ""),
                 flush=True,
             )
     n = 2 * n_objects
@@ -271,16 +338,33 @@ def spread(n_objects: int) -> bool:
     i30 = [k for k, f in enumerate(feas) if f[1]]
     print(
         f"\nspread: {n_objects} random objects x (paper, weak excitation) = {n} recordings, "
-        f"30 s, causal preprocessing ({time.perf_counter() - t0:.0f} s)"
+        f"30 s, causal preprocessing ({time.perf_counter() - t0:.0f} s); planted clock "
+        f"offset {1e3 * planted_s:g} ms; offset from: {', '.join(offsets)}"
     )
+    for mode, vals in found.items():
+        ok = [v for v in vals if v is not None]
+        err = np.abs(np.asarray(ok) - planted_s) * 1e3 if ok else np.array([np.nan])
+        print(
+            f"  {mode} offset: found on {len(ok)}/{len(vals)}; |error| vs planted median "
+            f"{np.median(err):.3f} ms, 90th pct {np.percentile(err, 90):.3f} ms, max "
+            f"{np.max(err):.3f} ms"
+        )
+    if first_applied:
+        fa = [t for t in first_applied if t is not None]
+        print(
+            f"  causal offset first applied at {np.median(fa) if fa else np.nan:.2f} s "
+            f"(median; latest {max(fa) if fa else np.nan:.2f} s); never on "
+            f"{sum(t is None for t in first_applied)}/{len(first_applied)}"
+        )
     print(
         f"  the data determine it (batch fit: 2σ and error within the tolerances) within 2 s "
         f"on {len(i2)}/{n}, within 30 s on {len(i30)}/{n}"
     )
+    width = max(16, *(len(m) for m in rows))
     print(
-        f"  {'method':16s} {'all':>5s} {'2 s+stay':>8s} {'realis.':>7s} {'z 0.5-2':>7s} "
-        f"{'honest':>6s} {'right/nd':>8s} | {'det. 2 s':>8s} | {'det. 30 s':>9s}  "
-        "first miss (all) | first miss (right/nd)"
+        f"  {'method':{width}s} {'all':>5s} {'2 s+stay':>8s} {'realis.':>7s} {'z 0.5-2':>7s} "
+        f"{'honest':>6s} {'right/nd':>8s} | {'det. 2 s':>8s} | {'det. 30 s':>9s} | "
+        f"{'conv.':>5s} {'t med':>5s} {'t max':>5s}  first miss (all) | first miss (right/nd)"
     )
     best = best_h = 0.0
     for m, rs in rows.items():
@@ -291,10 +375,13 @@ def spread(n_objects: int) -> bool:
         best_h = max(best_h, frac["right_or_nd"])
         bad = next((names[k] for k, r in enumerate(rs) if not r["all"]), "-")
         bad_h = next((names[k] for k, r in enumerate(rs) if not r["right_or_nd"]), "-")
+        tc = [t for t in conv[m] if t is not None]
         print(
-            f"  {m:16s} {frac['all']:5.0%} {frac['fast']:8.0%} {frac['realisable']:7.0%} "
+            f"  {m:{width}s} {frac['all']:5.0%} {frac['fast']:8.0%} {frac['realisable']:7.0%} "
             f"{frac['z']:7.0%} {frac['honest']:6.0%} {frac['right_or_nd']:8.0%} | {f2:8.0%} | "
-            f"{f30:9.0%}  {bad} | {bad_h}"
+            f"{f30:9.0%} | {len(tc) / len(conv[m]):5.0%} "
+            f"{np.median(tc) if tc else np.nan:5.2f} {max(tc) if tc else np.nan:5.2f}  "
+            f"{bad} | {bad_h}"
         )
     print(
         "  (all: within 2 s and staying, realisable, z in 0.5-2; honest: a group flagged "
@@ -303,7 +390,8 @@ def spread(n_objects: int) -> bool:
         "group right or flagged not determined (honest after 2 s); det. 2 s: 'all' among "
         "the recordings the data determine within 2 s; det. 30 s: converged at any time, "
         "realisable, z in 0.5-2, among those determined within 30 s; the consistent rows "
-        "below the methods are candidates for its defaults, the shipped one first)"
+        "below the methods are candidates for its defaults, the shipped one first; conv.: "
+        "converged at some time (and staying), t med / t max: its time, s, median / latest)"
     )
     print(f"  best method: all targets on {best:.0%} of the recordings (target 100 %)")
     print(f"  best method: right or honestly not determined on {best_h:.0%} (target 100 %)")
@@ -318,10 +406,26 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--spread", type=int, default=30, help="objects of the spread (0: none)")
     ap.add_argument("--spread-only", action="store_true")
+    ap.add_argument(
+        "--planted-offset-ms",
+        type=float,
+        default=0.0,
+        help="the spread's simulated pose-minus-F/T clock offset, ms (default 0)",
+    )
+    ap.add_argument(
+        "--offsets",
+        default="truth",
+        help="comma-separated offset modes of the spread, side by side: truth (known), "
+        "whole (the whole-record search), causal (phri online compare's default)",
+    )
     args = ap.parse_args()
+    offsets = tuple(m.strip() for m in args.offsets.split(",") if m.strip())
+    if not offsets or any(m not in OFFSET_MODES for m in offsets):
+        ap.error(f"--offsets: expected some of {', '.join(OFFSET_MODES)}, got {args.offsets!r}")
+    kw = {"planted_s": 1e-3 * args.planted_offset_ms, "offsets": offsets}
     n_spread = min(args.spread, QUICK_SPREAD) if args.quick else args.spread
     if args.spread_only:
-        return 0 if spread(max(1, n_spread)) else 1
+        return 0 if spread(max(1, n_spread), **kw) else 1
     n_obj = 3 if args.quick else max(0, args.objects)
     t0 = time.perf_counter()
     load = os.getloadavg()[0]
@@ -384,7 +488,7 @@ def main() -> int:
         f"\npaper's RLS beside them: converged within 2 s on {n2}/{len(tp)} recordings "
         f"(latest {tmax:.1f} s), never on {sum(t is None for t in tp)}"
     )
-    spread_ok = spread(n_spread) if n_spread > 0 else True
+    spread_ok = spread(n_spread, **kw) if n_spread > 0 else True
     print(f"(benchmark wall time {time.perf_counter() - t0:.0f} s)")
     if not spread_ok:
         print("SPREAD TARGET MISSED: no method met everything on every spread recording")
