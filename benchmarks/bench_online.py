@@ -398,6 +398,83 @@ def spread(
     return best == 1.0
 
 
+#: The ``consistent`` settings measured on long recordings (``--long``): the default and
+#: the closest candidate with forgetting.
+LONG_CANDIDATES: tuple[tuple[str, dict[str, object]], ...] = (
+    ("consistent", {}),
+    ("δ=0.9998", {"delta": 0.9998}),
+)
+
+
+def long_z(n_objects: int, durations: tuple[float, ...]) -> None:
+    """rms z of ``consistent`` on longer recordings of the spread's first objects.
+
+    With no forgetting (δ = 1) the standard error keeps shrinking as the record grows,
+    while a bias the causal preprocessing leaves does not: z may grow with the length.
+    Per object, excitation and duration: the rms z after 1 s (as the spread scores it),
+    over the last 10 s, and the largest per-parameter rms z; the clock offset known.
+    """
+    from phri_analysis.config import TrialConfig
+    from phri_analysis.estimation.online import compare_online
+    from phri_analysis.preprocess import preprocess
+    from phri_analysis.simulate import simulate_identification
+    from phri_analysis.simulate.trial import PAPER_ID_AMPLITUDE
+
+    t0 = time.perf_counter()
+    cfgs = [
+        (tag, TrialConfig.from_mapping({"online": {"consistent": o}}))
+        for tag, o in LONG_CANDIDATES
+    ]
+    zs: dict[tuple[str, float], list[float]] = {}
+    print(
+        f"{'object':44s} {'dur s':>5s} {'method':10s} {'z rms':>6s} {'z last 10 s':>11s} "
+        f"{'z max par':>9s} {'converged':>9s}"
+    )
+    for i in range(n_objects):
+        body, j_max = spread_body(np.random.default_rng(5000 + i))
+        for exc, amp in (("paper", 1.0), ("weak", 0.5)):
+            name = (
+                f"#{i} {exc}: m {body.mass_kg:.2f} kg, J_max {j_max:.3f}, "
+                f"|c| {100 * np.linalg.norm(body.com_m):.0f} cm"
+            )
+            for dur in durations:
+                sim = simulate_identification(
+                    rng=np.random.default_rng(6000 + i),
+                    body=body,
+                    amplitude=np.asarray(PAPER_ID_AMPLITUDE) * amp,
+                    duration_s=dur,
+                )
+                sig = preprocess(
+                    sim.recording,
+                    mode="causal",
+                    clock_offset_s=sim.truth.clock_offset_s,
+                    align=False,
+                )
+                th = np.asarray(sim.truth.theta)
+                for tag, cfg in cfgs:
+                    sc = compare_online(sig, th, methods=("consistent",), config=cfg).scores[0]
+                    tr = sc.trajectory
+                    t = tr.t_s - tr.t_s[0]
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        z = ((tr.theta - th) / tr.theta_std)[t > t[-1] - 10.0]
+                    z_last = float(np.sqrt(np.mean(z[np.isfinite(z)] ** 2)))
+                    zs.setdefault((tag, dur), []).append(sc.z_rms)
+                    conv = "never" if sc.t_converge_s is None else f"{sc.t_converge_s:.2f} s"
+                    print(
+                        f"{name:44s} {dur:5.0f} {tag:10s} {sc.z_rms:6.2f} {z_last:11.2f} "
+                        f"{np.nanmax(sc.z_rms_per_param):9.2f} {conv:>9s}",
+                        flush=True,
+                    )
+    print(f"\nlong recordings ({time.perf_counter() - t0:.0f} s): rms z per duration")
+    for (tag, dur), v in zs.items():
+        a = np.asarray(v)
+        inside = np.mean((a >= Z_LO) & (a <= Z_HI))
+        print(
+            f"  {tag:10s} {dur:5.0f} s: z rms median {np.median(a):.2f}, max {a.max():.2f}, "
+            f"min {a.min():.2f}; in {Z_LO}-{Z_HI} on {inside:.0%} of {len(a)}"
+        )
+
+
 def main() -> int:
     from phri_analysis.estimation.online import ONLINE_METHODS, compare_online
 
@@ -418,7 +495,17 @@ def main() -> int:
         help="comma-separated offset modes of the spread, side by side: truth (known), "
         "whole (the whole-record search), causal (phri online compare's default)",
     )
+    ap.add_argument(
+        "--long",
+        type=int,
+        default=0,
+        help="only rms z of consistent on this many spread objects at --durations",
+    )
+    ap.add_argument("--durations", default="30,60,120", help="seconds, for --long")
     args = ap.parse_args()
+    if args.long:
+        long_z(args.long, tuple(float(d) for d in args.durations.split(",")))
+        return 0
     offsets = tuple(m.strip() for m in args.offsets.split(",") if m.strip())
     if not offsets or any(m not in OFFSET_MODES for m in offsets):
         ap.error(f"--offsets: expected some of {', '.join(OFFSET_MODES)}, got {args.offsets!r}")
