@@ -84,7 +84,7 @@ def compare_recording(
             "[clock] pose_minus_ft_s)"
         )
     elif causal.log.clock_offset_source == "causal":
-        clock += f": {causal.log.notes[-1]}"
+        clock += f": {causal.log.notes[-1].removeprefix('clock offset ')}"
     notes = [f"causal preprocessing: {causal.log.filters.get('all', '')}", clock]
     truth_path = truth_beside(recording)
     if truth_path is not None:
