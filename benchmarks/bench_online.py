@@ -266,6 +266,75 @@ def spread(
     first_applied: list[float | None] = []
     names: list[str] = []
     feas: list[tuple[bool, bool]] = []
+
+    def _report(k_obj: int) -> bool:
+        """The table over the first ``k_obj`` objects (printed as the run goes)."""
+        partial = "" if k_obj == n_objects else " (so far)"
+        n = 2 * k_obj
+        i2 = [k for k, f in enumerate(feas) if f[0]]
+        i30 = [k for k, f in enumerate(feas) if f[1]]
+        print(
+            f"\nspread{partial}: {k_obj} random objects x (paper, weak excitation) = {n} "
+            "recordings, "
+            f"30 s, causal preprocessing ({time.perf_counter() - t0:.0f} s); planted clock "
+            f"offset {1e3 * planted_s:g} ms; offset from: {', '.join(offsets)}"
+        )
+        for mode, vals in found.items():
+            ok = [v for v in vals if v is not None]
+            err = np.abs(np.asarray(ok) - planted_s) * 1e3 if ok else np.array([np.nan])
+            print(
+                f"  {mode} offset: found on {len(ok)}/{len(vals)}; |error| vs planted median "
+                f"{np.median(err):.3f} ms, 90th pct {np.percentile(err, 90):.3f} ms, max "
+                f"{np.max(err):.3f} ms"
+            )
+        if first_applied:
+            fa = [t for t in first_applied if t is not None]
+            print(
+                f"  causal offset first applied at {np.median(fa) if fa else np.nan:.2f} s "
+                f"(median; latest {max(fa) if fa else np.nan:.2f} s); never on "
+                f"{sum(t is None for t in first_applied)}/{len(first_applied)}"
+            )
+        print(
+            f"  the data determine it (batch fit: 2σ and error within the tolerances) within 2 s "
+            f"on {len(i2)}/{n}, within 30 s on {len(i30)}/{n}"
+        )
+        width = max(16, *(len(m) for m in rows))
+        print(
+            f"  {'method':{width}s} {'all':>5s} {'2 s+stay':>8s} {'realis.':>7s} {'z 0.5-2':>7s} "
+            f"{'honest':>6s} {'right/nd':>8s} | {'det. 2 s':>8s} | {'det. 30 s':>9s} | "
+            f"{'conv.':>5s} {'t med':>5s} {'t max':>5s}  first miss (all) | first miss (right/nd)"
+        )
+        best = best_h = 0.0
+        for m, rs in rows.items():
+            frac = {c: sum(r[c] for r in rs) / len(rs) for c in _COLS}
+            f2 = sum(rs[k]["all"] for k in i2) / len(i2) if i2 else float("nan")
+            f30 = sum(rs[k]["late"] for k in i30) / len(i30) if i30 else float("nan")
+            best = max(best, frac["all"])
+            best_h = max(best_h, frac["right_or_nd"])
+            bad = next((names[k] for k, r in enumerate(rs) if not r["all"]), "-")
+            bad_h = next((names[k] for k, r in enumerate(rs) if not r["right_or_nd"]), "-")
+            tc = [t for t in conv[m] if t is not None]
+            print(
+                f"  {m:{width}s} {frac['all']:5.0%} {frac['fast']:8.0%} {frac['realisable']:7.0%} "
+                f"{frac['z']:7.0%} {frac['honest']:6.0%} {frac['right_or_nd']:8.0%} | {f2:8.0%} | "
+                f"{f30:9.0%} | {len(tc) / len(conv[m]):5.0%} "
+                f"{np.median(tc) if tc else np.nan:5.2f} {max(tc) if tc else np.nan:5.2f}  "
+                f"{bad} | {bad_h}"
+            )
+        print(
+            "  (all: within 2 s and staying, realisable, z in 0.5-2; honest: a group flagged "
+            f"determined with an error above its tolerance on <= {CONFIDENT_WRONG_MAX:.0%} of "
+            "the samples after 1 s; right/nd: realisable, z in 0.5-2 and from 2 s on every "
+            "group right or flagged not determined (honest after 2 s); det. 2 s: 'all' among "
+            "the recordings the data determine within 2 s; det. 30 s: converged at any time, "
+            "realisable, z in 0.5-2, among those determined within 30 s; the consistent rows "
+            "below the methods are candidates for its defaults, the shipped one first; conv.: "
+            "converged at some time (and staying), t med / t max: its time, s, median / latest)"
+        )
+        print(f"  best method: all targets on {best:.0%} of the recordings (target 100 %)")
+        print(f"  best method: right or honestly not determined on {best_h:.0%} (target 100 %)")
+        return best == 1.0
+
     for i in range(n_objects):
         body, j_max = spread_body(np.random.default_rng(5000 + i))
         for exc, amp in (("paper", 1.0), ("weak", 0.5)):
@@ -333,69 +402,10 @@ def spread(
                 + (f"; clock offset {', '.join(said)}" if said else ""),
                 flush=True,
             )
-    n = 2 * n_objects
-    i2 = [k for k, f in enumerate(feas) if f[0]]
-    i30 = [k for k, f in enumerate(feas) if f[1]]
-    print(
-        f"\nspread: {n_objects} random objects x (paper, weak excitation) = {n} recordings, "
-        f"30 s, causal preprocessing ({time.perf_counter() - t0:.0f} s); planted clock "
-        f"offset {1e3 * planted_s:g} ms; offset from: {', '.join(offsets)}"
-    )
-    for mode, vals in found.items():
-        ok = [v for v in vals if v is not None]
-        err = np.abs(np.asarray(ok) - planted_s) * 1e3 if ok else np.array([np.nan])
-        print(
-            f"  {mode} offset: found on {len(ok)}/{len(vals)}; |error| vs planted median "
-            f"{np.median(err):.3f} ms, 90th pct {np.percentile(err, 90):.3f} ms, max "
-            f"{np.max(err):.3f} ms"
-        )
-    if first_applied:
-        fa = [t for t in first_applied if t is not None]
-        print(
-            f"  causal offset first applied at {np.median(fa) if fa else np.nan:.2f} s "
-            f"(median; latest {max(fa) if fa else np.nan:.2f} s); never on "
-            f"{sum(t is None for t in first_applied)}/{len(first_applied)}"
-        )
-    print(
-        f"  the data determine it (batch fit: 2σ and error within the tolerances) within 2 s "
-        f"on {len(i2)}/{n}, within 30 s on {len(i30)}/{n}"
-    )
-    width = max(16, *(len(m) for m in rows))
-    print(
-        f"  {'method':{width}s} {'all':>5s} {'2 s+stay':>8s} {'realis.':>7s} {'z 0.5-2':>7s} "
-        f"{'honest':>6s} {'right/nd':>8s} | {'det. 2 s':>8s} | {'det. 30 s':>9s} | "
-        f"{'conv.':>5s} {'t med':>5s} {'t max':>5s}  first miss (all) | first miss (right/nd)"
-    )
-    best = best_h = 0.0
-    for m, rs in rows.items():
-        frac = {c: sum(r[c] for r in rs) / len(rs) for c in _COLS}
-        f2 = sum(rs[k]["all"] for k in i2) / len(i2) if i2 else float("nan")
-        f30 = sum(rs[k]["late"] for k in i30) / len(i30) if i30 else float("nan")
-        best = max(best, frac["all"])
-        best_h = max(best_h, frac["right_or_nd"])
-        bad = next((names[k] for k, r in enumerate(rs) if not r["all"]), "-")
-        bad_h = next((names[k] for k, r in enumerate(rs) if not r["right_or_nd"]), "-")
-        tc = [t for t in conv[m] if t is not None]
-        print(
-            f"  {m:{width}s} {frac['all']:5.0%} {frac['fast']:8.0%} {frac['realisable']:7.0%} "
-            f"{frac['z']:7.0%} {frac['honest']:6.0%} {frac['right_or_nd']:8.0%} | {f2:8.0%} | "
-            f"{f30:9.0%} | {len(tc) / len(conv[m]):5.0%} "
-            f"{np.median(tc) if tc else np.nan:5.2f} {max(tc) if tc else np.nan:5.2f}  "
-            f"{bad} | {bad_h}"
-        )
-    print(
-        "  (all: within 2 s and staying, realisable, z in 0.5-2; honest: a group flagged "
-        f"determined with an error above its tolerance on <= {CONFIDENT_WRONG_MAX:.0%} of "
-        "the samples after 1 s; right/nd: realisable, z in 0.5-2 and from 2 s on every "
-        "group right or flagged not determined (honest after 2 s); det. 2 s: 'all' among "
-        "the recordings the data determine within 2 s; det. 30 s: converged at any time, "
-        "realisable, z in 0.5-2, among those determined within 30 s; the consistent rows "
-        "below the methods are candidates for its defaults, the shipped one first; conv.: "
-        "converged at some time (and staying), t med / t max: its time, s, median / latest)"
-    )
-    print(f"  best method: all targets on {best:.0%} of the recordings (target 100 %)")
-    print(f"  best method: right or honestly not determined on {best_h:.0%} (target 100 %)")
-    return best == 1.0
+        if (i + 1) % 5 == 0 and i + 1 < n_objects:
+            _report(i + 1)
+
+    return _report(n_objects)
 
 
 #: The ``consistent`` settings measured on long recordings (``--long``): the default and

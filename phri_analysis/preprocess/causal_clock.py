@@ -13,8 +13,12 @@
   ``t`` whatever the offset within the search range;
 * the offset is 0 until a search is identifiable and not weak
   (:attr:`~phri_analysis.preprocess.align.OffsetEstimate.weak`, "enough excitation");
-  a weak, flat or failed search holds the value in force; a change smaller than a
-  tenth of the sample period is not applied (it moves no zero-order-hold sample).
+  from then on every identifiable search is applied, weak or not (it saw more data
+  than the one before, and the whole-record search uses a weak one too: a light
+  object's first short prefix can give a deep but wrong curve, 40 ms for a planted 7,
+  that only the later, weak searches correct); a flat or failed search holds the
+  value in force; a change smaller than a tenth of the sample period is not applied
+  (it moves no zero-order-hold sample).
 
 :func:`preprocess_causal_clock` preprocesses causally with that schedule: from each
 change on, the samples are those of the causal preprocessing with the new offset (the
@@ -72,9 +76,10 @@ class OffsetUpdate:
     estimate_s : float or None
         What the search found (pose minus F/T, s); None when flat or failed.
     status : str
-        ``estimated`` (applied), ``weak`` (held: the residual hardly depends on the
-        offset), ``not identifiable`` (held: flat), or ``failed: <why>`` (held: too
-        few samples, minimum at the edge of the range).
+        ``estimated`` (applied), ``weak`` (the residual hardly depends on the offset:
+        held before the first ``estimated``, applied after it), ``not identifiable``
+        (held: flat), or ``failed: <why>`` (held: too few samples, minimum at the edge
+        of the range).
     offset_s : float
         The offset in force from ``t_s`` on, s.
     """
@@ -221,6 +226,7 @@ def causal_offset_schedule(
     lag = settings.align_range_s
     updates: list[OffsetUpdate] = []
     value = 0.0
+    started = False
     for t in _update_times(t_end, every_s, growth):
         try:
             est = _offset_estimate(
@@ -231,12 +237,12 @@ def causal_offset_schedule(
             continue
         if not est.identifiable or est.offset_s is None:
             updates.append(OffsetUpdate(t, None, "not identifiable", value))
-        elif est.weak:
-            updates.append(OffsetUpdate(t, est.offset_s, "weak", value))
         else:
-            if abs(est.offset_s - value) > 0.1 * dt:
+            started = started or not est.weak
+            if started and abs(est.offset_s - value) > 0.1 * dt:
                 value = est.offset_s
-            updates.append(OffsetUpdate(t, est.offset_s, "estimated", value))
+            status = "weak" if est.weak else "estimated"
+            updates.append(OffsetUpdate(t, est.offset_s, status, value))
     return CausalOffsetSchedule(tuple(updates), float(every_s), float(growth))
 
 
