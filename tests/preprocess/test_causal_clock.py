@@ -88,9 +88,11 @@ def test_the_causal_signals_at_t_ignore_every_later_sample(
     alt_rec = _alter_after(recording, t_cut, pose_lag_s=_RANGE_S)
     alt = preprocess_causal_clock(alt_rec, schedule=causal_offset_schedule(alt_rec))
     k = int(np.searchsorted(base.t_s, t_cut + 1e-9, side="right"))
-    assert np.array_equal(alt.t_s, base.t_s)
+    # the grid's end may move: the last offset in force differs (garbage after t_cut)
+    n = min(len(alt), len(base))
+    assert np.array_equal(alt.t_s[:n], base.t_s[:n])
     for f in _FIELDS:
-        a, b = getattr(alt, f), getattr(base, f)
+        a, b = getattr(alt, f)[:n], getattr(base, f)[:n]
         assert np.array_equal(a[:k], b[:k]), f
         assert not np.allclose(a[k + 5 :], b[k + 5 :]), f  # the change is seen
 
@@ -152,3 +154,47 @@ def test_an_object_that_never_determines_it_keeps_zero() -> None:
 def test_a_bad_cadence_is_refused(recording: Recording) -> None:
     with pytest.raises(PreprocessError, match="every_s"):
         causal_offset_schedule(recording, every_s=0.0)
+
+
+def test_weak_searches_wait_for_the_first_firm_one_then_apply(
+    recording: Recording, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the rule, on scripted searches: weak before the first firm one is held (0), after
+    # it applied (more data than the firm one saw); flat or failed ones hold the value
+    import phri_analysis.preprocess.causal_clock as cc
+    from phri_analysis.preprocess.align import OffsetEstimate
+
+    def est(offset: float | None, depth: float) -> OffsetEstimate:
+        return OffsetEstimate(offset, np.zeros(1), np.zeros(1), offset is not None, depth)
+
+    script = iter(
+        [
+            est(0.020, 0.5),  # weak: held at 0
+            est(0.040, 5.0),  # firm: applied
+            est(0.009, 0.5),  # weak, after a firm one: applied
+            None,  # failed: held
+            est(None, 0.0),  # flat: held
+            est(0.00705, 0.5),  # weak: applied
+            est(0.00708, 3.0),  # a change under a tenth of a sample: not applied
+        ]
+    )
+
+    def scripted(*_: object) -> OffsetEstimate:
+        e = next(script, est(0.00708, 3.0))
+        if e is None:
+            raise PreprocessError("clock alignment: the best offset lies at the edge")
+        return e
+
+    monkeypatch.setattr(cc, "_offset_estimate", scripted)
+    sch = cc.causal_offset_schedule(recording)
+    got = [(u.status.split(":")[0], u.offset_s) for u in sch.updates[:7]]
+    assert got == [
+        ("weak", 0.0),
+        ("estimated", 0.040),
+        ("weak", 0.009),
+        ("failed", 0.009),
+        ("not identifiable", 0.009),
+        ("weak", 0.00705),
+        ("estimated", 0.00705),
+    ]
+    assert sch.first_applied_s == sch.updates[1].t_s
