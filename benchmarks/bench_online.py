@@ -43,6 +43,23 @@ first part) consistent converges within 0.72 s on 11/11, realisable, but its z
 reaches 2.04 on object 7 (z range 0.64-2.04): a bias the causal preprocessing leaves
 in mass and CoM, which the standard error of a 30 s memory no longer covers (δ =
 0.9998: 0.99 on that object).
+
+The clock offset (issue 21.4; ``--planted-offset-ms MS --offsets whole,causal``: the
+spread simulated with that pose-minus-F/T offset, its causal signals with the offset of
+``phri online compare --clock-offset whole`` and ``causal`` side by side, rows
+``method [mode]``; ``truth``: known, and only then the candidates of ``consistent``;
+the table is printed every 5 objects as the run goes).  Measured with 7 ms, 30
+objects (2112 s): |error| of the offset median 0.068 / 0.085 ms, max 1.50 / 1.55 ms
+(whole / causal; the causal one first applied at 1 s, on 60/60); ``consistent`` all
+targets 37 % / 28 %, within 2 s 37 % / 28 %, realisable 100 % / 100 %, z in 0.5-2
+95 % / 97 %, right or not determined 95 % / 97 %, converged at some time 85 % / 82 %
+(median 3.30 / 4.24 s).  The causal loss is the start: offset 0 for the first second,
+then the 1 s search (28 and 40 ms on the 0.28 kg object #4, which fails z causally).
+
+``--long N --durations 30,60,120``: rms z of ``consistent`` (δ = 1 and δ = 0.9998) on
+the first N objects of the spread, both excitations, the offset known.  Measured (5
+objects): δ = 1 median 1.04 / 1.00 / 0.97 at 30 / 60 / 120 s, max 1.19 / 1.39 / 1.36,
+in 0.5-2 on 10/10 at each; 240 s (3 objects): median 1.08, max 1.25, 6/6.
 """
 
 from __future__ import annotations

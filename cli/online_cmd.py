@@ -33,11 +33,11 @@ def compare_cmd(
         None, "--plot", help="Write the errors-over-time figure (.png or .svg)."
     ),
     clock_offset: str = typer.Option(
-        "causal",
+        "whole",
         "--clock-offset",
-        help="When [clock] pose_minus_ft_s is not set: 'causal' estimates the pose-vs-F/T "
-        "clock offset from the data up to each time (strictly causal), 'whole' from the "
-        "whole record (future samples included).",
+        help="When [clock] pose_minus_ft_s is not set: 'whole' (default) estimates the "
+        "pose-vs-F/T clock offset from the whole record (future samples included), "
+        "'causal' from the data up to each time (strictly causal).",
     ),
     force: bool = typer.Option(False, "--force", help="Replace existing outputs."),
 ) -> None:

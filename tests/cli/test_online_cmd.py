@@ -84,14 +84,16 @@ def test_the_output_says_when_the_clock_offset_came_from_the_whole_record(
 ) -> None:
     # issue 21.4: the replay is called causal; an offset searched over the whole record
     # is not, and the output says so; a configured offset makes the replay strictly causal
-    res = _run(
-        "online", "compare", trials["truth"], "--methods", "window", "--clock-offset", "whole"
-    )  # fmt: skip
-    assert res.exit_code == 0, res.output
-    notes = [ln for ln in res.output.splitlines() if ln.strip().startswith("note: clock offset")]
-    assert len(notes) == 1
-    assert "(estimated), estimated from the whole record" in notes[0]
-    assert "not strictly causal" in notes[0]
+    for extra in ((), ("--clock-offset", "whole")):  # the default, and said explicitly
+        res = _run("online", "compare", trials["truth"], "--methods", "window", *extra)
+        assert res.exit_code == 0, res.output
+        notes = [
+            ln for ln in res.output.splitlines() if ln.strip().startswith("note: clock offset")
+        ]
+        assert len(notes) == 1
+        assert "(estimated), estimated from the whole record" in notes[0]
+        assert "not strictly causal" in notes[0]
+        assert "--clock-offset causal" in notes[0]
     cfg = trials["root"] / "clock.toml"
     cfg.write_text("[clock]\npose_minus_ft_s = 0.0\n")
     res = _run("online", "compare", trials["truth"], "--methods", "window", "--config", cfg)
@@ -100,11 +102,14 @@ def test_the_output_says_when_the_clock_offset_came_from_the_whole_record(
     assert "whole record" not in res.output
 
 
-def test_by_default_the_clock_offset_is_estimated_causally_and_said_so(
+def test_clock_offset_causal_estimates_it_from_the_past_and_says_so(
     trials: dict[str, Any],
 ) -> None:
-    # issue 21.4: the default estimates the offset from the data up to each time
-    res = _run("online", "compare", trials["truth"], "--methods", "window", "--json", "-")
+    # issue 21.4: --clock-offset causal estimates the offset from the data up to each time
+    res = _run(
+        "online", "compare", trials["truth"], "--methods", "window", "--json", "-",
+        "--clock-offset", "causal",
+    )  # fmt: skip
     assert res.exit_code == 0, res.output
     notes = [n for n in json.loads(res.output)["notes"] if n.startswith("clock offset")]
     assert len(notes) == 1
@@ -118,4 +123,4 @@ def test_an_unknown_clock_offset_mode_is_one_error_line(trials: dict[str, Any]) 
     res = _run("online", "compare", trials["truth"], "--clock-offset", "future")
     assert res.exit_code == 2
     assert res.output.strip().startswith("error:")
-    assert "causal, whole" in res.output
+    assert "whole, causal" in res.output
