@@ -43,6 +43,23 @@ first part) consistent converges within 0.72 s on 11/11, realisable, but its z
 reaches 2.04 on object 7 (z range 0.64-2.04): a bias the causal preprocessing leaves
 in mass and CoM, which the standard error of a 30 s memory no longer covers (δ =
 0.9998: 0.99 on that object).
+
+The clock offset (issue 21.4; ``--planted-offset-ms MS --offsets whole,causal``: the
+spread simulated with that pose-minus-F/T offset, its causal signals with the offset of
+``phri online compare --clock-offset whole`` and ``causal`` side by side, rows
+``method [mode]``; ``truth``: known, and only then the candidates of ``consistent``;
+the table is printed every 5 objects as the run goes).  Measured with 7 ms, 30
+objects (2112 s): |error| of the offset median 0.068 / 0.085 ms, max 1.50 / 1.55 ms
+(whole / causal; the causal one first applied at 1 s, on 60/60); ``consistent`` all
+targets 37 % / 28 %, within 2 s 37 % / 28 %, realisable 100 % / 100 %, z in 0.5-2
+95 % / 97 %, right or not determined 95 % / 97 %, converged at some time 85 % / 82 %
+(median 3.30 / 4.24 s).  The causal loss is the start: offset 0 for the first second,
+then the 1 s search (28 and 40 ms on the 0.28 kg object #4, which fails z causally).
+
+``--long N --durations 30,60,120``: rms z of ``consistent`` (δ = 1 and δ = 0.9998) on
+the first N objects of the spread, both excitations, the offset known.  Measured (5
+objects): δ = 1 median 1.04 / 1.00 / 0.97 at 30 / 60 / 120 s, max 1.19 / 1.39 / 1.36,
+in 0.5-2 on 10/10 at each; 240 s (3 objects): median 1.08, max 1.25, 6/6.
 """
 
 from __future__ import annotations
@@ -208,9 +225,46 @@ def _flags(sc: object) -> dict[str, bool]:
     }
 
 
-def spread(n_objects: int) -> bool:
+#: Where the spread's causal signals get the clock offset (``--offsets``): the truth
+#: (known, as on a calibrated robot), the whole-record search (``phri online compare
+#: --clock-offset whole``) or the causal one (its default).
+OFFSET_MODES = ("truth", "whole", "causal")
+_FAILED = dict.fromkeys(_COLS, False)
+
+
+def _spread_signals(recording: object, truth_s: float, modes: tuple[str, ...]) -> dict:
+    """Causal signals per offset mode (None: the whole-record search failed), and the
+    offsets found (s), as ``{mode: (signals or None, offset_s or the error)}``."""
+    from phri_analysis.errors import PreprocessError
+    from phri_analysis.preprocess import preprocess
+    from phri_analysis.preprocess.causal_clock import preprocess_causal_clock
+
+    out: dict[str, tuple[object, object]] = {}
+    for mode in modes:
+        if mode == "truth":
+            sig = preprocess(recording, mode="causal", clock_offset_s=truth_s, align=False)  # type: ignore[arg-type]
+        elif mode == "whole":
+            try:
+                sig = preprocess(recording, mode="causal")  # type: ignore[arg-type]
+            except PreprocessError as err:
+                out[mode] = (None, str(err))
+                continue
+        else:
+            sig = preprocess_causal_clock(recording)  # type: ignore[arg-type]
+        out[mode] = (sig, sig.log.clock_offset_s)
+    return out
+
+
+def spread(
+    n_objects: int, *, planted_s: float = 0.0, offsets: tuple[str, ...] = ("truth",)
+) -> bool:
     """The spread table; True when the best method meets everything on every recording
-    the data determine within 2 s (see :func:`determinable`)."""
+    the data determine within 2 s (see :func:`determinable`).
+
+    ``planted_s``: the pose-minus-F/T clock offset simulated; ``offsets``: the modes of
+    :data:`OFFSET_MODES` run side by side (the candidates of ``consistent`` only with
+    ``truth``); with more than the truth, each row is ``method [mode]``.
+    """
     from phri_analysis.config import TrialConfig
     from phri_analysis.estimation.online import ONLINE_METHODS, compare_online
     from phri_analysis.preprocess import preprocess
@@ -222,9 +276,82 @@ def spread(n_objects: int) -> bool:
         (tag, TrialConfig.from_mapping({"online": {"consistent": opts}}))
         for tag, opts in CONSISTENT_CANDIDATES[1:]
     ]
+    plain = offsets == ("truth",)
     rows: dict[str, list[dict[str, bool]]] = {}
+    conv: dict[str, list[float | None]] = {}
+    found: dict[str, list[float | None]] = {m: [] for m in offsets if m != "truth"}
+    first_applied: list[float | None] = []
     names: list[str] = []
     feas: list[tuple[bool, bool]] = []
+
+    def _report(k_obj: int) -> bool:
+        """The table over the first ``k_obj`` objects (printed as the run goes)."""
+        partial = "" if k_obj == n_objects else " (so far)"
+        n = 2 * k_obj
+        i2 = [k for k, f in enumerate(feas) if f[0]]
+        i30 = [k for k, f in enumerate(feas) if f[1]]
+        print(
+            f"\nspread{partial}: {k_obj} random objects x (paper, weak excitation) = {n} "
+            "recordings, "
+            f"30 s, causal preprocessing ({time.perf_counter() - t0:.0f} s); planted clock "
+            f"offset {1e3 * planted_s:g} ms; offset from: {', '.join(offsets)}"
+        )
+        for mode, vals in found.items():
+            ok = [v for v in vals if v is not None]
+            err = np.abs(np.asarray(ok) - planted_s) * 1e3 if ok else np.array([np.nan])
+            print(
+                f"  {mode} offset: found on {len(ok)}/{len(vals)}; |error| vs planted median "
+                f"{np.median(err):.3f} ms, 90th pct {np.percentile(err, 90):.3f} ms, max "
+                f"{np.max(err):.3f} ms"
+            )
+        if first_applied:
+            fa = [t for t in first_applied if t is not None]
+            print(
+                f"  causal offset first applied at {np.median(fa) if fa else np.nan:.2f} s "
+                f"(median; latest {max(fa) if fa else np.nan:.2f} s); never on "
+                f"{sum(t is None for t in first_applied)}/{len(first_applied)}"
+            )
+        print(
+            f"  the data determine it (batch fit: 2σ and error within the tolerances) within 2 s "
+            f"on {len(i2)}/{n}, within 30 s on {len(i30)}/{n}"
+        )
+        width = max(16, *(len(m) for m in rows))
+        print(
+            f"  {'method':{width}s} {'all':>5s} {'2 s+stay':>8s} {'realis.':>7s} {'z 0.5-2':>7s} "
+            f"{'honest':>6s} {'right/nd':>8s} | {'det. 2 s':>8s} | {'det. 30 s':>9s} | "
+            f"{'conv.':>5s} {'t med':>5s} {'t max':>5s}  first miss (all) | first miss (right/nd)"
+        )
+        best = best_h = 0.0
+        for m, rs in rows.items():
+            frac = {c: sum(r[c] for r in rs) / len(rs) for c in _COLS}
+            f2 = sum(rs[k]["all"] for k in i2) / len(i2) if i2 else float("nan")
+            f30 = sum(rs[k]["late"] for k in i30) / len(i30) if i30 else float("nan")
+            best = max(best, frac["all"])
+            best_h = max(best_h, frac["right_or_nd"])
+            bad = next((names[k] for k, r in enumerate(rs) if not r["all"]), "-")
+            bad_h = next((names[k] for k, r in enumerate(rs) if not r["right_or_nd"]), "-")
+            tc = [t for t in conv[m] if t is not None]
+            print(
+                f"  {m:{width}s} {frac['all']:5.0%} {frac['fast']:8.0%} {frac['realisable']:7.0%} "
+                f"{frac['z']:7.0%} {frac['honest']:6.0%} {frac['right_or_nd']:8.0%} | {f2:8.0%} | "
+                f"{f30:9.0%} | {len(tc) / len(conv[m]):5.0%} "
+                f"{np.median(tc) if tc else np.nan:5.2f} {max(tc) if tc else np.nan:5.2f}  "
+                f"{bad} | {bad_h}"
+            )
+        print(
+            "  (all: within 2 s and staying, realisable, z in 0.5-2; honest: a group flagged "
+            f"determined with an error above its tolerance on <= {CONFIDENT_WRONG_MAX:.0%} of "
+            "the samples after 1 s; right/nd: realisable, z in 0.5-2 and from 2 s on every "
+            "group right or flagged not determined (honest after 2 s); det. 2 s: 'all' among "
+            "the recordings the data determine within 2 s; det. 30 s: converged at any time, "
+            "realisable, z in 0.5-2, among those determined within 30 s; the consistent rows "
+            "below the methods are candidates for its defaults, the shipped one first; conv.: "
+            "converged at some time (and staying), t med / t max: its time, s, median / latest)"
+        )
+        print(f"  best method: all targets on {best:.0%} of the recordings (target 100 %)")
+        print(f"  best method: right or honestly not determined on {best_h:.0%} (target 100 %)")
+        return best == 1.0
+
     for i in range(n_objects):
         body, j_max = spread_body(np.random.default_rng(5000 + i))
         for exc, amp in (("paper", 1.0), ("weak", 0.5)):
@@ -232,8 +359,9 @@ def spread(n_objects: int) -> bool:
                 rng=np.random.default_rng(6000 + i),
                 body=body,
                 amplitude=np.asarray(PAPER_ID_AMPLITUDE) * amp,
+                clock_offset_s=planted_s,
             )
-            sig = preprocess(
+            truth_sig = preprocess(
                 sim.recording, mode="causal", clock_offset_s=sim.truth.clock_offset_s, align=False
             )
             name = (
@@ -241,73 +369,137 @@ def spread(n_objects: int) -> bool:
                 f"|c| {100 * np.linalg.norm(body.com_m):.0f} cm"
             )
             th = np.asarray(sim.truth.theta)
-            f2, f30 = determinable(sig, th)
+            f2, f30 = determinable(truth_sig, th)
             names.append(name)
             feas.append((f2, f30))
-            cmp = compare_online(sig, th, methods=ONLINE_METHODS, source=name)
-            scored = [(sc.method, sc) for sc in cmp.scores]
-            for tag, cfg in variants:
-                scored.append(
-                    (tag, compare_online(sig, th, methods=("consistent",), config=cfg).scores[0])
-                )
-            passed, honest = [], []
-            for tag, sc in scored:
-                fl = _flags(sc)
-                rows.setdefault(tag, []).append(fl)
-                if fl["all"]:
-                    passed.append(tag)
-                if fl["right_or_nd"]:
-                    honest.append(tag)
-            nd = cmp.score("consistent").not_determined
+            sigs = _spread_signals(sim.recording, sim.truth.clock_offset_s, offsets)
+            passed, honest, said = [], [], []
+            nd: tuple[str, ...] = ()
+            for mode, (sig, off) in sigs.items():
+                suffix = "" if plain else f" [{mode}]"
+                if mode != "truth":
+                    found[mode].append(off if sig is not None else None)  # type: ignore[arg-type]
+                    said.append(
+                        f"{mode} {1e3 * off:+.2f} ms"  # type: ignore[operator]
+                        if sig is not None
+                        else f"{mode} failed ({off})"
+                    )
+                if mode == "causal" and sig is not None:
+                    sch = sig.log.clock_offset_schedule  # type: ignore[attr-defined]
+                    first_applied.append(sch[1][0] if len(sch) > 1 else None)
+                if sig is None:
+                    for m in ONLINE_METHODS:
+                        rows.setdefault(m + suffix, []).append(_FAILED)
+                        conv.setdefault(m + suffix, []).append(None)
+                    continue
+                cmp = compare_online(sig, th, methods=ONLINE_METHODS, source=name)  # type: ignore[arg-type]
+                scored = [(sc.method + suffix, sc) for sc in cmp.scores]
+                if mode == "truth":
+                    nd = cmp.score("consistent").not_determined
+                    for tag, cfg in variants:
+                        sc = compare_online(sig, th, methods=("consistent",), config=cfg)  # type: ignore[arg-type]
+                        scored.append((tag + suffix, sc.scores[0]))
+                for tag, sc in scored:
+                    fl = _flags(sc)
+                    rows.setdefault(tag, []).append(fl)
+                    conv.setdefault(tag, []).append(sc.t_converge_s)
+                    if fl["all"]:
+                        passed.append(tag)
+                    if fl["right_or_nd"]:
+                        honest.append(tag)
             print(
                 f"  {name}: data determine it within 2 s {'yes' if f2 else 'no'}, "
                 f"30 s {'yes' if f30 else 'no'}; all targets met by {', '.join(passed) or 'none'}"
-                f"; right or not determined: {', '.join(honest) or 'none'}; consistent says "
-                f"not determined at 30 s: {', '.join(nd) or '-'}",
+                f"; right or not determined: {', '.join(honest) or 'none'}"
+                + (
+                    f"; consistent says not determined at 30 s: {', '.join(nd) or '-'}"
+                    if "truth" in offsets
+                    else ""
+                )
+                + (f"; clock offset {', '.join(said)}" if said else ""),
                 flush=True,
             )
-    n = 2 * n_objects
-    i2 = [k for k, f in enumerate(feas) if f[0]]
-    i30 = [k for k, f in enumerate(feas) if f[1]]
+        if (i + 1) % 5 == 0 and i + 1 < n_objects:
+            _report(i + 1)
+
+    return _report(n_objects)
+
+
+#: The ``consistent`` settings measured on long recordings (``--long``): the default and
+#: the closest candidate with forgetting.
+LONG_CANDIDATES: tuple[tuple[str, dict[str, object]], ...] = (
+    ("consistent", {}),
+    ("δ=0.9998", {"delta": 0.9998}),
+)
+
+
+def long_z(n_objects: int, durations: tuple[float, ...]) -> None:
+    """rms z of ``consistent`` on longer recordings of the spread's first objects.
+
+    With no forgetting (δ = 1) the standard error keeps shrinking as the record grows,
+    while a bias the causal preprocessing leaves does not: z may grow with the length.
+    Per object, excitation and duration: the rms z after 1 s (as the spread scores it),
+    over the last 10 s, and the largest per-parameter rms z; the clock offset known.
+    """
+    from phri_analysis.config import TrialConfig
+    from phri_analysis.estimation.online import compare_online
+    from phri_analysis.preprocess import preprocess
+    from phri_analysis.simulate import simulate_identification
+    from phri_analysis.simulate.trial import PAPER_ID_AMPLITUDE
+
+    t0 = time.perf_counter()
+    cfgs = [
+        (tag, TrialConfig.from_mapping({"online": {"consistent": o}}))
+        for tag, o in LONG_CANDIDATES
+    ]
+    zs: dict[tuple[str, float], list[float]] = {}
     print(
-        f"\nspread: {n_objects} random objects x (paper, weak excitation) = {n} recordings, "
-        f"30 s, causal preprocessing ({time.perf_counter() - t0:.0f} s)"
+        f"{'object':44s} {'dur s':>5s} {'method':10s} {'z rms':>6s} {'z last 10 s':>11s} "
+        f"{'z max par':>9s} {'converged':>9s}"
     )
-    print(
-        f"  the data determine it (batch fit: 2σ and error within the tolerances) within 2 s "
-        f"on {len(i2)}/{n}, within 30 s on {len(i30)}/{n}"
-    )
-    print(
-        f"  {'method':16s} {'all':>5s} {'2 s+stay':>8s} {'realis.':>7s} {'z 0.5-2':>7s} "
-        f"{'honest':>6s} {'right/nd':>8s} | {'det. 2 s':>8s} | {'det. 30 s':>9s}  "
-        "first miss (all) | first miss (right/nd)"
-    )
-    best = best_h = 0.0
-    for m, rs in rows.items():
-        frac = {c: sum(r[c] for r in rs) / len(rs) for c in _COLS}
-        f2 = sum(rs[k]["all"] for k in i2) / len(i2) if i2 else float("nan")
-        f30 = sum(rs[k]["late"] for k in i30) / len(i30) if i30 else float("nan")
-        best = max(best, frac["all"])
-        best_h = max(best_h, frac["right_or_nd"])
-        bad = next((names[k] for k, r in enumerate(rs) if not r["all"]), "-")
-        bad_h = next((names[k] for k, r in enumerate(rs) if not r["right_or_nd"]), "-")
+    for i in range(n_objects):
+        body, j_max = spread_body(np.random.default_rng(5000 + i))
+        for exc, amp in (("paper", 1.0), ("weak", 0.5)):
+            name = (
+                f"#{i} {exc}: m {body.mass_kg:.2f} kg, J_max {j_max:.3f}, "
+                f"|c| {100 * np.linalg.norm(body.com_m):.0f} cm"
+            )
+            for dur in durations:
+                sim = simulate_identification(
+                    rng=np.random.default_rng(6000 + i),
+                    body=body,
+                    amplitude=np.asarray(PAPER_ID_AMPLITUDE) * amp,
+                    duration_s=dur,
+                )
+                sig = preprocess(
+                    sim.recording,
+                    mode="causal",
+                    clock_offset_s=sim.truth.clock_offset_s,
+                    align=False,
+                )
+                th = np.asarray(sim.truth.theta)
+                for tag, cfg in cfgs:
+                    sc = compare_online(sig, th, methods=("consistent",), config=cfg).scores[0]
+                    tr = sc.trajectory
+                    t = tr.t_s - tr.t_s[0]
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        z = ((tr.theta - th) / tr.theta_std)[t > t[-1] - 10.0]
+                    z_last = float(np.sqrt(np.mean(z[np.isfinite(z)] ** 2)))
+                    zs.setdefault((tag, dur), []).append(sc.z_rms)
+                    conv = "never" if sc.t_converge_s is None else f"{sc.t_converge_s:.2f} s"
+                    print(
+                        f"{name:44s} {dur:5.0f} {tag:10s} {sc.z_rms:6.2f} {z_last:11.2f} "
+                        f"{np.nanmax(sc.z_rms_per_param):9.2f} {conv:>9s}",
+                        flush=True,
+                    )
+    print(f"\nlong recordings ({time.perf_counter() - t0:.0f} s): rms z per duration")
+    for (tag, dur), v in zs.items():
+        a = np.asarray(v)
+        inside = np.mean((a >= Z_LO) & (a <= Z_HI))
         print(
-            f"  {m:16s} {frac['all']:5.0%} {frac['fast']:8.0%} {frac['realisable']:7.0%} "
-            f"{frac['z']:7.0%} {frac['honest']:6.0%} {frac['right_or_nd']:8.0%} | {f2:8.0%} | "
-            f"{f30:9.0%}  {bad} | {bad_h}"
+            f"  {tag:10s} {dur:5.0f} s: z rms median {np.median(a):.2f}, max {a.max():.2f}, "
+            f"min {a.min():.2f}; in {Z_LO}-{Z_HI} on {inside:.0%} of {len(a)}"
         )
-    print(
-        "  (all: within 2 s and staying, realisable, z in 0.5-2; honest: a group flagged "
-        f"determined with an error above its tolerance on <= {CONFIDENT_WRONG_MAX:.0%} of "
-        "the samples after 1 s; right/nd: realisable, z in 0.5-2 and from 2 s on every "
-        "group right or flagged not determined (honest after 2 s); det. 2 s: 'all' among "
-        "the recordings the data determine within 2 s; det. 30 s: converged at any time, "
-        "realisable, z in 0.5-2, among those determined within 30 s; the consistent rows "
-        "below the methods are candidates for its defaults, the shipped one first)"
-    )
-    print(f"  best method: all targets on {best:.0%} of the recordings (target 100 %)")
-    print(f"  best method: right or honestly not determined on {best_h:.0%} (target 100 %)")
-    return best == 1.0
 
 
 def main() -> int:
@@ -318,10 +510,36 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--spread", type=int, default=30, help="objects of the spread (0: none)")
     ap.add_argument("--spread-only", action="store_true")
+    ap.add_argument(
+        "--planted-offset-ms",
+        type=float,
+        default=0.0,
+        help="the spread's simulated pose-minus-F/T clock offset, ms (default 0)",
+    )
+    ap.add_argument(
+        "--offsets",
+        default="truth",
+        help="comma-separated offset modes of the spread, side by side: truth (known), "
+        "whole (the whole-record search), causal (phri online compare's default)",
+    )
+    ap.add_argument(
+        "--long",
+        type=int,
+        default=0,
+        help="only rms z of consistent on this many spread objects at --durations",
+    )
+    ap.add_argument("--durations", default="30,60,120", help="seconds, for --long")
     args = ap.parse_args()
+    if args.long:
+        long_z(args.long, tuple(float(d) for d in args.durations.split(",")))
+        return 0
+    offsets = tuple(m.strip() for m in args.offsets.split(",") if m.strip())
+    if not offsets or any(m not in OFFSET_MODES for m in offsets):
+        ap.error(f"--offsets: expected some of {', '.join(OFFSET_MODES)}, got {args.offsets!r}")
+    kw = {"planted_s": 1e-3 * args.planted_offset_ms, "offsets": offsets}
     n_spread = min(args.spread, QUICK_SPREAD) if args.quick else args.spread
     if args.spread_only:
-        return 0 if spread(max(1, n_spread)) else 1
+        return 0 if spread(max(1, n_spread), **kw) else 1
     n_obj = 3 if args.quick else max(0, args.objects)
     t0 = time.perf_counter()
     load = os.getloadavg()[0]
@@ -384,7 +602,7 @@ def main() -> int:
         f"\npaper's RLS beside them: converged within 2 s on {n2}/{len(tp)} recordings "
         f"(latest {tmax:.1f} s), never on {sum(t is None for t in tp)}"
     )
-    spread_ok = spread(n_spread) if n_spread > 0 else True
+    spread_ok = spread(n_spread, **kw) if n_spread > 0 else True
     print(f"(benchmark wall time {time.perf_counter() - t0:.0f} s)")
     if not spread_ok:
         print("SPREAD TARGET MISSED: no method met everything on every spread recording")
