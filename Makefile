@@ -32,9 +32,14 @@ browser:
 # worker per core); --dist loadfile keeps each file's tests on one worker, so a module's
 # shared fixture (a simulated trial) is built once.  `make test PYTEST_ARGS=-n0` runs
 # them in one process.
+# One BLAS/OpenMP thread per worker: the workers already fill the cores, and BLAS's own
+# threads on top of them contend (tests/estimation with -n 2 on this 2-core machine:
+# 75.5 s wall, 127 s user with the default threads; 64.4 s, 89 s with one).
 PYTEST_ARGS ?= -n auto --dist loadfile
+TEST_THREADS ?= 1
 test: $(STAMP) browser lint contract
-	$(PY) -m pytest -q $(PYTEST_ARGS)
+	OMP_NUM_THREADS=$(TEST_THREADS) OPENBLAS_NUM_THREADS=$(TEST_THREADS) MKL_NUM_THREADS=$(TEST_THREADS) \
+	  $(PY) -m pytest -q $(PYTEST_ARGS)
 
 # The documentation site in build/site: the guides of docs/, the API reference from the
 # numpydoc docstrings, the CLI reference from the typer app; --strict: a warning fails it.
