@@ -35,17 +35,14 @@ import numpy as np
 
 from phri_analysis.config import TrialConfig, paper_setup
 from phri_analysis.errors import PreprocessError
-from phri_analysis.preprocess.calibration import apply_calibration
 from phri_analysis.preprocess.pipeline import (
     _align_window,
-    _check_present,
-    _load,
     _Loaded,
     _offset_estimate,
+    _prepare,
     preprocess,
 )
 from phri_analysis.preprocess.resample import TimedStream
-from phri_analysis.preprocess.settings import settings_from_config
 from phri_analysis.preprocess.signals import TrialSignals
 from phri_analysis.recording import Recording
 
@@ -216,11 +213,8 @@ def causal_offset_schedule(
         msg = f"causal clock offset: every_s must be > 0 and growth >= 0, got {every_s}, {growth}"
         raise PreprocessError(msg)
     cfg = config or paper_setup()
-    recording = apply_calibration(recording, cfg)
-    settings = settings_from_config(cfg, mode="causal")
-    names = (*(sensor.name for sensor in cfg.wrench_sensors()), "robot_pose")
-    _check_present(recording, cfg, names)
-    loaded = _load(recording, settings, names)
+    prep = _prepare(recording, cfg, "causal")
+    settings, loaded = prep.settings, prep.loaded
     t_end = min(float(ts.t_s[-1]) for ts in loaded.streams.values())
     dt = 1.0 / loaded.rate_hz
     lag = settings.align_range_s

@@ -454,6 +454,24 @@ def _search_offset(
     return 0.0, "none"
 
 
+@dataclass(frozen=True, eq=False)
+class _Prepared:
+    recording: Recording  # its [calibration] applied
+    settings: PreprocessSettings
+    loaded: _Loaded
+
+
+def _prepare(recording: Recording, cfg: TrialConfig, mode: str | None) -> _Prepared:
+    """The trial as every preprocessing starts from it (:func:`preprocess`, the causal
+    clock's searches): ``[calibration]`` applied (biases, payload, pose), the settings of
+    ``mode``, the wrench sensors and the pose checked present and loaded."""
+    recording = apply_calibration(recording, cfg)
+    settings = settings_from_config(cfg, mode=mode)
+    names = (*(sensor.name for sensor in cfg.wrench_sensors()), "robot_pose")
+    _check_present(recording, cfg, names)
+    return _Prepared(recording, settings, _load(recording, settings, names))
+
+
 def preprocess(
     recording: Recording,
     config: TrialConfig | None = None,
@@ -482,11 +500,8 @@ def preprocess(
         :class:`~phri_analysis.preprocess.signals.TrialSignals`) and what was done.
     """
     cfg = config or paper_setup()
-    recording = apply_calibration(recording, cfg)  # [calibration]: biases, payload, pose
-    settings = settings_from_config(cfg, mode=mode)
-    names = (*(sensor.name for sensor in cfg.wrench_sensors()), "robot_pose")
-    _check_present(recording, cfg, names)
-    loaded = _load(recording, settings, names)
+    prep = _prepare(recording, cfg, mode)
+    recording, settings, loaded = prep.recording, prep.settings, prep.loaded
     notes = list(loaded.notes)
     offset, source = _resolve_offset("clock_offset_s", clock_offset_s, cfg.clock.pose_minus_ft_s)
     try:  # the alignments' errors name the recording (the CLI's error line names the file)
